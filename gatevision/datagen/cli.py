@@ -1,0 +1,95 @@
+"""``gatevision-datagen``: write a synthetic gate dataset in the YOLO layout."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+
+from gatevision.datagen.config import IMAGE_FORMATS, DatagenConfig
+from gatevision.datagen.generate import Shard, generate
+from gatevision.datagen.layout import DatasetMismatchError
+from gatevision.datagen.preview import write_preview
+from gatevision.datagen.scene import LabelRuleError
+from gatevision.sim.camera import CameraConfig
+from gatevision.sim.gate import GATE_PRESETS
+from gatevision.sim.water import WaterConfig
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 1280x720, got {text!r}") from None
+    return w, h
+
+
+def build_parser() -> argparse.ArgumentParser:
+    d = DatagenConfig()
+    p = argparse.ArgumentParser(
+        prog="gatevision-datagen",
+        description="Render annotated images of a RoboSub-style gate in a simulated pool (Algorithm 1 of "
+                    "Zielinski & Markowska-Kaczmar 2021) and write them in the YOLO layout. Defaults are the "
+                    "paper's: 4000 training images (half positive, half noised with props) and 400 test images.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--n", type=int, default=d.n, help="number of training images")
+    p.add_argument("--test-n", type=int, default=d.test_n, help="number of test images (0: no test split)")
+    p.add_argument("--out", default="datasets/gate", help="output folder")
+    p.add_argument("--seed", type=int, default=d.seed, help="base seed; each image derives from (seed, split, index)")
+    p.add_argument("--workers", type=int, default=1, help="processes rendering in parallel (use the cores)")
+    p.add_argument("--shard", default="0/1", help="i/N: write only the images with index %% N == i "
+                   "(N machines with i = 0..N-1 together write exactly one full run)")
+    p.add_argument("--gate", default=d.gate, help=f"gate preset: {', '.join(GATE_PRESETS)}")
+    p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
+                   "z = up, origin at the opening's centre) used instead of --gate")
+    p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
+    p.add_argument("--image-size", type=int, default=d.camera.width, help="output images are SIZE x SIZE")
+    p.add_argument("--render-size", type=_size, default=None,
+                   help="render at WIDTHxHEIGHT (the paper: 1280x720) and rescale to --image-size")
+    p.add_argument("--vfov", type=float, default=d.camera.vfov_deg, help="vertical field of view, degrees")
+    p.add_argument("--distance", type=float, nargs=2, default=d.distance, metavar=("MIN", "MAX"),
+                   help="camera distance from the gate, m")
+    p.add_argument("--water-types", nargs="+", default=list(d.water.types), metavar="SOURCE:TYPE",
+                   help="Jerlov water types drawn per image (jerlov sources: williamson2022, solonenko2015, ...)")
+    p.add_argument("--min-box-px", type=int, default=d.min_box_px,
+                   help="positives whose visible gate box is smaller (either side, output px) are redrawn")
+    p.add_argument("--image-format", choices=IMAGE_FORMATS, default=d.image_format, help="image file format")
+    p.add_argument("--jpeg-quality", type=int, default=d.jpeg_quality, help="JPEG quality 1-100")
+    p.add_argument("--preview", action="store_true", help="also write preview.png: 16 images with their boxes")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a different dataset in --out (only the files this tool writes are removed)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def config_from_args(args: argparse.Namespace) -> DatagenConfig:
+    render_w, render_h = args.render_size if args.render_size else (None, None)
+    camera = CameraConfig(width=args.image_size, height=args.image_size, vfov_deg=args.vfov,
+                          render_width=render_w, render_height=render_h)
+    water = replace(WaterConfig(), types=tuple(args.water_types))
+    return DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, gate=args.gate, gate_mesh=args.gate_mesh,
+                         gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),
+                         min_box_px=args.min_box_px, image_format=args.image_format,
+                         jpeg_quality=args.jpeg_quality, camera=camera, water=water)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        cfg = config_from_args(args)
+        shard = Shard.parse(args.shard)
+        summary = generate(cfg, args.out, workers=args.workers, shard=shard, overwrite=args.overwrite,
+                           progress=not args.no_progress)
+        if args.preview:
+            summary["preview"] = str(write_preview(args.out))
+    except (ValueError, FileNotFoundError, DatasetMismatchError, LabelRuleError) as exc:
+        print(f"gatevision-datagen: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

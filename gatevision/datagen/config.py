@@ -1,0 +1,115 @@
+"""Configuration of the dataset generator (Algorithm 1 of the paper, Sec. 4.2)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from gatevision.sim.camera import CameraConfig
+from gatevision.sim.gate import GateSpec, gate_preset
+from gatevision.sim.pool import PoolSpec
+from gatevision.sim.water import WaterConfig
+
+IMAGE_FORMATS = ("jpg", "png")
+
+
+@dataclass(frozen=True)
+class DatagenConfig:
+    """Everything that decides a dataset's bytes. Two runs with equal configs write equal
+    files; the generator refuses to mix images of two configs in one folder.
+
+    Defaults are the paper's (Sec. 4.2): 4000 training images, half positive, half of all
+    noised with other props, a 400-image test split; camera 3-9 m from the gate, aimed at
+    it with +-20 deg on each rotation axis (PAPER.md, "What the paper's own simulator did").
+    """
+
+    n: int = 4000
+    """Training images (paper: 2000 positive + 2000 negative)."""
+    test_n: int = 400
+    """Test images (paper: 400)."""
+    seed: int = 0
+    """Base seed; image (split, index) draws from SeedSequence([seed, split, index])."""
+    gate: str = "robosub2018"
+    """Gate preset name (see gatevision.sim.gate.GATE_PRESETS); ignored when gate_mesh is set."""
+    gate_mesh: str | None = None
+    """Path of a mesh file (OBJ/STL/GLB/PLY) for a team's own gate."""
+    gate_mesh_scale: float = 1.0
+    """Scale of the mesh's coordinates to metres."""
+    distance: tuple[float, float] = (3.0, 9.0)
+    """Camera distance from the gate centre, m (Unity project: 3-9 m)."""
+    bearing_deg: float = 60.0
+    """Largest angle between the camera's bearing and the gate's normal, deg."""
+    camera_depth: tuple[float, float] = (0.5, 6.0)
+    """Camera depth below the surface, m."""
+    aim_jitter_deg: float = 20.0
+    """Deviation added to yaw, pitch and roll of a camera aimed at the gate, deg (paper: 20)."""
+    away_yaw_deg: tuple[float, float] = (70.0, 290.0)
+    """Yaw away from the gate for 'gate out of view' negatives, deg."""
+    gate_jitter: float = 1.0
+    """Gate position jitter per axis, m (Unity project: +-1 m)."""
+    gate_yaw_jitter_deg: float = 5.0
+    """Gate yaw jitter, deg (Unity project: +-5 deg), plus a coin-flip 180 deg turn."""
+    prop_radius: float = 4.0
+    """Props are placed 0..prop_radius m around the gate centre (Unity project: 0-4 m)."""
+    prop_clearance: float = 1.0
+    """Smallest distance of a prop's centre from the camera, m."""
+    min_box_px: int = 6
+    """Labelling rule: a positive's visible gate (mask box) must be at least this many output
+    pixels wide AND high; smaller draws are redrawn (same random stream), never labelled."""
+    max_tries: int = 50
+    """Redraws allowed per image before generation stops with an error naming the image."""
+    image_format: str = "jpg"
+    """Image file format: jpg (quality below) or png (lossless, about 6x larger)."""
+    jpeg_quality: int = 95
+    """JPEG quality, 1-100."""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    water: WaterConfig = field(default_factory=WaterConfig)
+    pool: PoolSpec = field(default_factory=PoolSpec)
+
+    def __post_init__(self) -> None:
+        for name in ("n", "test_n"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+        if self.n < 1:
+            raise ValueError(f"n (training images) must be >= 1, got {self.n}")
+        if self.test_n < 0:
+            raise ValueError(f"test_n must be >= 0, got {self.test_n}")
+        if not 0 < self.distance[0] <= self.distance[1]:
+            raise ValueError(f"distance must be (low, high) with 0 < low <= high, got {self.distance}")
+        if not 0 <= self.camera_depth[0] <= self.camera_depth[1]:
+            raise ValueError(f"camera_depth must be (low, high) with 0 <= low <= high, got {self.camera_depth}")
+        if self.camera_depth[1] >= self.pool.deep_depth:
+            raise ValueError(f"camera_depth {self.camera_depth} reaches the floor at {self.pool.deep_depth} m")
+        if not 0 <= self.bearing_deg < 90:
+            raise ValueError(f"bearing_deg must lie in [0, 90), got {self.bearing_deg}")
+        if self.min_box_px < 1:
+            raise ValueError(f"min_box_px must be >= 1, got {self.min_box_px}")
+        if self.max_tries < 1:
+            raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
+        if self.image_format not in IMAGE_FORMATS:
+            raise ValueError(f"image_format must be one of {IMAGE_FORMATS}, got {self.image_format!r}")
+        if not 1 <= self.jpeg_quality <= 100:
+            raise ValueError(f"jpeg_quality must lie in 1..100, got {self.jpeg_quality}")
+        self.gate_spec()  # unknown preset / unreadable mesh fail here, naming the input
+
+    def gate_spec(self) -> GateSpec:
+        if self.gate_mesh is not None:
+            spec = GateSpec(mesh_path=self.gate_mesh, mesh_scale=self.gate_mesh_scale)
+            spec.parts()  # reads the mesh: a clear error now rather than in a worker
+            return spec
+        return gate_preset(self.gate)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "DatagenConfig":
+        data = dict(data)
+        camera = CameraConfig(**data.pop("camera", {}))
+        water = data.pop("water", {})
+        water = WaterConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in water.items()})
+        pool = data.pop("pool", {})
+        pool = PoolSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in pool.items()})
+        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(camera=camera, water=water, pool=pool, **data)

@@ -1,0 +1,176 @@
+"""Algorithm 1 for one image: draw a scene from (seed, split, index), render it, label it.
+
+For k = 1..n: reset; put the camera relative to the gate; add noise objects; aim the
+camera at the gate with small random deviations; compute the box; collect the image.
+The box is tight and occlusion-aware: it bounds the gate's visible pixels in PyBullet's
+segmentation mask (the paper's simulator projected the gate's 3-D box corners instead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from gatevision.datagen.config import DatagenConfig
+from gatevision.sim.camera import project
+from gatevision.sim.geometry import Pose, look_rotation, rot_z, rpy_matrix
+from gatevision.sim.pool import QUARTERS
+from gatevision.sim.water import apply_water, sample_water
+from gatevision.sim.world import Light, PoolWorld
+
+SPLITS = {"train": 0, "test": 1}
+KINDS = ("positive", "negative_removed", "negative_away")
+FLAT_PROPS = ("path_marker_1", "path_marker_2")
+
+
+class LabelRuleError(RuntimeError):
+    """No draw of an image satisfied its labelling rule within ``max_tries``."""
+
+
+def image_kind(index: int) -> tuple[str, bool]:
+    """Fixed design of the split, by index: even = positive, odd = negative; noised
+    alternates every two images; negatives alternate 'gate removed' (the paper's) and
+    'gate out of view' every four. Any n gives halves to within one image."""
+    noised = (index // 2) % 2 == 0
+    if index % 2 == 0:
+        return "positive", noised
+    return ("negative_removed" if (index // 4) % 2 == 0 else "negative_away"), noised
+
+
+def image_rng(seed: int, split: str, index: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split], int(index)]))
+
+
+@dataclass
+class Draw:
+    quarter: str
+    gate: Pose
+    gate_flipped: bool
+    camera: Pose
+    camera_rpy_deg: tuple[float, float, float]
+    props: dict[str, Pose]
+
+
+def draw_scene(rng: np.random.Generator, cfg: DatagenConfig, kind: str, noised: bool,
+               prop_names: tuple[str, ...]) -> Draw:
+    pool = cfg.pool
+    quarter = QUARTERS[int(rng.integers(4))]
+    site_yaw = pool.gate_yaw(quarter)
+    centre = pool.gate_centre(quarter) + rng.uniform(-cfg.gate_jitter, cfg.gate_jitter, size=3)
+    flipped = bool(rng.integers(2))
+    gate_yaw = site_yaw + np.radians(rng.uniform(-cfg.gate_yaw_jitter_deg, cfg.gate_yaw_jitter_deg))
+    gate_yaw += np.pi if flipped else 0.0
+    gate = Pose.from_yaw(centre, gate_yaw)
+
+    distance = rng.uniform(*cfg.distance)
+    bearing = site_yaw + np.radians(rng.uniform(-cfg.bearing_deg, cfg.bearing_deg))
+    depth = rng.uniform(*cfg.camera_depth)
+    eye = np.array([centre[0] - distance * np.cos(bearing), centre[1] - distance * np.sin(bearing), -depth])
+    yaw, elevation = look_rotation(centre - eye)
+    jitter = np.radians(cfg.aim_jitter_deg)
+    if kind == "negative_away":
+        yaw += np.radians(rng.uniform(*cfg.away_yaw_deg))
+    else:
+        yaw += rng.uniform(-jitter, jitter)
+    elevation += rng.uniform(-jitter, jitter)
+    roll = rng.uniform(-jitter, jitter)
+    camera = Pose.from_matrix(eye, rpy_matrix(roll, -elevation, yaw))
+
+    props: dict[str, Pose] = {}
+    if noised:
+        for name in prop_names:
+            for _ in range(10):
+                r, theta = rng.uniform(0.0, cfg.prop_radius), rng.uniform(0.0, 2 * np.pi)
+                z = np.clip(centre[2] + rng.uniform(-2.0, 2.0), -pool.deep_depth + 0.5, -0.5)
+                pos = np.array([centre[0] + r * np.cos(theta), centre[1] + r * np.sin(theta), z])
+                if name in FLAT_PROPS:
+                    rot = rot_z(rng.uniform(0, 2 * np.pi))
+                else:
+                    tilt = np.radians(15.0)
+                    rot = rpy_matrix(rng.uniform(-tilt, tilt), rng.uniform(-tilt, tilt), rng.uniform(0, 2 * np.pi))
+                if np.linalg.norm(pos - eye) >= cfg.prop_clearance:
+                    props[name] = Pose.from_matrix(pos, rot)
+                    break
+    rpy = (float(np.degrees(roll)), float(np.degrees(elevation)), float(np.degrees(yaw)))
+    return Draw(quarter, gate, flipped, camera, rpy, props)
+
+
+def mask_box(mask: np.ndarray) -> tuple[float, float, float, float] | None:
+    """Normalized (x0, y0, x1, y1) bounding the True pixels, or None."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    h, w = mask.shape
+    return (cols[0] / w, rows[0] / h, (cols[-1] + 1) / w, (rows[-1] + 1) / h)
+
+
+def in_view_fraction(world: PoolWorld, draw: Draw, cfg: DatagenConfig) -> float | None:
+    """Share of the gate's projected 3-D box that lies inside the image (None if part of
+    the gate is behind the camera)."""
+    uv, in_front = project(world.gate_corners(), draw.camera, cfg.camera)
+    if not in_front.all():
+        return None
+    x0, y0 = uv.min(axis=0)
+    x1, y1 = uv.max(axis=0)
+    full = (x1 - x0) * (y1 - y0)
+    clipped = max(0.0, min(x1, 1) - max(x0, 0)) * max(0.0, min(y1, 1) - max(y0, 0))
+    return float(clipped / full) if full > 0 else None
+
+
+def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> tuple[np.ndarray, dict]:
+    """Render and label image ``index`` of ``split``. Returns the RGB uint8 image at the
+    output size and its manifest record (with ``box`` = [cx, cy, w, h] or None)."""
+    kind, noised = image_kind(index)
+    rng = image_rng(cfg.seed, split, index)
+    out_w, out_h = cfg.camera.width, cfg.camera.height
+    for tries in range(1, cfg.max_tries + 1):
+        draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids))
+        world.set_gate(None if kind == "negative_removed" else draw.gate)
+        world.set_props(draw.props)
+        depth = -draw.camera.position[2]
+        water = sample_water(rng, cfg.water, depth)
+        light = Light(direction=water.light_direction, ambient=0.5 * water.light_intensity,
+                      diffuse=0.4 * water.light_intensity, specular=0.05)
+        frame = world.render(draw.camera, cfg.camera, light)
+        mask = frame.segmentation == world.gate_id
+        box = mask_box(mask)
+        if kind == "positive":
+            ok = box is not None and (box[2] - box[0]) * out_w >= cfg.min_box_px \
+                and (box[3] - box[1]) * out_h >= cfg.min_box_px
+        elif kind == "negative_away":
+            ok = box is None
+        else:
+            ok = True
+        if ok:
+            break
+    else:
+        raise LabelRuleError(
+            f"{split} image {index} ({kind}): no draw in {cfg.max_tries} tries met its labelling rule "
+            f"(positives: visible gate >= {cfg.min_box_px} px each side; 'away' negatives: no gate pixel). "
+            f"Widen the sampling ranges or raise max_tries.")
+    scale = cfg.camera.render_size[0] / 416.0
+    image = apply_water(frame.rgb, frame.range, water, rng, scale=scale)
+    if (image.shape[1], image.shape[0]) != (out_w, out_h):
+        image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
+    positive = kind == "positive"
+    record = {
+        "split": split, "index": index, "seed": cfg.seed, "kind": kind, "positive": positive, "noised": noised,
+        "tries": tries, "quarter": draw.quarter,
+        "gate_pose": None if kind == "negative_removed" else {**draw.gate.to_dict(), "flipped": draw.gate_flipped},
+        "camera_pose": {**draw.camera.to_dict(), "rpy_deg": [round(v, 4) for v in draw.camera_rpy_deg]},
+        "props": {name: pose.to_dict() for name, pose in sorted(draw.props.items())},
+        "water": water.to_dict(),
+        "box": None, "box_xyxy": None,
+        "mask_pixels": int(mask.sum()) if positive else 0,
+        "visible_fraction": None,
+    }
+    if positive:
+        x0, y0, x1, y1 = box
+        record["box"] = [round((x0 + x1) / 2, 6), round((y0 + y1) / 2, 6), round(x1 - x0, 6), round(y1 - y0, 6)]
+        record["box_xyxy"] = [round(v, 6) for v in box]
+        fraction = in_view_fraction(world, draw, cfg)
+        record["visible_fraction"] = None if fraction is None else round(fraction, 4)
+    return image, record

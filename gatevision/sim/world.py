@@ -1,0 +1,218 @@
+"""The shared PyBullet world: pool, gate and props in one headless (DIRECT) client.
+
+Every call passes ``physicsClientId``, so several worlds live in one process (each
+worker of the dataset generator and each navigation env owns one).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from gatevision.sim import shell
+from gatevision.sim.camera import CameraConfig, gl_list, view_matrix
+from gatevision.sim.gate import GateSpec
+from gatevision.sim.geometry import Pose
+from gatevision.sim.pool import PoolSpec
+from gatevision.sim.props import PROPS, prop_parts
+from gatevision.sim.shapes import Part
+
+HIDDEN = Pose((0.0, 0.0, -500.0))
+"""Where hidden bodies wait: far below the floor, beyond every camera's far plane."""
+
+
+@dataclass(frozen=True)
+class Light:
+    """Directional light of PyBullet's TinyRenderer (sun through the surface)."""
+
+    direction: tuple[float, float, float] = (0.2, 0.1, 1.0)
+    """Towards the light, world frame (z up)."""
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.55
+    diffuse: float = 0.45
+    specular: float = 0.05
+
+
+@dataclass
+class Frame:
+    """One rendered view at the render size."""
+
+    rgb: np.ndarray
+    """uint8 (H, W, 3) as the renderer lit it, before any water."""
+    range: np.ndarray
+    """float32 (H, W), metres from the camera along each pixel's ray."""
+    segmentation: np.ndarray
+    """int32 (H, W), body id per pixel (-1: the pool shell or nothing)."""
+
+
+class PoolWorld:
+    """A pool with one gate and the distractor props, all static, posed on demand."""
+
+    def __init__(self, pool: PoolSpec | None = None, gate: GateSpec | None = None,
+                 props: tuple[str, ...] | None = None, collisions: bool = True) -> None:
+        self.pool = pool or PoolSpec()
+        self.gate_spec = gate or GateSpec()
+        self._collisions = collisions
+        self.client = pb.connect(pb.DIRECT)
+        self._closed = False
+        pb.setGravity(0, 0, 0, physicsClientId=self.client)
+        # The pool shell is not a PyBullet body: TinyRenderer would draw collision-only
+        # shapes, at a third of the frame rate. It is ray-cast by gatevision.sim.shell and
+        # its collisions are analytic planes (PoolSpec).
+        self.gate_parts = self.gate_spec.parts()
+        self.gate_id = self._body(self.gate_parts, HIDDEN)
+        names = tuple(PROPS) if props is None else props
+        self.prop_ids = {name: self._body(prop_parts(name), HIDDEN) for name in names}
+        self.gate_pose: Pose | None = None
+
+    # -- construction -------------------------------------------------------
+
+    def _shape(self, part: Part, framed: bool) -> tuple[int, int]:
+        """Visual and collision shape of a part; ``framed`` bakes the part's offset into the
+        shape (for a body's base, whose shape otherwise sits at the body origin)."""
+        c = self.client
+        frame = Pose.from_matrix(part.position, part.rotation) if framed else Pose((0.0, 0.0, 0.0))
+        vkw = dict(rgbaColor=part.rgba, visualFramePosition=frame.position,
+                   visualFrameOrientation=frame.quaternion, physicsClientId=c)
+        ckw = dict(collisionFramePosition=frame.position, collisionFrameOrientation=frame.quaternion,
+                   physicsClientId=c)
+        if part.shape == "box":
+            half = [s / 2.0 for s in part.size]
+            vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, **vkw)
+            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, **ckw) if self._collisions else -1
+        elif part.shape == "cylinder":
+            r, length = part.size
+            vis = pb.createVisualShape(pb.GEOM_CYLINDER, radius=r, length=length, **vkw)
+            col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=length, **ckw) if self._collisions else -1
+        elif part.shape == "sphere":
+            vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=part.size[0], **vkw)
+            col = pb.createCollisionShape(pb.GEOM_SPHERE, radius=part.size[0], **ckw) if self._collisions else -1
+        elif part.shape == "mesh":
+            verts = part.vertices.tolist()
+            idx = [int(i) for i in part.faces.reshape(-1)]
+            vis = pb.createVisualShape(pb.GEOM_MESH, vertices=verts, indices=idx, **vkw)
+            col = (pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=idx,
+                                           flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, **ckw)
+                   if self._collisions else -1)
+        else:
+            raise ValueError(f"unknown part shape {part.shape!r}")
+        if vis < 0:
+            raise RuntimeError(f"PyBullet could not create a {part.shape} visual shape")
+        return vis, col
+
+    def _body(self, parts: list[Part], pose: Pose) -> int:
+        shapes = [self._shape(p, framed=(i == 0)) for i, p in enumerate(parts)]
+        links = parts[1:]
+        base_vis, base_col = shapes[0]
+        n = len(links)
+        body = pb.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=base_col,
+            baseVisualShapeIndex=base_vis,
+            basePosition=pose.position,
+            baseOrientation=pose.quaternion,
+            baseInertialFramePosition=[0, 0, 0],
+            linkMasses=[0.0] * n,
+            linkCollisionShapeIndices=[s[1] for s in shapes[1:]],
+            linkVisualShapeIndices=[s[0] for s in shapes[1:]],
+            linkPositions=[p.position for p in links],
+            linkOrientations=[Pose.from_matrix(p.position, p.rotation).quaternion for p in links],
+            linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+            linkParentIndices=[0] * n,
+            linkJointTypes=[pb.JOINT_FIXED] * n,
+            linkJointAxis=[[0, 0, 1]] * n,
+            physicsClientId=self.client,
+        )
+        if body < 0:
+            raise RuntimeError("PyBullet could not create a body")
+        return body
+
+    # -- posing -------------------------------------------------------------
+
+    def _place(self, body: int, pose: Pose) -> None:
+        pb.resetBasePositionAndOrientation(body, pose.position, pose.quaternion, physicsClientId=self.client)
+
+    def set_gate(self, pose: Pose | None) -> None:
+        """Place the gate (its frame: origin at the opening's centre), or hide it (None)."""
+        self.gate_pose = pose
+        self._place(self.gate_id, pose or HIDDEN)
+
+    def set_props(self, poses: dict[str, Pose] | None) -> None:
+        """Place the named props; every prop not named is hidden."""
+        poses = poses or {}
+        unknown = set(poses) - set(self.prop_ids)
+        if unknown:
+            raise ValueError(f"unknown props {sorted(unknown)}; this world has {sorted(self.prop_ids)}")
+        for name, body in self.prop_ids.items():
+            self._place(body, poses.get(name, HIDDEN))
+
+    def gate_corners(self) -> np.ndarray:
+        """World corners (8, 3) of the placed gate's 3-D bounding box."""
+        if self.gate_pose is None:
+            raise ValueError("the gate is hidden: place it with set_gate() first")
+        from gatevision.sim.shapes import bounding_corners
+
+        return self.gate_pose.transform(bounding_corners(self.gate_parts))
+
+    # -- rendering ----------------------------------------------------------
+
+    def render(self, camera: Pose, config: CameraConfig, light: Light = Light()) -> Frame:
+        """Render the camera's view: gate and props with TinyRenderer (CPU, headless), the
+        pool shell ray-cast analytically, composited by range."""
+        w, h = config.render_size
+        _, _, rgba, zbuf, seg = pb.getCameraImage(
+            w, h,
+            viewMatrix=gl_list(view_matrix(camera)),
+            projectionMatrix=gl_list(config.projection_matrix),
+            lightDirection=list(light.direction),
+            lightColor=list(light.color),
+            lightDistance=100.0,
+            shadow=0,
+            lightAmbientCoeff=light.ambient,
+            lightDiffuseCoeff=light.diffuse,
+            lightSpecularCoeff=light.specular,
+            renderer=pb.ER_TINY_RENDERER,
+            physicsClientId=self.client,
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
+        depth = config.linear_depth(np.asarray(zbuf, dtype=np.float32).reshape(h, w))
+        segmentation = np.asarray(seg, dtype=np.int32).reshape(h, w).copy()
+        obj_range = depth * config.ray_length
+        # rays in the world frame; written as a sum of products, not a matmul, because a
+        # (N, 3) @ (3, 3) BLAS call spawns threads that fight the other workers for the cores
+        r = camera.matrix.astype(np.float32)
+        u = config.unit_rays
+        dirs = u[:, 0:1] * r[:, 0] + u[:, 1:2] * r[:, 1] + u[:, 2:3] * r[:, 2]
+        t, ids = shell.raycast(self.pool, np.asarray(camera.position), dirs)
+        t = np.minimum(t, config.far).reshape(h, w)
+        shell_wins = (segmentation < 0) | (t < obj_range)
+        flat = shell_wins.reshape(-1)
+        colours = shell.palette(light.direction, light.ambient, light.diffuse)
+        rgb.reshape(-1, 3)[flat] = colours[ids[flat]]
+        segmentation[shell_wins] = -1
+        rng = np.where(shell_wins, t, obj_range).astype(np.float32)
+        return Frame(rgb=rgb, range=rng, segmentation=segmentation)
+
+    def close(self) -> None:
+        """Disconnect; safe to call twice."""
+        if not self._closed:
+            self._closed = True
+            try:
+                pb.disconnect(physicsClientId=self.client)
+            except pb.error:
+                pass
+
+    def __enter__(self) -> "PoolWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - interpreter shutdown order varies
+        try:
+            self.close()
+        except Exception:
+            pass
