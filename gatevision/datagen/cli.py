@@ -8,7 +8,7 @@ import sys
 from dataclasses import replace
 
 from gatevision.datagen.config import IMAGE_FORMATS, DatagenConfig
-from gatevision.datagen.generate import Shard, generate
+from gatevision.datagen.runner import Shard, generate
 from gatevision.datagen.layout import DatasetMismatchError
 from gatevision.datagen.preview import write_preview
 from gatevision.datagen.scene import LabelRuleError

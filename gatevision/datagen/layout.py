@@ -84,6 +84,7 @@ def prepare(out: Path, config: dict, overwrite: bool) -> None:
     """Make ``out`` ready for the dataset of ``config``: new, the same dataset (resume) or,
     with ``overwrite``, cleared of what an earlier run wrote. Anything else is an error."""
     out = Path(out)
+    config = json.loads(json.dumps(config))  # tuples -> lists, as they come back from disk
     marker = out / "dataset.json"
     wanted = {"format": FORMAT, "config": config}
     if out.exists() and not out.is_dir():

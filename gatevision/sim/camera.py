@@ -95,6 +95,12 @@ class CameraConfig:
         return (r / np.linalg.norm(r, axis=1, keepdims=True)).astype(np.float32)
 
     @cached_property
+    def unit_ray_components(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The x, y, z components of ``unit_rays`` as three contiguous (H, W) arrays."""
+        w, h = self.render_size
+        return tuple(np.ascontiguousarray(self.unit_rays[:, k].reshape(h, w)) for k in range(3))
+
+    @cached_property
     def ray_length(self) -> np.ndarray:
         """Per-pixel factor turning depth along the optical axis into range along the ray."""
         return np.linalg.norm(self.rays, axis=-1).astype(np.float32)

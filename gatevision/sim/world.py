@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import pybullet as pb
 
@@ -177,23 +178,27 @@ class PoolWorld:
             renderer=pb.ER_TINY_RENDERER,
             physicsClientId=self.client,
         )
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
         depth = config.linear_depth(np.asarray(zbuf, dtype=np.float32).reshape(h, w))
-        segmentation = np.asarray(seg, dtype=np.int32).reshape(h, w).copy()
+        segmentation = np.asarray(seg, dtype=np.int32).reshape(h, w)
         obj_range = depth * config.ray_length
-        # rays in the world frame; written as a sum of products, not a matmul, because a
-        # (N, 3) @ (3, 3) BLAS call spawns threads that fight the other workers for the cores
-        r = camera.matrix.astype(np.float32)
-        u = config.unit_rays
-        dirs = u[:, 0:1] * r[:, 0] + u[:, 1:2] * r[:, 1] + u[:, 2:3] * r[:, 2]
-        t, ids = shell.raycast(self.pool, np.asarray(camera.position), dirs)
-        t = np.minimum(t, config.far).reshape(h, w)
+        # rays in the world frame, one component at a time (a (N, 3) @ (3, 3) numpy matmul
+        # would start BLAS threads that fight the other generator workers for the cores)
+        r = camera.matrix
+        ux, uy, uz = config.unit_ray_components
+        dirs = [cv2.scaleAdd(ux, float(r[k, 0]), cv2.scaleAdd(uy, float(r[k, 1]), uz * np.float32(r[k, 2])))
+                for k in range(3)]
+        t, ids = shell.raycast(self.pool, np.asarray(camera.position), dirs, shape=(h, w))
+        t = np.minimum(t, np.float32(config.far)).reshape(h, w)
         shell_wins = (segmentation < 0) | (t < obj_range)
-        flat = shell_wins.reshape(-1)
-        colours = shell.palette(light.direction, light.ambient, light.diffuse)
-        rgb.reshape(-1, 3)[flat] = colours[ids[flat]]
-        segmentation[shell_wins] = -1
-        rng = np.where(shell_wins, t, obj_range).astype(np.float32)
+        lut = np.zeros((256, 1, 3), dtype=np.uint8)
+        lut[:shell.N_IDS, 0] = shell.palette(light.direction, light.ambient, light.diffuse)
+        ids8 = ids.reshape(h, w).view(np.uint8)
+        composite = cv2.LUT(cv2.merge([ids8, ids8, ids8]), lut)
+        np.copyto(composite, rgb, where=~shell_wins[..., None])
+        rgb = composite
+        segmentation = np.where(shell_wins, np.int32(-1), segmentation)
+        rng = np.where(shell_wins, t, obj_range)
         return Frame(rgb=rgb, range=rng, segmentation=segmentation)
 
     def close(self) -> None:

@@ -1,0 +1,186 @@
+"""The dataset generator: labels, determinism, shards, resume, layout, CLI and errors."""
+
+import hashlib
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from conftest import iou
+from gatevision.datagen import runner as gen_module
+from gatevision.datagen import DatagenConfig, DatasetMismatchError, Shard, generate, image_kind, make_image
+from gatevision.datagen.cli import main as cli_main
+from gatevision.sim.world import PoolWorld
+
+
+def digest(root: Path) -> dict[str, str]:
+    """sha256 of every image and label file, by relative path."""
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for sub in ("images", "labels") for p in sorted((root / sub).rglob("*")) if p.is_file()}
+
+
+def test_split_design_is_balanced():
+    kinds = [image_kind(i) for i in range(4000)]
+    assert sum(k == "positive" for k, _ in kinds) == 2000
+    assert sum(noised for _, noised in kinds) == 2000
+    assert sum(k == "positive" and noised for k, noised in kinds) == 1000
+    assert sum(k == "negative_removed" for k, _ in kinds) == 1000
+
+
+def test_positive_labels_match_the_mask_and_the_projection(tiny_cfg):
+    cfg = replace(tiny_cfg, camera=replace(tiny_cfg.camera, width=208, height=208))
+    with PoolWorld(gate=cfg.gate_spec(), collisions=False) as world:
+        for index in (0, 2, 4, 6):
+            image, record = make_image(world, cfg, "train", index)
+            assert image.shape == (208, 208, 3) and image.dtype == np.uint8
+            assert record["positive"] and record["box"] is not None
+            cx, cy, w, h = record["box"]
+            x0, y0, x1, y1 = record["box_xyxy"]
+            assert (cx, cy) == pytest.approx(((x0 + x1) / 2, (y0 + y1) / 2), abs=1e-5)
+            assert min(w, h) * 208 >= cfg.min_box_px
+            assert record["mask_pixels"] > 0
+        for index in (1, 3, 5, 7):
+            _, record = make_image(world, cfg, "train", index)
+            assert not record["positive"] and record["box"] is None
+
+
+def test_same_seed_same_bytes_and_shards_union_equals_full_run(tmp_path, tiny_cfg):
+    full = generate(tiny_cfg, tmp_path / "full", progress=False)
+    assert full["complete"] and full["counts"] == {"train": 8, "test": 4}
+    again = generate(tiny_cfg, tmp_path / "again", workers=2, progress=False)
+    assert again["complete"]
+    assert digest(tmp_path / "full") == digest(tmp_path / "again")
+    parts = {}
+    for i in range(3):
+        part = generate(tiny_cfg, tmp_path / f"shard{i}", shard=Shard(i, 3), progress=False)
+        assert not part["complete"]
+        parts.update(digest(tmp_path / f"shard{i}"))
+    assert parts == digest(tmp_path / "full")
+    other_seed = generate(replace(tiny_cfg, seed=8), tmp_path / "seed8", progress=False)
+    assert other_seed["complete"]
+    assert digest(tmp_path / "seed8") != digest(tmp_path / "full")
+
+
+def test_yolo_files_are_valid(tmp_path, tiny_cfg):
+    out = tmp_path / "ds"
+    generate(tiny_cfg, out, progress=False)
+    records = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
+    assert len(records) == 12 and len({(r["split"], r["index"]) for r in records}) == 12
+    for r in records:
+        label = (out / r["label"]).read_text()
+        image = cv2.imread(str(out / r["image"]))
+        assert image.shape == (96, 96, 3)
+        if r["positive"]:
+            lines = label.splitlines()
+            assert len(lines) == 1
+            cls, *box = lines[0].split()
+            assert cls == "0" and len(box) == 4
+            box = [float(v) for v in box]
+            assert all(0.0 <= v <= 1.0 for v in box)
+            cx, cy, w, h = box
+            assert 0 <= cx - w / 2 + 1e-6 and cx + w / 2 <= 1 + 1e-6
+            assert box == pytest.approx(r["box"], abs=1e-6)
+        else:
+            assert label == ""
+        for key in ("seed", "noised", "camera_pose", "water", "quarter", "visible_fraction", "tries"):
+            assert key in r
+    data = yaml.safe_load((out / "data.yaml").read_text())
+    assert data["train"] == "images/train" and data["val"] == "images/test" and data["names"] == {0: "gate"}
+    assert Path(data["path"]) == out.resolve()
+    saved = json.loads((out / "dataset.json").read_text())["config"]
+    assert DatagenConfig.from_dict(saved) == tiny_cfg
+
+
+def test_resume_after_an_interrupted_run(tmp_path, tiny_cfg, monkeypatch):
+    reference = tmp_path / "reference"
+    generate(tiny_cfg, reference, progress=False)
+    out = tmp_path / "interrupted"
+    real = gen_module.write_one
+    calls = {"n": 0}
+
+    def dying(*args, **kwargs):
+        if calls["n"] == 5:
+            raise KeyboardInterrupt
+        calls["n"] += 1
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(gen_module, "write_one", dying)
+    with pytest.raises(KeyboardInterrupt):
+        generate(tiny_cfg, out, progress=False)
+    monkeypatch.setattr(gen_module, "write_one", real)
+    assert len(list((out / "meta" / "train").glob("*.json"))) == 5
+    (out / "images" / "train" / ".tmp-half-written").write_bytes(b"partial")  # a crash mid-write
+    summary = generate(tiny_cfg, out, progress=False)
+    assert summary["generated"] == 12 - 5 and summary["complete"]
+    assert digest(out) == digest(reference)
+    assert not list(out.rglob(".tmp-*"))
+    assert len((out / "manifest.jsonl").read_text().splitlines()) == 12
+
+
+def test_refuses_a_different_dataset_and_overwrites_only_with_flag(tmp_path, tiny_cfg):
+    out = tmp_path / "ds"
+    generate(tiny_cfg, out, progress=False)
+    before = digest(out)
+    with pytest.raises(DatasetMismatchError, match="seed"):
+        generate(replace(tiny_cfg, seed=99), out, progress=False)
+    assert digest(out) == before  # nothing touched
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(DatasetMismatchError, match="not empty"):
+        generate(tiny_cfg, foreign, progress=False)
+    generate(replace(tiny_cfg, seed=99), out, overwrite=True, progress=False)
+    assert digest(out) != before
+    generate(tiny_cfg, foreign, overwrite=True, progress=False)
+    assert (foreign / "notes.txt").read_text() == "mine"  # only our own files are ever removed
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"n": 0}, "n .training images. must be >= 1"),
+    ({"n": -5}, ">= 1"),
+    ({"test_n": -1}, "test_n"),
+    ({"gate": "robosub2019x"}, "unknown gate preset"),
+    ({"distance": (9.0, 3.0)}, "distance"),
+    ({"image_format": "gif"}, "image_format"),
+])
+def test_config_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DatagenConfig(**kwargs)
+
+
+def test_shard_parsing():
+    assert Shard.parse("2/4") == Shard(2, 4)
+    for bad in ("4/4", "x/2", "1"):
+        with pytest.raises(ValueError, match="shard"):
+            Shard.parse(bad)
+
+
+def test_cli_tiny_run_and_errors(tmp_path, capsys):
+    out = tmp_path / "cli"
+    rc = cli_main(["--n", "4", "--test-n", "2", "--out", str(out), "--image-size", "64", "--preview",
+                   "--no-progress", "--seed", "3"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["complete"] and (out / "preview.png").is_file()
+    preview = cv2.imread(str(out / "preview.png"))
+    assert preview is not None and preview.shape[1] == 4 * 208
+    assert cli_main(["--n", "0", "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "must be >= 1" in capsys.readouterr().err
+    assert cli_main(["--gate-mesh", str(tmp_path / "nope.glb"), "--out", str(tmp_path / "y"), "--no-progress"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert cli_main(["--n", "4", "--test-n", "2", "--out", str(out), "--image-size", "64", "--no-progress",
+                     "--seed", "4"]) == 2
+    assert "different dataset" in capsys.readouterr().err
+
+
+def test_console_script_help():
+    exe = Path(sys.executable).with_name("gatevision-datagen")
+    result = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True)
+    for flag in ("--n", "--test-n", "--shard", "--workers", "--preview", "--overwrite", "--gate-mesh"):
+        assert flag in result.stdout
