@@ -1,14 +1,20 @@
 #!/usr/bin/env bash
-# Create .venv (if missing) and install gatevision with its test extras. Idempotent.
+# Create .venv (if missing) and install gatevision with its test extras. Idempotent; the pip
+# output goes to .venv/setup.log and is shown only when something fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
+  echo "creating .venv with $($PY --version)"
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --upgrade pip 2>&1 | grep -v "WARNING: Location" || true
-# torch/torchvision first, pinned to the builds this machine's pip serves from local files
-.venv/bin/python -m pip install -q "torch==2.14.1" "torchvision==0.29.1" 2>&1 | grep -v "WARNING: Location" || true
-.venv/bin/python -m pip install -q -e ".[test]" 2>&1 | grep -v "WARNING: Location" || true
-.venv/bin/python -c "import gatevision, torch, pybullet, jerlov, onnxruntime, stable_baselines3" 2>/dev/null \
+log=.venv/setup.log
+{
+  .venv/bin/python -m pip install --upgrade pip
+  # torch/torchvision first, pinned to the builds this machine's pip serves from local files
+  .venv/bin/python -m pip install "torch==2.14.1" "torchvision==0.29.1"
+  .venv/bin/python -m pip install -e ".[test]"
+} >"$log" 2>&1 || { grep -v "WARNING: Location" "$log" | tail -40 >&2; echo "setup failed (full log: $log)" >&2; exit 1; }
+.venv/bin/python -c "import gatevision, torch, pybullet, jerlov, onnxruntime, stable_baselines3, sb3_contrib" \
   || { echo "setup failed: gatevision or a dependency does not import" >&2; exit 1; }
+echo "environment ready: .venv ($(.venv/bin/python -c 'import torch; print("torch", torch.__version__)'))"

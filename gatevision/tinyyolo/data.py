@@ -1,0 +1,163 @@
+"""Reading any YOLO-layout dataset, the shared preprocessing, and online augmentation.
+
+The dataset on disk is the only contract with the generator: ``images/<split>/*.jpg|png``
+and ``labels/<split>/<stem>.txt`` with ``class cx cy w h`` lines (normalized), or a
+``data.yaml`` whose ``path``/``train``/``val``/``test`` keys point at the image folders.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+IMAGE_EXTS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, unreadable or malformed (the message names it)."""
+
+
+def preprocess(images, size: int) -> np.ndarray:
+    """uint8 RGB images (one (H, W, 3) array, a list of them, or (N, H, W, 3)) of any size ->
+    float32 (N, 3, size, size) in [0, 1]. Rescaled, not cropped, with bilinear
+    interpolation: the same function feeds training, torch inference and ONNX inference."""
+    if isinstance(images, np.ndarray) and images.ndim == 3:
+        images = [images]
+    out = np.empty((len(images), 3, size, size), dtype=np.float32)
+    for i, img in enumerate(images):
+        img = np.asarray(img)
+        if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+            raise ValueError(f"image {i}: expected uint8 (H, W, 3) RGB, got {img.dtype} {img.shape}")
+        if img.shape[0] != size or img.shape[1] != size:
+            img = cv2.resize(img, (size, size), interpolation=cv2.INTER_LINEAR)
+        out[i] = img.transpose(2, 0, 1) * np.float32(1.0 / 255.0)
+    return out
+
+
+def read_image(path: Path) -> np.ndarray:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DatasetError(f"image {str(path)!r} is missing or not a readable image")
+    return bgr[:, :, ::-1].copy()
+
+
+def parse_label(path: Path) -> np.ndarray:
+    """Boxes (k, 4) = (cx, cy, w, h) of a YOLO label file; a missing file is a negative only
+    if the caller says so (here: an error, so a mistyped folder never turns into negatives)."""
+    if not path.is_file():
+        raise DatasetError(f"label file {str(path)!r} is missing (negatives need an empty file)")
+    boxes = []
+    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) != 5:
+            raise DatasetError(f"{path}:{lineno}: expected 'class cx cy w h', got {line!r}")
+        try:
+            cls = int(float(parts[0]))
+            cx, cy, w, h = (float(v) for v in parts[1:])
+        except ValueError:
+            raise DatasetError(f"{path}:{lineno}: not numbers: {line!r}") from None
+        if cls != 0:
+            raise DatasetError(f"{path}:{lineno}: class {cls} out of range (single-class detector: only 0)")
+        values = np.array([cx, cy, w, h])
+        if not np.all(np.isfinite(values)) or np.any(values < 0) or np.any(values > 1) or w <= 0 or h <= 0:
+            raise DatasetError(f"{path}:{lineno}: box {values.tolist()} must lie in [0, 1] with w, h > 0")
+        boxes.append(values)
+    return np.array(boxes, dtype=np.float32).reshape(-1, 4)
+
+
+def _split_dir(root: Path, split: str) -> Path:
+    yaml_path = root / "data.yaml"
+    if yaml_path.is_file():
+        import yaml
+
+        try:
+            data = yaml.safe_load(yaml_path.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise DatasetError(f"{str(yaml_path)!r} is not valid YAML: {exc}") from exc
+        base = Path(data.get("path") or root)
+        if not base.is_absolute():
+            base = root / base
+        if not base.is_dir():
+            base = root  # a moved dataset: data.yaml's absolute path is stale, the layout is not
+        key = {"test": "val"}.get(split, split)
+        rel = data.get(split) or data.get(key)
+        if rel:
+            return base / rel
+    return root / "images" / split
+
+
+@dataclass
+class YoloDataset:
+    """One split of a YOLO-layout dataset: image paths and their boxes (validated on load)."""
+
+    root: Path
+    split: str
+    images: list[Path]
+    boxes: list[np.ndarray]
+
+    @classmethod
+    def load(cls, root: str | Path, split: str = "train") -> "YoloDataset":
+        root = Path(root)
+        if not root.is_dir():
+            raise DatasetError(f"dataset folder {str(root)!r} does not exist")
+        image_dir = _split_dir(root, split)
+        if not image_dir.is_dir():
+            raise DatasetError(f"dataset {str(root)!r} has no '{split}' images (looked in {str(image_dir)!r})")
+        images = sorted(p for p in image_dir.iterdir() if p.suffix.lower() in IMAGE_EXTS)
+        if not images:
+            raise DatasetError(f"no images in {str(image_dir)!r}")
+        parts = image_dir.parts
+        if "images" not in parts:
+            raise DatasetError(f"{str(image_dir)!r}: YOLO layout keeps images under an 'images' folder")
+        k = len(parts) - 1 - parts[::-1].index("images")
+        label_dir = Path(*parts[:k], "labels", *parts[k + 1:])
+        boxes = [parse_label(label_dir / f"{p.stem}.txt") for p in images]
+        return cls(root=root, split=split, images=images, boxes=boxes)
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+    @property
+    def positives(self) -> np.ndarray:
+        return np.array([len(b) > 0 for b in self.boxes])
+
+    def read(self, i: int, size: int | None = None) -> np.ndarray:
+        img = read_image(self.images[i])
+        if size is not None and (img.shape[0] != size or img.shape[1] != size):
+            img = cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA)
+        return img
+
+
+def build_augmentation(size: int, seed: int):
+    """The paper's online augmentation (Table 1), bbox-aware (albumentations): horizontal
+    flip, a random crop that keeps the gate, gaussian blur and noise, contrast
+    normalization, random affine. Boxes are clipped; a box that leaves the image (less
+    than 30% of it visible) is dropped and the image becomes a negative."""
+    import albumentations as A
+
+    return A.Compose(
+        [
+            A.HorizontalFlip(p=0.5),
+            A.RandomSizedBBoxSafeCrop(height=size, width=size, erosion_rate=0.0, p=0.3),
+            A.Affine(scale=(0.85, 1.15), translate_percent=(-0.08, 0.08), rotate=(-8, 8), shear=(-4, 4),
+                     border_mode=cv2.BORDER_REFLECT_101, p=0.5),
+            A.GaussianBlur(blur_limit=(3, 5), sigma_limit=(0.3, 1.2), p=0.3),
+            A.GaussNoise(std_range=(0.01, 0.04), p=0.3),
+            A.RandomBrightnessContrast(brightness_limit=0.1, contrast_limit=0.25, p=0.5),
+            A.Resize(size, size),
+        ],
+        bbox_params=A.BboxParams(format="yolo", label_fields=["labels"], min_visibility=0.3, clip=True),
+        seed=seed,
+    )
+
+
+def augment(transform, image: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    out = transform(image=image, bboxes=boxes.tolist(), labels=[0] * len(boxes))
+    b = np.array(out["bboxes"], dtype=np.float32).reshape(-1, 4)
+    keep = (b[:, 2] > 1e-4) & (b[:, 3] > 1e-4)
+    return out["image"], b[keep]

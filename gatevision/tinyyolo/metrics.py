@@ -1,0 +1,97 @@
+"""Detection metrics for a one-box-per-image detector: IoU, precision/recall/AP, FPR."""
+
+from __future__ import annotations
+
+import numpy as np
+
+IOU_THRESHOLDS = np.round(np.arange(0.5, 0.96, 0.05), 2)
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Element-wise IoU of (N, 4) (cx, cy, w, h) boxes."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    ax0, ay0, ax1, ay1 = a[:, 0] - a[:, 2] / 2, a[:, 1] - a[:, 3] / 2, a[:, 0] + a[:, 2] / 2, a[:, 1] + a[:, 3] / 2
+    bx0, by0, bx1, by1 = b[:, 0] - b[:, 2] / 2, b[:, 1] - b[:, 3] / 2, b[:, 0] + b[:, 2] / 2, b[:, 1] + b[:, 3] / 2
+    iw = np.clip(np.minimum(ax1, bx1) - np.maximum(ax0, bx0), 0, None)
+    ih = np.clip(np.minimum(ay1, by1) - np.maximum(ay0, by0), 0, None)
+    inter = iw * ih
+    union = a[:, 2] * a[:, 3] + b[:, 2] * b[:, 3] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def best_ious(pred: np.ndarray, gt_boxes: list[np.ndarray]) -> np.ndarray:
+    """IoU of each image's predicted box with its best-matching ground-truth box (0 for
+    negatives)."""
+    out = np.zeros(len(pred))
+    for i, gt in enumerate(gt_boxes):
+        if len(gt):
+            out[i] = box_iou(np.repeat(pred[i:i + 1, 1:5], len(gt), axis=0), gt).max()
+    return out
+
+
+def average_precision(conf: np.ndarray, tp: np.ndarray, n_gt: int) -> float:
+    """All-point interpolated AP (VOC 2010+) of detections ranked by confidence."""
+    if n_gt == 0:
+        return float("nan")
+    order = np.argsort(-conf, kind="stable")
+    tp = tp[order].astype(float)
+    fp = 1.0 - tp
+    recall = np.cumsum(tp) / n_gt
+    precision = np.cumsum(tp) / np.maximum(np.cumsum(tp) + np.cumsum(fp), 1e-12)
+    mrec = np.concatenate([[0.0], recall, [recall[-1] if len(recall) else 0.0]])
+    mpre = np.concatenate([[1.0], precision, [0.0]])
+    for i in range(len(mpre) - 2, -1, -1):
+        mpre[i] = max(mpre[i], mpre[i + 1])
+    idx = np.flatnonzero(mrec[1:] != mrec[:-1])
+    return float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
+
+
+def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray) -> float:
+    """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data."""
+    candidates = np.unique(np.concatenate([conf, [0.5]]))
+    n_gt = max(int(positive.sum()), 1)
+    best, best_f1 = 0.5, -1.0
+    for t in candidates:
+        det = conf >= t
+        tp = np.sum(det & positive & (ious >= 0.5))
+        fp = np.sum(det) - tp
+        f1 = 2 * tp / max(2 * tp + fp + (n_gt - tp), 1)
+        if f1 > best_f1 + 1e-12:
+            best, best_f1 = float(t), f1
+    return best
+
+
+def detection_metrics(pred: np.ndarray, gt_boxes: list[np.ndarray], threshold: float | None = None) -> dict:
+    """Metrics of one (N, 5) [C, x, y, w, h] prediction per image against the ground truth.
+
+    ``threshold`` None chooses the operating threshold on this data (``choose_threshold``).
+    """
+    pred = np.asarray(pred, dtype=np.float64)
+    positive = np.array([len(g) > 0 for g in gt_boxes])
+    conf = pred[:, 0]
+    ious = best_ious(pred, gt_boxes)
+    n_gt = int(positive.sum())
+    if threshold is None:
+        threshold = choose_threshold(conf, ious, positive)
+    det = conf >= threshold
+    tp50 = det & positive & (ious >= 0.5)
+    out = {
+        "images": len(pred), "positives": n_gt, "negatives": int((~positive).sum()),
+        "threshold": float(threshold),
+        "mean_iou": float(ious[positive].mean()) if n_gt else float("nan"),
+        "median_iou": float(np.median(ious[positive])) if n_gt else float("nan"),
+        "frac_iou_below_0.3": float((ious[positive] < 0.3).mean()) if n_gt else float("nan"),
+        "precision_50": float(tp50.sum() / max(det.sum(), 1)),
+        "recall_50": float(tp50.sum() / max(n_gt, 1)),
+        "fpr_negatives": float((det & ~positive).sum() / max((~positive).sum(), 1)),
+        "ap_50": average_precision(conf, positive & (ious >= 0.5), n_gt),
+        "ap_50_95": float(np.mean([average_precision(conf, positive & (ious >= t), n_gt) for t in IOU_THRESHOLDS])),
+    }
+    return out
+
+
+def iou_histogram(pred: np.ndarray, gt_boxes: list[np.ndarray], bins: int = 20) -> tuple[list[int], list[float]]:
+    positive = np.array([len(g) > 0 for g in gt_boxes])
+    ious = best_ious(np.asarray(pred), gt_boxes)[positive]
+    counts, edges = np.histogram(ious, bins=bins, range=(0.0, 1.0))
+    return counts.tolist(), edges.tolist()

@@ -1,0 +1,272 @@
+"""Training the detector (Sec. 3.1, Table 1): Adam, checkpoints with evaluation, a random
+buffer of images redrawn at every checkpoint, online bbox-aware augmentation."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from gatevision.tinyyolo.checkpoint import load_checkpoint, save_checkpoint
+from gatevision.tinyyolo.data import YoloDataset, augment, build_augmentation, preprocess
+from gatevision.tinyyolo.loss import LossWeights, build_targets, yolo_loss
+from gatevision.tinyyolo.metrics import detection_metrics, iou_histogram
+from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
+from gatevision.tinyyolo.runtime import predict_torch
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Detector training. Defaults: the paper's Table 1 (a GPU-sized run)."""
+
+    model: TinyYoloConfig = field(default_factory=TinyYoloConfig)
+    loss: LossWeights = field(default_factory=LossWeights)
+    steps: int = 80_000
+    """Optimizer steps (the paper's best model came at 70k, between the 6th and 7th save)."""
+    batch_size: int = 30
+    """Mini-batch (paper: 30)."""
+    lr: float = 1e-4
+    """Adam learning rate (paper: 1e-4), constant."""
+    checkpoint_every: int = 10_000
+    """Steps between checkpoint + evaluation + buffer redraw (paper: 10 000)."""
+    buffer_size: int = 1000
+    """Images drawn at random into memory at every checkpoint (paper: 1000)."""
+    augment: bool = True
+    """Online augmentation (flip, bbox-safe crop, blur, noise, contrast, affine)."""
+    seed: int = 0
+    """Seeds weights, buffer draws, batches and augmentation."""
+    device: str = "auto"
+    """'auto' (CUDA if available, else CPU), 'cpu' or 'cuda'."""
+    threads: int | None = None
+    """torch CPU threads (None: torch's default)."""
+    max_minutes: float | None = None
+    """Stop (with a final checkpoint) after this much wall time; None: run all steps."""
+    log_every: int = 50
+    """Steps between training-loss log lines."""
+    eval_batch: int = 32
+    """Batch size for evaluation."""
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "checkpoint_every", "buffer_size", "log_every", "eval_batch"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"TrainConfig.{name} must be an integer >= 1, got {value!r}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
+            raise ValueError(f"device must be auto, cpu or cuda[:N], got {self.device!r}")
+
+    def resolved_device(self) -> str:
+        if self.device == "auto":
+            return "cuda" if torch.cuda.is_available() else "cpu"
+        return self.device
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        d = dict(d)
+        return cls(model=TinyYoloConfig(**d.pop("model")), loss=LossWeights(**d.pop("loss")), **d)
+
+
+PRESETS = {
+    "paper": TrainConfig(),
+    "cpu": TrainConfig(model=TinyYoloConfig(input_size=256, width=0.25), steps=6000, lr=1e-3,
+                       checkpoint_every=500, buffer_size=4000, max_minutes=45.0),
+    "tiny": TrainConfig(model=TinyYoloConfig(input_size=64, width=0.125), steps=200, batch_size=8, lr=3e-3,
+                        checkpoint_every=100, buffer_size=64, log_every=20),
+}
+"""``paper``: Table 1 (run it on a GPU). ``cpu``: reaches the quality target on a 2-core
+CPU within 45 minutes (width 0.25, 256 input = 8x8 grid, lr 1e-3, evaluation every 500
+steps, the whole 4000-image training split in the buffer). ``tiny``: smoke tests."""
+
+
+class RunFolderError(RuntimeError):
+    """The run folder holds another run (and neither --resume nor --overwrite was given)."""
+
+
+def _predict(model, images, cfg: TrainConfig, device: str) -> np.ndarray:
+    return predict_torch(model, images, batch_size=cfg.eval_batch, device=device)["bbox"]
+
+
+def evaluate_model(model: TinyYolo, images: list[np.ndarray], boxes: list[np.ndarray], cfg: TrainConfig,
+                   device: str, weights: LossWeights, threshold: float | None = None) -> tuple[dict, np.ndarray]:
+    """Metrics + loss of ``model`` on uint8 images at the input size; returns (metrics, bbox preds)."""
+    model.eval()
+    size = model.config.input_size
+    losses = []
+    preds = []
+    with torch.no_grad():
+        for start in range(0, len(images), cfg.eval_batch):
+            x = torch.from_numpy(preprocess(images[start:start + cfg.eval_batch], size)).to(device)
+            out = model(x)
+            obj, target = build_targets(boxes[start:start + cfg.eval_batch], model.config.grid)
+            terms = yolo_loss(out["grid"], obj.to(device), target.to(device), weights)
+            losses.append(float(terms["total"]) * len(x))
+            preds.append(out["bbox"].cpu().numpy())
+    pred = np.concatenate(preds)
+    metrics = detection_metrics(pred, boxes, threshold=threshold)
+    metrics["loss"] = sum(losses) / len(images)
+    model.train()
+    return metrics, pred
+
+
+def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str | Path | None = None,
+          resume: bool = False, overwrite: bool = False, progress: bool = True) -> dict:
+    """Train on ``data``'s train split, evaluate on ``eval_data``'s (default: ``data``'s)
+    test split at every checkpoint. Writes best.pt, last.pt, logs and plots into ``out``."""
+    from gatevision.tinyyolo import plots
+
+    out = Path(out)
+    last_path, best_path = out / "last.pt", out / "best.pt"
+    if last_path.exists() and not (resume or overwrite):
+        raise RunFolderError(f"{str(out)!r} already holds a training run; pass --resume to continue it "
+                             f"or --overwrite to start again")
+    out.mkdir(parents=True, exist_ok=True)
+    state = None
+    if resume and last_path.exists():
+        state = load_checkpoint(last_path)
+        saved = TrainConfig.from_dict(state["train_config"])
+        if saved.model != cfg.model:
+            raise RunFolderError(f"--resume: {str(last_path)!r} holds a {saved.model}, not a {cfg.model}")
+        cfg = replace(cfg, model=saved.model)
+    elif overwrite:
+        for name in ("last.pt", "best.pt", "train.csv", "eval.csv"):
+            (out / name).unlink(missing_ok=True)
+    (out / "train_config.json").write_text(json.dumps({**cfg.to_dict(), "data": str(data),
+                                                       "eval_data": str(eval_data or data)}, indent=2) + "\n")
+    device = cfg.resolved_device()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    train_set = YoloDataset.load(data, "train")
+    eval_set = YoloDataset.load(eval_data or data, "test")
+    size = cfg.model.input_size
+    store = int(math.ceil(size * 1.25 / 32) * 32)
+    eval_images = [eval_set.read(i, size) for i in range(len(eval_set))]
+    model = TinyYolo(cfg.model).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    step, best_iou, history = 0, -1.0, []
+    rng = np.random.default_rng(cfg.seed)
+    if state is not None:
+        model.load_state_dict(state["state_dict"])
+        optimizer.load_state_dict(state["optimizer"])
+        step, best_iou, history = int(state["step"]), float(state["best_iou"]), list(state["history"])
+        rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+    transform = build_augmentation(size, seed=cfg.seed + step) if cfg.augment else None
+    writer = _tensorboard(out / "tb")
+    train_log = _csv(out / "train.csv", ["step", "loss", "pos", "size", "obj", "noobj", "images_per_s"])
+    eval_log = _csv(out / "eval.csv", ["step", "loss", "mean_iou", "recall_50", "precision_50", "ap_50",
+                                       "ap_50_95", "fpr_negatives", "threshold"])
+    start_time = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.steps, initial=step, unit="step", desc="train-yolo", dynamic_ncols=True)
+    model.train()
+    buffer_images, buffer_boxes = [], []
+    timed_out = False
+    tick, tick_images = time.perf_counter(), 0
+    while step < cfg.steps and not timed_out:
+        if step % cfg.checkpoint_every == 0 or not buffer_images:
+            idx = rng.choice(len(train_set), size=min(cfg.buffer_size, len(train_set)), replace=False)
+            buffer_images = [train_set.read(int(i), store) for i in idx]
+            buffer_boxes = [train_set.boxes[int(i)] for i in idx]
+        batch = rng.integers(0, len(buffer_images), size=cfg.batch_size)
+        imgs, boxes = [], []
+        for i in batch:
+            img, b = buffer_images[i], buffer_boxes[i]
+            if transform is not None:
+                img, b = augment(transform, img, b)
+            imgs.append(img)
+            boxes.append(b)
+        x = torch.from_numpy(preprocess(imgs, size)).to(device)
+        obj, target = build_targets(boxes, cfg.model.grid)
+        terms = yolo_loss(model(x)["grid"], obj.to(device), target.to(device), cfg.loss)
+        optimizer.zero_grad(set_to_none=True)
+        terms["total"].backward()
+        optimizer.step()
+        step += 1
+        tick_images += cfg.batch_size
+        if bar:
+            bar.update(1)
+        if step % cfg.log_every == 0:
+            rate = tick_images / (time.perf_counter() - tick)
+            tick, tick_images = time.perf_counter(), 0
+            row = {"step": step, **{k: round(float(v.detach()), 6) for k, v in terms.items() if k != "total"},
+                   "loss": round(float(terms["total"].detach()), 6), "images_per_s": round(rate, 2)}
+            train_log(row)
+            writer.add_scalar("train/loss", row["loss"], step)
+            writer.add_scalar("train/images_per_s", rate, step)
+            if bar:
+                bar.set_postfix(loss=f"{row['loss']:.3f}")
+        if cfg.max_minutes is not None and time.perf_counter() - start_time > cfg.max_minutes * 60:
+            timed_out = True
+        if step % cfg.checkpoint_every == 0 or step == cfg.steps or timed_out:
+            metrics, pred = evaluate_model(model, eval_images, eval_set.boxes, cfg, device, cfg.loss)
+            metrics["step"] = step
+            history.append(metrics)
+            eval_log({k: metrics[k] for k in eval_log.fields})
+            for k in ("loss", "mean_iou", "recall_50", "ap_50", "fpr_negatives"):
+                writer.add_scalar(f"eval/{k}", metrics[k], step)
+            common = dict(train_config=cfg.to_dict(), threshold=metrics["threshold"], metrics=metrics, step=step)
+            if metrics["mean_iou"] > best_iou:
+                best_iou = metrics["mean_iou"]
+                save_checkpoint(best_path, model, **common)
+                counts, edges = iou_histogram(pred, eval_set.boxes)
+                plots.iou_histogram(counts, edges, out / "iou_hist.png", title=f"test IoU, step {step}")
+                plots.examples(eval_images, eval_set.boxes, pred, out / "examples.png", metrics["threshold"])
+            save_checkpoint(last_path, model, **common, optimizer=optimizer.state_dict(), best_iou=best_iou,
+                            history=history, numpy_rng=rng.bit_generator.state, torch_rng=torch.get_rng_state())
+            plots.curves(out / "train.csv", history, out / "curves.png")
+            if bar:
+                bar.write(f"step {step}: test loss {metrics['loss']:.3f} mean IoU {metrics['mean_iou']:.3f} "
+                          f"recall@0.5 {metrics['recall_50']:.3f} FPR {metrics['fpr_negatives']:.3f}")
+    if bar:
+        bar.close()
+    writer.close()
+    best = load_checkpoint(best_path)
+    summary = {"steps": step, "stopped_by_time_limit": timed_out, "minutes": (time.perf_counter() - start_time) / 60,
+               "best_step": best["step"], "best_metrics": best["metrics"], "out": str(out)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+class _NullWriter:
+    def add_scalar(self, *a, **k) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _tensorboard(path: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is a dependency; keep training if a user removed it
+        return _NullWriter()
+    return SummaryWriter(str(path))
+
+
+def _csv(path: Path, fields: list[str]):
+    new = not path.exists()
+    fh = path.open("a", newline="")
+    writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+    if new:
+        writer.writeheader()
+
+    def write(row: dict) -> None:
+        writer.writerow(row)
+        fh.flush()
+
+    write.fields = fields
+    return write

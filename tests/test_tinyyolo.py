@@ -1,0 +1,233 @@
+"""TinyYOLO: loss analytics, tap shapes, augmentation, overfitting, ONNX parity, CLI, errors."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import albumentations as A
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from gatevision.datagen import DatagenConfig, generate
+from gatevision.sim.camera import CameraConfig
+from gatevision.tinyyolo import (CheckpointError, DatasetError, GateDetector, LossWeights, TinyYolo, TinyYoloConfig,
+                                 YoloDataset, boxes_from_grid, build_targets, load_model, preprocess, save_checkpoint,
+                                 yolo_loss)
+from gatevision.tinyyolo.cli import main as yolo_main
+from gatevision.tinyyolo.data import augment, build_augmentation
+from gatevision.tinyyolo.export import export_onnx, parity
+from gatevision.tinyyolo.metrics import average_precision, box_iou, detection_metrics
+from gatevision.tinyyolo.train import PRESETS, train
+
+TINY = TinyYoloConfig(input_size=64, width=0.125)
+
+
+@pytest.fixture(scope="module")
+def tiny_data(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("data") / "gate"
+    generate(DatagenConfig(n=16, test_n=8, seed=3, camera=CameraConfig(width=128, height=128)), out, progress=False)
+    return out
+
+
+def test_loss_matches_hand_computation_on_a_2x2_grid():
+    # box centre (0.75, 0.25) -> cell row 0, col 1; offsets (0.5, 0.5)
+    obj, target = build_targets([[(0.75, 0.25, 0.25, 0.16)], []], grid=2)
+    assert obj[0].tolist() == [[False, True], [False, False]] and not obj[1].any()
+    np.testing.assert_allclose(target[0, 0, 1].numpy(), [0.5, 0.5, 0.25, 0.16], atol=1e-6)
+    pred = torch.zeros(2, 2, 2, 5)
+    pred[..., 0] = 0.2
+    pred[0, 0, 1] = torch.tensor([0.6, 0.4, 0.7, 0.36, 0.09])
+    terms = yolo_loss(pred, obj, target, LossWeights(lambda_coord=5.0, lambda_noobj=0.5))
+    # image 1: Lpos = 5 (0.1^2 + 0.2^2) = 0.25; Lsize = 5 ((0.5-0.6)^2 + (0.4-0.3)^2) = 0.1;
+    # Lobj = 0.4^2 = 0.16; Lnoobj = 0.5 * 3 * 0.2^2 = 0.06. Image 2: Lnoobj = 0.5 * 4 * 0.04 = 0.08.
+    assert float(terms["pos"]) == pytest.approx(0.25 / 2, abs=1e-6)
+    assert float(terms["size"]) == pytest.approx(0.1 / 2, abs=1e-5)
+    assert float(terms["obj"]) == pytest.approx(0.16 / 2, abs=1e-6)
+    assert float(terms["noobj"]) == pytest.approx((0.06 + 0.08) / 2, abs=1e-6)
+    assert float(terms["total"]) == pytest.approx(0.65 / 2, abs=1e-5)
+    # the weights are the caller's, not the model's
+    doubled = yolo_loss(pred, obj, target, LossWeights(lambda_coord=10.0, lambda_noobj=0.5))
+    assert float(doubled["pos"]) == pytest.approx(0.25, abs=1e-6)
+
+
+def test_tap_shapes_paper_and_tiny():
+    paper = TinyYolo(TinyYoloConfig())
+    assert 15.0e6 < sum(p.numel() for p in paper.parameters()) < 16.5e6
+    with torch.no_grad():
+        out = paper.eval()(torch.zeros(1, 3, 416, 416))
+    assert out["bbox"].shape == (1, 5) and out["grid"].shape == (1, 13, 13, 5)
+    assert out["basic"].shape == (1, 256, 13, 13) and out["raw"].shape == (1, 1024, 13, 13)
+    tiny = TinyYolo(TINY).eval()
+    with torch.no_grad():
+        out = tiny(torch.rand(3, 3, 64, 64))
+    for name, shape in tiny.tap_shapes.items():
+        assert tuple(out[name].shape[1:]) == shape
+    assert float(out["grid"].min()) >= 0 and float(out["grid"].max()) <= 1
+    with pytest.raises(ValueError, match=r"\(N, 3, 64, 64\)"):
+        tiny(torch.zeros(1, 3, 96, 96))
+
+
+def test_bbox_tap_is_the_most_confident_cell_in_image_coordinates():
+    grid = torch.rand(4, 3, 3, 5)
+    grid[2, 1, 2, 0] = 5.0  # row 1, col 2
+    boxes = boxes_from_grid(grid)
+    c, x, y, w, h = boxes[2].tolist()
+    assert c == 5.0
+    assert x == pytest.approx((2 + float(grid[2, 1, 2, 1])) / 3) and y == pytest.approx((1 + float(grid[2, 1, 2, 2])) / 3)
+    for i in range(4):
+        flat = grid[i].reshape(-1, 5)
+        assert float(boxes[i, 0]) == float(flat[:, 0].max())
+
+
+def test_augmentation_keeps_boxes_on_the_object():
+    """A white rectangle on noise: after every augmentation the box still bounds it."""
+    rng = np.random.default_rng(0)
+    transform = build_augmentation(128, seed=1)
+    for trial in range(20):
+        img = (rng.random((160, 160, 3)) * 60).astype(np.uint8)
+        x0, y0 = rng.integers(20, 80, size=2)
+        w, h = rng.integers(30, 60, size=2)
+        img[y0:y0 + h, x0:x0 + w] = 255
+        box = np.array([[(x0 + w / 2) / 160, (y0 + h / 2) / 160, w / 160, h / 160]], dtype=np.float32)
+        out, boxes = augment(transform, img, box)
+        assert out.shape == (128, 128, 3)
+        mask = out.mean(axis=2) > 130  # white stays > 190 and the dark noise < 80 under every transform
+        if len(boxes) == 0:
+            continue  # dropped: left the image
+        ys, xs = np.nonzero(mask)
+        seen = np.array([[(xs.min() + xs.max() + 1) / 256, (ys.min() + ys.max() + 1) / 256,
+                          (xs.max() + 1 - xs.min()) / 128, (ys.max() + 1 - ys.min()) / 128]])
+        assert box_iou(boxes[:1], seen)[0] > 0.6
+
+
+def test_horizontal_flip_mirrors_cx():
+    flip = A.Compose([A.HorizontalFlip(p=1.0)], bbox_params=A.BboxParams(format="yolo", label_fields=["labels"]))
+    img = np.zeros((64, 64, 3), np.uint8)
+    _, boxes = augment(flip, img, np.array([[0.2, 0.4, 0.1, 0.2]], dtype=np.float32))
+    np.testing.assert_allclose(boxes[0], [0.8, 0.4, 0.1, 0.2], atol=1e-6)
+
+
+def test_metrics_on_known_predictions():
+    gt = [np.array([[0.5, 0.5, 0.2, 0.2]]), np.array([[0.3, 0.3, 0.2, 0.2]]), np.zeros((0, 4)), np.zeros((0, 4))]
+    pred = np.array([[0.9, 0.5, 0.5, 0.2, 0.2],   # perfect
+                     [0.8, 0.7, 0.7, 0.2, 0.2],   # confident but wrong place
+                     [0.1, 0.5, 0.5, 0.1, 0.1],   # quiet negative
+                     [0.85, 0.5, 0.5, 0.1, 0.1]])  # false alarm
+    m = detection_metrics(pred, gt, threshold=0.5)
+    assert m["mean_iou"] == pytest.approx(0.5) and m["recall_50"] == pytest.approx(0.5)
+    assert m["precision_50"] == pytest.approx(1 / 3) and m["fpr_negatives"] == pytest.approx(0.5)
+    # ranking: 0.9 TP, 0.85 FP, 0.8 FP -> AP = 0.5 (recall 0.5 reached at precision 1)
+    assert m["ap_50"] == pytest.approx(0.5)
+    assert average_precision(np.array([0.9, 0.1]), np.array([True, True]), 2) == pytest.approx(1.0)
+
+
+def test_tiny_network_overfits_eight_generated_images(tiny_data):
+    cfg = replace(PRESETS["tiny"], model=TinyYoloConfig(input_size=128, width=0.25), steps=250, batch_size=8,
+                  lr=3e-3, buffer_size=8, checkpoint_every=250, augment=False, seed=0)
+    ds = YoloDataset.load(tiny_data, "train")
+    torch.manual_seed(0)
+    model = TinyYolo(cfg.model)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    images = [ds.read(i) for i in range(8)]
+    boxes = ds.boxes[:8]
+    x = torch.from_numpy(preprocess(images, 128))
+    obj, target = build_targets(boxes, cfg.model.grid)
+    for _ in range(cfg.steps):
+        loss = yolo_loss(model(x)["grid"], obj, target, LossWeights())["total"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        pred = model(x)["bbox"].numpy()
+    m = detection_metrics(pred, boxes, threshold=0.5)
+    assert m["mean_iou"] > 0.7, m
+    assert m["fpr_negatives"] == 0.0 and m["recall_50"] == 1.0
+
+
+def test_onnx_parity_and_runtime_equivalence(tmp_path):
+    torch.manual_seed(0)
+    model = TinyYolo(TINY).eval()
+    path = export_onnx(model, tmp_path / "det.onnx", threshold=0.42)
+    diffs = parity(model, path, batch=3)
+    assert set(diffs) == {"bbox", "grid", "basic", "raw"}
+    assert max(diffs.values()) <= 1e-4, diffs
+    save_checkpoint(tmp_path / "det.pt", model, threshold=0.42)
+    onnx_det, torch_det = GateDetector(path), GateDetector(tmp_path / "det.pt")
+    assert onnx_det.threshold == pytest.approx(0.42) and onnx_det.input_size == 64
+    assert onnx_det.tap_shapes == torch_det.tap_shapes
+    rng = np.random.default_rng(0)
+    images = [rng.integers(0, 255, (200, 300, 3), dtype=np.uint8) for _ in range(5)]  # any size, batched
+    a, b = onnx_det(images), torch_det(images)
+    for k in a:
+        assert a[k].shape[0] == 5
+        np.testing.assert_allclose(a[k], b[k], atol=1e-4)
+    # the same preprocessing as training: resize + [0, 1]
+    x = preprocess(images, 64)
+    assert x.shape == (5, 3, 64, 64) and x.dtype == np.float32 and 0 <= x.min() and x.max() <= 1
+    np.testing.assert_allclose(onnx_det.run_preprocessed(x)["grid"], a["grid"], atol=1e-6)
+    with pytest.raises(ValueError, match="uint8"):
+        onnx_det([np.zeros((10, 10), np.uint8)])
+
+
+def test_checkpoint_and_dataset_errors(tmp_path, tiny_data):
+    with pytest.raises(CheckpointError, match="does not exist"):
+        load_model(tmp_path / "nope.pt")
+    (tmp_path / "corrupt.pt").write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_model(tmp_path / "corrupt.pt")
+    model = TinyYolo(TINY)
+    save_checkpoint(tmp_path / "ok.pt", model)
+    payload = torch.load(tmp_path / "ok.pt", weights_only=True)
+    payload["model_config"]["width"] = 0.25  # claims a wider network than its weights
+    torch.save(payload, tmp_path / "wrong.pt")
+    with pytest.raises(CheckpointError, match="do not fit"):
+        load_model(tmp_path / "wrong.pt")
+    (tmp_path / "bad.onnx").write_bytes(b"\x00\x01")
+    with pytest.raises(CheckpointError, match="ONNX"):
+        GateDetector(tmp_path / "bad.onnx")
+    # labels: a class out of range, a box outside the image, a missing label file
+    import shutil
+    broken = tmp_path / "broken"
+    shutil.copytree(tiny_data, broken)
+    (broken / "data.yaml").unlink()
+    label = broken / "labels" / "train" / "000000.txt"
+    label.write_text("1 0.5 0.5 0.2 0.2\n")
+    with pytest.raises(DatasetError, match="class 1 out of range"):
+        YoloDataset.load(broken, "train")
+    label.write_text("0 0.5 0.5 1.2 0.2\n")
+    with pytest.raises(DatasetError, match=r"must lie in \[0, 1\]"):
+        YoloDataset.load(broken, "train")
+    label.unlink()
+    with pytest.raises(DatasetError, match="missing"):
+        YoloDataset.load(broken, "train")
+    with pytest.raises(DatasetError, match="does not exist"):
+        YoloDataset.load(tmp_path / "no_such_dataset")
+
+
+def test_cli_train_resume_eval_export(tmp_path, tiny_data, capsys):
+    out = tmp_path / "run"
+    args = ["--data", str(tiny_data), "--out", str(out), "--preset", "tiny", "--steps", "40",
+            "--checkpoint-every", "20", "--no-progress"]
+    assert yolo_main(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["steps"] == 40
+    for name in ("best.pt", "last.pt", "train.csv", "eval.csv", "curves.png", "iou_hist.png", "examples.png",
+                 "train_config.json"):
+        assert (out / name).is_file(), name
+    assert yolo_main(args) == 2 and "--resume" in capsys.readouterr().err  # never silently restarts
+    assert yolo_main(args[:-3] + ["--steps", "60", "--checkpoint-every", "20", "--no-progress", "--resume"]) == 0
+    assert json.loads(capsys.readouterr().out)["steps"] == 60
+    assert len((out / "eval.csv").read_text().splitlines()) == 1 + 3
+    assert yolo_main(["export", "--weights", str(out / "best.pt"), "--out", str(tmp_path / "d.onnx")]) == 0
+    exported = json.loads(capsys.readouterr().out)
+    assert max(exported["max_abs_diff"].values()) <= 1e-4
+    for weights in (out / "best.pt", tmp_path / "d.onnx"):
+        assert yolo_main(["eval", "--weights", str(weights), "--data", str(tiny_data), "--json",
+                          str(tmp_path / "m.json")]) == 0
+        table = capsys.readouterr().out
+        assert "mean IoU" in table and "FPR on negatives" in table
+    assert json.loads((tmp_path / "m.json").read_text())["images"] == 8
+    assert yolo_main(["eval", "--weights", str(tmp_path / "missing.onnx"), "--data", str(tiny_data)]) == 2
