@@ -11,3 +11,13 @@ Stages (imports run one way, top to bottom):
 """
 
 __version__ = "0.1.0"
+
+
+def _register() -> None:
+    import gymnasium
+
+    if "gatevision/GateNav-v0" not in gymnasium.registry:
+        gymnasium.register(id="gatevision/GateNav-v0", entry_point="gatevision.nav.env:GateNavEnv")
+
+
+_register()

@@ -1,0 +1,516 @@
+"""The AUV gate-navigation environment (gymnasium)."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from gatevision.nav import dynamics, rewards
+from gatevision.nav.dynamics import VehicleParams, VehicleState
+from gatevision.nav.rewards import RewardConfig
+from gatevision.sim.camera import CameraConfig, camera_pose, project
+from gatevision.sim.gate import GateSpec, gate_preset
+from gatevision.sim.geometry import Pose, rot_z, rpy_matrix
+from gatevision.sim.pool import QUARTERS, PoolSpec
+from gatevision.sim.shapes import bounding_corners
+from gatevision.sim.water import WaterConfig, apply_water, sample_water
+from gatevision.sim.world import Light, PoolWorld
+
+STARTS = ("paper", "hard")
+OUTCOMES = ("success", "missed", "emerged", "timeout")
+
+# Props around the gate, in the gate's approach frame (x along the approach, y left, z up), m.
+PROP_LAYOUT = {
+    "path_marker_1": (-3.0, 0.0, -2.0), "path_marker_2": (3.0, 0.0, -2.0), "buoys": (5.0, -3.5, 0.0),
+    "dice": (6.0, 3.0, -1.0), "slot_machine": (-2.0, -5.0, 0.0), "roulette": (-3.5, 5.0, -1.5),
+    "coin_dispenser": (8.0, 0.0, -2.0), "board": (-7.0, -6.0, 0.0),
+}
+
+
+@dataclass(frozen=True)
+class NavEnvConfig:
+    """Arguments of ``GateNavEnv``. Defaults: the paper's (Table 3) and its simulator's."""
+
+    image_size: int | None = 416
+    """Camera image side (square, as the paper's 416x416 input); None: no image (fast)."""
+    vfov_deg: float = 62.0
+    """Camera vertical field of view, deg."""
+    oracle: bool = False
+    """Add the privileged ``oracle`` key: the true [C, x, y, w, h] of the gate in the image."""
+    oracle_max_range: float = 15.0
+    """The oracle reports C = 0 beyond this distance to the gate centre, m (murky water hides it)."""
+    reward_form: str = "complex"
+    """Training reward: position, velocity, noangvel or complex (Eq. 28-32)."""
+    start: str = "paper"
+    """Start preset: 'paper' (5.9 m in front, headings 0/90 deg) or 'hard' (5-15 m, gate out of view)."""
+    episode_steps: int = 4000
+    """L_episode in physics steps (Table 3: 4000 = 80 s)."""
+    decision_interval: int = 10
+    """Physics steps per decision (Table 3: 10 = 0.2 s)."""
+    success_margin: float = 0.10
+    """The vehicle's centre must pass the gate plane this far inside the gate's opening, m."""
+    miss_half_size: float = 25.0
+    """Crossing the gate plane within this half-size (50 x 50 m plane) outside the opening = missed."""
+    target_offset: float = 0.0
+    """Target point P* along the gate normal from the opening's centre (negative = in front), m."""
+    sensor_noise: bool = False
+    """Gaussian noise on the IMU and depth readings (stds below)."""
+    noise_std: tuple[float, float, float, float] = (0.05, 0.01, 0.5, 0.02)
+    """Stds of linear acceleration (m/s^2), angular velocity (rad/s), rotation (deg), depth (m)."""
+    props: bool = True
+    """Place the task props around the gate as obstacles."""
+    gate: str = "robosub2018"
+    """Gate preset (ignored with gate_mesh)."""
+    gate_mesh: str | None = None
+    """Mesh file of a custom gate."""
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    water: WaterConfig = field(default_factory=WaterConfig)
+    pool: PoolSpec = field(default_factory=PoolSpec)
+
+    def __post_init__(self) -> None:
+        if self.image_size is not None and (not isinstance(self.image_size, int) or self.image_size < 16):
+            raise ValueError(f"image_size must be None or an integer >= 16, got {self.image_size!r}")
+        rewards.check_form(self.reward_form)
+        if self.start not in STARTS:
+            close = difflib.get_close_matches(self.start, STARTS, n=1)
+            raise ValueError(f"unknown start preset {self.start!r}; known: {', '.join(STARTS)}"
+                             + (f". Did you mean {close[0]}?" if close else ""))
+        if self.episode_steps < self.decision_interval or self.decision_interval < 1:
+            raise ValueError(f"need episode_steps >= decision_interval >= 1, got {self.episode_steps}, "
+                             f"{self.decision_interval}")
+
+    def gate_spec(self) -> GateSpec:
+        return GateSpec(mesh_path=self.gate_mesh) if self.gate_mesh else gate_preset(self.gate)
+
+    @property
+    def max_decisions(self) -> int:
+        return self.episode_steps // self.decision_interval
+
+
+class GateNavEnv(gym.Env):
+    """Find the gate with the camera and pass through it (Zielinski & Markowska-Kaczmar 2021).
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``: velocity set points [v_z forward, v_x right, v_y up,
+    w_y clockwise] (Eq. 8), reached with a first-order lag (0.5 s) by the vehicle's own
+    controller: 1.25 m/s per linear axis and 1 rad/s of yaw at full command. Values outside
+    [-1, 1] are clipped (documented, not an error); NaN or inf raises ``ValueError``.
+
+    ## Observation Space (Dict)
+    | key      | shape         | meaning                                                        |
+    |----------|---------------|----------------------------------------------------------------|
+    | `image`  | (S, S, 3) u8  | front camera, underwater optics (absent if image_size=None)    |
+    | `imu`    | (9,) f32      | linear acceleration (body x fwd, y left, z up; m/s^2), angular |
+    |          |               | velocity (rad/s, same axes), rotation (roll, pitch, yaw; deg,  |
+    |          |               | relative to the start heading, in (-180, 180])                  |
+    | `depth`  | (1,) f32      | depth below the surface, m, >= 0                               |
+    | `oracle` | (5,) f32      | (oracle=True) true [C, x, y, w, h] of the gate in the image:   |
+    |          |               | C = 1 when its projected box is in view and it is within       |
+    |          |               | oracle_max_range, else all 0                                    |
+    Linear acceleration is the finite difference of the body velocity over a decision; the
+    angular acceleration (what the paper's simulator emitted) is in ``info``.
+
+    ## Rewards
+    Every decision: the ``reward_form`` (Eq. 28-32; default ``complex``) of the terms of
+    Eq. 17-21 in the gate frame (X lateral, Y vertical, Z along the normal), D_exp applied to
+    positive values; -1 per decision in contact with the gate, a prop or the pool walls;
+    success adds R_success (Eq. 22); missing the gate or surfacing adds -10. ``info`` carries
+    every term (``reward_terms``), the evaluation reward of Eq. 33 (``eval_reward``), the
+    ``outcome`` and the ``collision`` flag.
+
+    ## Starting State
+    ``start='paper'``: quarter A-D at random (mirrored pool), gate jittered +-1 m per axis and
+    +-5 deg (its look flipped 180 deg by a coin), the dock 5.9 m in front of the gate plane with
+    +-1 m per axis, 0.12-1 m deep, heading along the gate normal or turned 90 deg (coin flip),
+    props +-1 m, +-5 deg. ``start='hard'``: 5-15 m in front, up to 5 m to the side, 0.12-2 m
+    deep, and a heading from which the gate is NOT in the camera's view (checked, redrawn).
+    Water, light and camera effects are drawn per episode as in the dataset generator.
+
+    ``reset(options={"start": (X, Y, Z, heading_deg)})`` starts at a chosen point in gate
+    coordinates instead (X right, Y up, Z along the normal; heading relative to the normal).
+
+    ## Episode End
+    Terminated: ``success`` when the vehicle's centre crosses the gate plane inside the opening
+    shrunk by ``success_margin``; ``missed`` when it crosses the plane elsewhere (within the
+    50 x 50 m plane); ``emerged`` when the top of the vehicle breaks the surface. Truncated
+    (``timeout``) after ``episode_steps`` physics steps (4000 = 400 decisions).
+
+    ## Arguments
+    ``GateNavEnv(config=NavEnvConfig(...), render_mode=None | "rgb_array")`` or keyword
+    overrides of NavEnvConfig's fields: ``gymnasium.make("gatevision/GateNav-v0", image_size=None,
+    oracle=True)``. ``render()`` gives a top view with the path and the camera view inset.
+
+    ## Version History
+    - v0: first version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
+
+    def __init__(self, config: NavEnvConfig | None = None, render_mode: str | None = None, **overrides) -> None:
+        super().__init__()
+        if config is None:
+            config = NavEnvConfig(**overrides)
+        elif overrides:
+            from dataclasses import replace
+
+            config = replace(config, **overrides)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.vehicle = config.vehicle
+        self.camera = CameraConfig(width=config.image_size or 128, height=config.image_size or 128,
+                                   vfov_deg=config.vfov_deg)
+        self.world = PoolWorld(pool=config.pool, gate=config.gate_spec(), props=tuple(PROP_LAYOUT) if config.props
+                               else (), collisions=True)
+        self._gate_local = bounding_corners(self.world.gate_parts)
+        width, height = config.gate_spec().opening
+        self.opening = (width, height)
+        import pybullet as pb
+
+        half = [s / 2 for s in config.vehicle.size]
+        self._pb = pb
+        self._vehicle_shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half,
+                                                      physicsClientId=self.world.client)
+        self._obstacles = [self.world.gate_id, *self.world.prop_ids.values()]
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        imu_bound = np.array([100.0] * 3 + [20.0] * 3 + [180.0] * 3, dtype=np.float32)
+        obs = {"imu": spaces.Box(-imu_bound, imu_bound, dtype=np.float32),
+               "depth": spaces.Box(0.0, float(config.pool.deep_depth + 1.0), shape=(1,), dtype=np.float32)}
+        if config.image_size:
+            obs["image"] = spaces.Box(0, 255, shape=(config.image_size, config.image_size, 3), dtype=np.uint8)
+        if config.oracle:
+            obs["oracle"] = spaces.Box(0.0, 1.0, shape=(5,), dtype=np.float32)
+        self.observation_space = spaces.Dict(obs)
+        self.state: VehicleState | None = None
+        self._closed = False
+
+    # -- episode set-up ----------------------------------------------------
+
+    def _place_scene(self) -> None:
+        rng, cfg = self.np_random, self.config
+        pool = cfg.pool
+        self.quarter = QUARTERS[int(rng.integers(4))]
+        approach = pool.gate_yaw(self.quarter)
+        centre = pool.gate_centre(self.quarter) + rng.uniform(-1.0, 1.0, size=3)
+        centre[2] = min(centre[2], -(self.opening[1] / 2 + 0.3))
+        self.approach_yaw = float(approach + np.radians(rng.uniform(-5.0, 5.0)))
+        self.gate_centre = centre
+        flip = np.pi if rng.integers(2) else 0.0
+        self.gate_pose = Pose.from_yaw(centre, self.approach_yaw + flip)
+        self.world.set_gate(self.gate_pose)
+        self.gate_frame = rot_z(self.approach_yaw)  # columns: along (normal), left, up
+        self.gate_corners = self.gate_pose.transform(self._gate_local)
+        poses = {}
+        if cfg.props:
+            for name, offset in PROP_LAYOUT.items():
+                local = np.asarray(offset) + rng.uniform(-1.0, 1.0, size=3)
+                pos = centre + self.gate_frame @ local
+                pos[2] = float(np.clip(pos[2], -pool.deep_depth + 0.5, -0.6))
+                yaw = self.approach_yaw + np.radians(rng.uniform(-5.0, 5.0))
+                poses[name] = Pose.from_yaw(pos, yaw)
+        self.world.set_props(poses)
+        self._cache_obstacles()
+        self.target = centre + self.gate_frame[:, 0] * cfg.target_offset
+
+    def _start_state(self) -> VehicleState:
+        rng, cfg = self.np_random, self.config
+        along, left = self.gate_frame[:, 0], self.gate_frame[:, 1]
+        sx, sy = cfg.pool.quarter_signs(self.quarter)
+        for _ in range(200):
+            if cfg.start == "paper":
+                pos = self.gate_centre - along * cfg.pool.start_distance + rng.uniform(-1.0, 1.0, size=3)
+                pos[2] = -rng.uniform(0.12, 1.0)
+                turn = np.radians(90.0) * sy * sx if rng.integers(2) else 0.0
+                yaw = self.approach_yaw + turn
+            else:
+                pos = self.gate_centre - along * rng.uniform(5.0, 15.0) + left * rng.uniform(-5.0, 5.0)
+                pos[2] = -rng.uniform(0.12, 2.0)
+                yaw = rng.uniform(-np.pi, np.pi)
+            state = VehicleState(np.asarray(pos, dtype=float), float(yaw), np.zeros(3), 0.0)
+            if self._contact(state.position, state.yaw) or not self._in_pool(state.position):
+                continue
+            if cfg.start == "hard" and self._gate_box(state)[0] > 0:
+                continue
+            return state
+        raise RuntimeError("could not draw a start state that meets the start preset's conditions in 200 tries")
+
+    def _state_from_gate_coords(self, start) -> VehicleState:
+        """``options={"start": (X, Y, Z, heading_deg)}``: a start in gate coordinates (X right,
+        Y up, Z along the normal from the opening's centre) with a heading relative to the
+        gate's normal (0 = facing through the gate, positive = turned left)."""
+        try:
+            x, y, z, heading = (float(v) for v in start)
+        except (TypeError, ValueError):
+            raise ValueError(f"options['start'] must be (X, Y, Z, heading_deg), got {start!r}") from None
+        f = self.gate_frame
+        pos = self.gate_centre - f[:, 1] * x + f[:, 2] * y + f[:, 0] * z
+        if not self._in_pool(pos) or pos[2] > 0:
+            raise ValueError(f"options['start'] {start!r} puts the vehicle outside the water")
+        return VehicleState(pos, float(self.approach_yaw + np.radians(heading)), np.zeros(3), 0.0)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if self._closed:
+            raise RuntimeError("reset() on a closed GateNavEnv")
+        self._place_scene()
+        if options and "start" in options:
+            self.state = self._state_from_gate_coords(options["start"])
+        else:
+            self.state = self._start_state()
+        self.start_yaw = self.state.yaw
+        self.water = sample_water(self.np_random, self.config.water, depth=2.0)
+        self.light = Light(direction=self.water.light_direction, ambient=0.5 * self.water.light_intensity,
+                           diffuse=0.4 * self.water.light_intensity)
+        self.steps = 0
+        self.path = [self.state.position.copy()]
+        self.path_length = 0.0
+        self.prev_body_velocity = np.zeros(3)
+        self.prev_yaw_rate = 0.0
+        self.along_prev = self._gate_coords(self.state.position)[2]
+        self.last_image: np.ndarray | None = None
+        obs = self._observe(np.zeros(3), 0.0)
+        return obs, self._info(None, False, None, 0.0)
+
+    # -- geometry -----------------------------------------------------------
+
+    def _gate_coords(self, p: np.ndarray) -> np.ndarray:
+        """World point -> (X lateral (right), Y vertical, Z along the normal) from the gate centre."""
+        local = self.gate_frame.T @ (np.asarray(p) - self.gate_centre)
+        return np.array([-local[1], local[2], local[0]])
+
+    def _in_pool(self, p: np.ndarray) -> bool:
+        pool = self.config.pool
+        r = max(self.vehicle.size) / 2
+        floor = -pool.water_depth_at(p[0], p[1])
+        return abs(p[0]) <= pool.length / 2 - r and abs(p[1]) <= pool.width / 2 - r and p[2] >= floor + r
+
+    def _cache_obstacles(self) -> None:
+        """Centres and bounding radii of the (static) gate and props, for a cheap prefilter."""
+        centres, radii = [], []
+        for body in self._obstacles:
+            lo, hi = self._pb.getAABB(body, physicsClientId=self.world.client)
+            for link in range(self._pb.getNumJoints(body, physicsClientId=self.world.client)):
+                llo, lhi = self._pb.getAABB(body, link, physicsClientId=self.world.client)
+                lo, hi = np.minimum(lo, llo), np.maximum(hi, lhi)
+            centres.append((np.asarray(lo) + np.asarray(hi)) / 2)
+            radii.append(np.linalg.norm(np.asarray(hi) - np.asarray(lo)) / 2)
+        self._obstacle_centres = np.array(centres)
+        self._obstacle_radii = np.array(radii)
+
+    def _contact(self, p: np.ndarray, yaw: float) -> bool:
+        quat = Pose.from_yaw(p, yaw).quaternion
+        near = np.linalg.norm(self._obstacle_centres - p, axis=1) <= self._obstacle_radii + max(self.vehicle.size)
+        for body in np.asarray(self._obstacles)[near]:
+            body = int(body)
+            hits = self._pb.getClosestPoints(bodyA=-1, bodyB=body, distance=0.0, collisionShapeA=self._vehicle_shape,
+                                             collisionShapePositionA=list(p), collisionShapeOrientationA=quat,
+                                             physicsClientId=self.world.client)
+            if hits:
+                return True
+        return False
+
+    def _camera(self, state: VehicleState) -> Pose:
+        return camera_pose(Pose.from_yaw(state.position, state.yaw), self.camera)
+
+    def _gate_box(self, state: VehicleState) -> np.ndarray:
+        """True [C, x, y, w, h] of the gate in the camera image, by projection."""
+        cam = self._camera(state)
+        if np.linalg.norm(self.gate_centre - cam.position) > self.config.oracle_max_range:
+            return np.zeros(5, dtype=np.float32)
+        uv, in_front = project(self.gate_corners, cam, self.camera)
+        if not in_front.all():
+            return np.zeros(5, dtype=np.float32)
+        x0, y0 = np.clip(uv.min(axis=0), 0, 1)
+        x1, y1 = np.clip(uv.max(axis=0), 0, 1)
+        if x1 - x0 <= 1e-3 or y1 - y0 <= 1e-3:
+            return np.zeros(5, dtype=np.float32)
+        return np.array([1.0, (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0], dtype=np.float32)
+
+    # -- stepping -----------------------------------------------------------
+
+    def step(self, action):
+        if self.state is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (4,):
+            raise ValueError(f"action must have 4 values [v_z, v_x, v_y, w_y], got shape {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
+        a = np.clip(a, -1.0, 1.0)
+        cfg = self.config
+        start_vel = self.state.to_body(self.state.velocity)
+        start_rate = self.state.yaw_rate
+        collided, outcome = self._advance(a, cfg.decision_interval)
+        self.path.append(self.state.position.copy())
+        dt = cfg.decision_interval * self.vehicle.physics_dt
+        body_vel = self.state.to_body(self.state.velocity)
+        accel = (body_vel - start_vel) / dt
+        ang_accel = (self.state.yaw_rate - start_rate) / dt
+        terms = self._terms()
+        reward = rewards.form_reward(cfg.reward_form, terms, cfg.reward)
+        if collided:
+            reward += cfg.reward.collision
+        if outcome == "success":
+            reward += rewards.success_reward(terms, cfg.reward)
+        elif outcome in ("missed", "emerged"):
+            reward += cfg.reward.fatal
+        terminated = outcome is not None
+        truncated = not terminated and self.steps >= cfg.episode_steps
+        if truncated:
+            outcome = "timeout"
+        obs = self._observe(accel, ang_accel)
+        info = self._info(outcome, collided, terms, reward)
+        info["angular_acceleration"] = np.array([0.0, 0.0, ang_accel], dtype=np.float32)
+        return obs, float(reward), terminated, truncated, info
+
+    def _advance(self, a: np.ndarray, n: int) -> tuple[bool, str | None]:
+        """Advance ``n`` physics steps under action ``a``; returns (collided, outcome).
+
+        Under water the whole decision is one closed-form rollout; obstacles are tested per
+        physics step only where the path comes near one (or leaves the pool), and the
+        surface and gate-plane crossings are found on the sub-step positions."""
+        collided, outcome = False, None
+        if self.state.position[2] > 0.0:
+            traj = None
+        else:
+            traj = dynamics.rollout(self.state, a, self.vehicle, n)
+            if traj.position[:, 2].max() + self.vehicle.size[2] / 2 > 0.0:
+                traj = None  # surfaces during the decision: exact step-by-step below
+        if traj is None:
+            for _ in range(n):
+                new = dynamics.step(self.state, a, self.vehicle)
+                if not self._in_pool(new.position) or self._contact(new.position, new.yaw):
+                    collided = True
+                    new.position, new.velocity = self.state.position.copy(), np.zeros(3)
+                self._move_to(new)
+                outcome = self._crossing(self.state.position)
+                if outcome is None and self.state.position[2] + self.vehicle.size[2] / 2 > 0.0:
+                    outcome = "emerged"
+                if outcome:
+                    break
+            return collided, outcome
+        pts = traj.position
+        risky = self._near_obstacle(pts) or not all(self._in_pool(p) for p in (pts[0], pts[-1]))
+        last = n - 1
+        if risky:
+            for k in range(n):
+                if not self._in_pool(pts[k]) or self._contact(pts[k], traj.yaw[k]):
+                    collided, last = True, k - 1
+                    break
+        if collided:
+            if last >= 0:
+                self._move_to(traj.state(last))
+            stopped = self.state.copy()
+            stopped.velocity = np.zeros(3)
+            self._move_to(stopped, steps=n - 1 - last if last >= 0 else n)
+            return collided, self._crossing(self.state.position)
+        along = np.array([self._gate_coords(p)[2] for p in pts])
+        prev = np.concatenate([[self.along_prev], along[:-1]])
+        cross = np.flatnonzero((prev < 0.0) & (along >= 0.0))
+        if cross.size:
+            k = int(cross[0])
+            self._move_to(traj.state(k), steps=k + 1, path_points=pts[:k + 1])
+            return False, self._crossing(self.state.position)
+        self._move_to(traj.state(n - 1), steps=n, path_points=pts)
+        self.along_prev = along[-1]
+        return False, None
+
+    def _move_to(self, new: VehicleState, steps: int = 1, path_points: np.ndarray | None = None) -> None:
+        pts = np.vstack([self.state.position, path_points if path_points is not None else new.position])
+        self.path_length += float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        self.state = new
+        self.steps += steps
+
+    def _near_obstacle(self, pts: np.ndarray) -> bool:
+        d = np.linalg.norm(pts[:, None, :] - self._obstacle_centres[None], axis=2)
+        return bool((d <= self._obstacle_radii[None] + max(self.vehicle.size)).any())
+
+    def _crossing(self, position: np.ndarray) -> str | None:
+        x, y, z = self._gate_coords(position)
+        crossed = self.along_prev < 0.0 <= z
+        self.along_prev = z
+        if not crossed:
+            return None
+        w, h = self.opening
+        m = self.config.success_margin
+        if abs(x) <= w / 2 - m and abs(y) <= h / 2 - m:
+            return "success"
+        if abs(x) <= self.config.miss_half_size and abs(y) <= self.config.miss_half_size:
+            return "missed"
+        return None
+
+    def _terms(self) -> rewards.RewardTerms:
+        s = self.state
+        offset = self._gate_coords(s.position) - self._gate_coords(self.target)
+        to_target_world = self.target - s.position
+        frame = self.gate_frame
+        to_gate = lambda v: np.array([-(frame[:, 1] @ v), frame[:, 2] @ v, frame[:, 0] @ v])  # noqa: E731
+        dgamma = rewards.wrap_angle(self.approach_yaw - s.yaw)
+        return rewards.compute_terms(offset=offset, dgamma=dgamma, velocity=to_gate(s.velocity),
+                                     to_target=to_gate(to_target_world), yaw_rate_norm=s.yaw_rate / self.vehicle.max_yaw_rate,
+                                     step=self.steps, episode_steps=self.config.episode_steps,
+                                     v_max=self.vehicle.max_speed, cfg=self.config.reward)
+
+    def _observe(self, accel: np.ndarray, ang_accel: float) -> dict:
+        cfg, s = self.config, self.state
+        yaw_rel = float(np.degrees(rewards.wrap_angle(s.yaw - self.start_yaw)))
+        if yaw_rel == -180.0:
+            yaw_rel = 180.0
+        imu = np.array([*accel, 0.0, 0.0, s.yaw_rate, 0.0, 0.0, yaw_rel], dtype=np.float64)
+        depth = np.array([max(0.0, -s.position[2])])
+        if cfg.sensor_noise:
+            sa, sw, sr, sd = cfg.noise_std
+            imu[:3] += self.np_random.normal(0, sa, 3)
+            imu[3:6] += self.np_random.normal(0, sw, 3)
+            imu[6:] += self.np_random.normal(0, sr, 3)
+            depth = np.maximum(depth + self.np_random.normal(0, sd, 1), 0.0)
+        obs = {"imu": imu.astype(np.float32), "depth": depth.astype(np.float32)}
+        if cfg.image_size:
+            obs["image"] = self._render_camera()
+        if cfg.oracle:
+            obs["oracle"] = self._gate_box(s)
+        return obs
+
+    def _render_camera(self) -> np.ndarray:
+        frame = self.world.render(self._camera(self.state), self.camera, self.light)
+        self.last_image = apply_water(frame.rgb, frame.range, self.water, self.np_random,
+                                      scale=self.camera.width / 416.0)
+        return self.last_image
+
+    def _info(self, outcome, collided: bool, terms, reward: float) -> dict:
+        s = self.state
+        info = {"outcome": outcome, "collision": bool(collided), "step": self.steps,
+                "pose": np.array([*s.position, np.degrees(s.yaw)], dtype=np.float32),
+                "gate_coords": self._gate_coords(s.position).astype(np.float32),
+                "velocity": s.velocity.astype(np.float32), "path_length": float(self.path_length),
+                "quarter": self.quarter}
+        if terms is not None:
+            info["reward_terms"] = terms.as_dict()
+            info["eval_reward"] = rewards.eval_reward(terms)
+            info["reward"] = float(reward)
+        return info
+
+    # -- rendering ------------------------------------------------------------
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from gatevision.nav.render import top_view
+
+        inset = self.last_image if self.last_image is not None else None
+        if inset is None:
+            frame = self.world.render(self._camera(self.state), CameraConfig(width=160, height=160), self.light)
+            inset = apply_water(frame.rgb, frame.range, self.water, np.random.default_rng(0), scale=160 / 416)
+        return top_view(self, inset)
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self.world.close()
+        super().close()
