@@ -1,0 +1,96 @@
+"""From the env's observations to the policy's: detector taps, the oracle box (with an
+optional model of the detector's errors), and the image only where the CNN needs it.
+
+Works on batches (dicts of arrays with a leading env axis), so the detector runs once per
+step for all environments. Knows the env only by its observation keys (``image``,
+``oracle``, ``imu``, ``depth``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from gatevision.features.batch import DetectorFeaturizer
+from gatevision.features.registry import FeatureSpec
+
+
+@dataclass(frozen=True)
+class BoxNoise:
+    """A model of the detector's errors, applied to the oracle box when training on
+    ``oracle-bb`` (all zero: the exact box). Defaults of ``measured()`` come from the CPU
+    detector's test-set errors (see README)."""
+
+    centre_std: float = 0.0
+    """Gaussian noise on x, y (image fractions)."""
+    size_std: float = 0.0
+    """Relative gaussian noise on w, h."""
+    miss_prob: float = 0.0
+    """Probability that a visible gate is reported with low confidence."""
+    false_prob: float = 0.0
+    """Probability of a confident random box when the gate is not in view."""
+
+    @classmethod
+    def measured(cls) -> "BoxNoise":
+        return cls(centre_std=0.02, size_std=0.08, miss_prob=0.04, false_prob=0.02)
+
+    @property
+    def active(self) -> bool:
+        return any(v > 0 for v in (self.centre_std, self.size_std, self.miss_prob, self.false_prob))
+
+    def apply(self, boxes: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        b = boxes.astype(np.float32).copy()
+        seen = b[:, 0] > 0.5
+        n = len(b)
+        b[:, 1:3] += rng.normal(0.0, self.centre_std, (n, 2)) * seen[:, None]
+        b[:, 3:5] *= 1.0 + rng.normal(0.0, self.size_std, (n, 2)) * seen[:, None]
+        miss = seen & (rng.random(n) < self.miss_prob)
+        b[miss, 0] = rng.uniform(0.0, 0.3, miss.sum())
+        false = ~seen & (rng.random(n) < self.false_prob)
+        if false.any():
+            b[false] = np.column_stack([rng.uniform(0.5, 1.0, false.sum()), rng.random((false.sum(), 2)),
+                                        rng.uniform(0.05, 0.4, (false.sum(), 2))])
+        return np.clip(b, 0.0, 1.0)
+
+
+class ObservationAdapter:
+    """Maps batched env observations to the keys a feature configuration feeds the policy:
+    ``imu``, ``depth`` always; ``bbox`` (detector or oracle), ``basic``/``raw`` (flattened
+    maps), ``image`` (for the CNN)."""
+
+    def __init__(self, spec: FeatureSpec, env_space: spaces.Dict, detector: str | None = None,
+                 box_noise: BoxNoise | None = None, seed: int = 0, threads: int | None = None) -> None:
+        self.spec = spec
+        self.box_noise = box_noise or BoxNoise()
+        self.rng = np.random.default_rng(seed)
+        keys = set(env_space.spaces)
+        if spec.needs_image and "image" not in keys:
+            raise ValueError(f"feature configuration {spec.name!r} needs camera images: build the env with image_size")
+        if spec.vision == "oracle" and "oracle" not in keys:
+            raise ValueError("feature configuration 'oracle-bb' needs the env's oracle key (oracle=True)")
+        self.featurizer = None
+        if spec.needs_detector:
+            if detector is None:
+                raise ValueError(f"feature configuration {spec.name!r} needs a detector (.onnx or .pt): pass --detector")
+            self.featurizer = DetectorFeaturizer(spec, detector, int(env_space["image"].shape[0]), threads=threads)
+        out = {"imu": env_space["imu"], "depth": env_space["depth"]}
+        if spec.with_bbox or spec.vision == "bbox":
+            out["bbox"] = spaces.Box(0.0, 1.0, shape=(5,), dtype=np.float32)
+        if spec.vision in ("basic", "raw"):
+            out[spec.vision] = spaces.Box(0.0, np.inf, shape=(self.featurizer.sizes[spec.vision],), dtype=np.float32)
+        if spec.keeps_image:
+            out["image"] = env_space["image"]
+        self.observation_space = spaces.Dict(out)
+
+    def __call__(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = {"imu": obs["imu"], "depth": obs["depth"]}
+        if self.featurizer is not None:
+            out.update(self.featurizer(obs["image"]))
+        if self.spec.vision == "oracle":
+            box = obs["oracle"]
+            out["bbox"] = self.box_noise.apply(box, self.rng) if self.box_noise.active else box.astype(np.float32)
+        if self.spec.keeps_image:
+            out["image"] = obs["image"]
+        return {k: out[k] for k in self.observation_space.spaces}

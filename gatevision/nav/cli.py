@@ -1,0 +1,254 @@
+"""``gatevision-nav``: features | train | eval | experiment."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from gatevision.features.registry import FEATURES, get_feature
+from gatevision.nav.env import STARTS
+from gatevision.nav.rewards import FORMS
+
+
+def _features(argv) -> int:
+    p = argparse.ArgumentParser(prog="gatevision-nav features", description="List the feature configurations "
+                                "(Table 6) with their layers and input sizes.")
+    p.add_argument("--detector", default=None, help="detector (.onnx/.pt) whose tap sizes to report")
+    args = p.parse_args(argv)
+    sizes = {}
+    if args.detector:
+        from gatevision.tinyyolo.runtime import GateDetector
+
+        det = GateDetector(args.detector)
+        import numpy as np
+
+        sizes = {k: int(np.prod(v)) for k, v in det.tap_shapes.items()}
+    print(f"{'name':<12} {'vision':<7} {'box':<4} {'vision FC':<12} {'DP FC':<20} {'input size':<11} description")
+    for name, s in FEATURES.items():
+        size = 10 + (5 if s.with_bbox or s.vision == "bbox" else 0)
+        if s.vision in ("basic", "raw"):
+            size = f"{size}+{sizes[s.vision]}" if sizes else f"{size}+map"
+        elif s.vision == "conv":
+            size = f"{size}+image"
+        print(f"{name:<12} {s.vision:<7} {'yes' if s.with_bbox or s.vision == 'bbox' else 'no':<4} "
+              f"{str(list(s.vision_fc)):<12} {str(list(s.dp_fc)):<20} {str(size):<11} {s.description}")
+    return 0
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--features", default=None, help=f"feature configuration: {', '.join(FEATURES)}")
+    p.add_argument("--detector", default=None, help="detector file (.onnx or .pt) for detector-based features")
+    p.add_argument("--start", choices=STARTS, default=None, help="start preset")
+    p.add_argument("--image-size", type=int, default=None, help="camera image size when images are needed")
+
+
+def train_parser() -> argparse.ArgumentParser:
+    from gatevision.nav.train import PPO_PRESETS
+
+    p = argparse.ArgumentParser(prog="gatevision-nav train", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                                description="Train a RecurrentPPO (LSTM) controller with the chosen visual features.")
+    _add_common(p)
+    p.add_argument("--out", default=None, help="run folder (default runs/nav-<features>)")
+    p.add_argument("--preset", choices=sorted(PPO_PRESETS), default="paper",
+                   help="paper: Table 3; cpu: tuned for 2 cores (30 min); tiny: smoke tests")
+    p.add_argument("--reward", choices=FORMS, default="complex", help="training reward form (Eq. 28-32)")
+    p.add_argument("--steps", type=int, help="total environment steps")
+    p.add_argument("--envs", type=int, help="parallel environments")
+    p.add_argument("--lstm", type=int, help="LSTM state size")
+    p.add_argument("--max-minutes", type=float, help="stop after this many minutes")
+    p.add_argument("--eval-every", type=int, help="steps between evaluations/checkpoints")
+    p.add_argument("--eval-episodes", type=int, help="episodes per evaluation")
+    p.add_argument("--box-noise", choices=("none", "measured"), default="none",
+                   help="detector-error model on the oracle box (oracle-bb only)")
+    p.add_argument("--episode-steps", type=int, default=4000, help="L_episode in physics steps")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def config_from_args(args):
+    from gatevision.features.adapter import BoxNoise
+    from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
+
+    ppo = PPO_PRESETS[args.preset]
+    kw = {k: v for k, v in (("total_steps", args.steps), ("n_envs", args.envs), ("lstm_hidden", args.lstm),
+                            ("max_minutes", args.max_minutes), ("eval_every", args.eval_every),
+                            ("eval_episodes", args.eval_episodes)) if v is not None}
+    ppo = replace(ppo, **kw)
+    features = args.features or "bbox"
+    get_feature(features)
+    return NavTrainConfig(features=features, detector=args.detector, reward_form=args.reward,
+                          start=args.start or "paper", image_size=args.image_size or 416,
+                          box_noise=BoxNoise.measured() if args.box_noise == "measured" else BoxNoise(),
+                          ppo=ppo, seed=args.seed, episode_steps=args.episode_steps)
+
+
+def _train(argv) -> int:
+    from gatevision.nav.train import train_controller
+
+    args = train_parser().parse_args(argv)
+    cfg = config_from_args(args)
+    out = args.out or f"runs/nav-{cfg.features}"
+    summary = train_controller(cfg, out, resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
+    print(json.dumps(summary, indent=2, default=float))
+    return 0
+
+
+def eval_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gatevision-nav eval", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                                description="Evaluate a trained controller (--model) or the visual-servo baseline "
+                                            "(--policy servo) on seeded episodes: q_S, q_E, q_M, q_C, rewards, SPL.")
+    _add_common(p)
+    p.add_argument("--model", default=None, help="controller .zip (its nav_config.json beside it gives the features)")
+    p.add_argument("--policy", choices=("model", "servo"), default="model")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=1000, help="first episode seed")
+    p.add_argument("--envs", type=int, default=2, help="envs stepped side by side (one detector call per step)")
+    p.add_argument("--out", default=None, help="folder for metrics JSON and plots (default: beside the model)")
+    p.add_argument("--name", default=None, help="label in tables and plots")
+    p.add_argument("--video", default=None, help="also write the first episode's top view to this .gif/.mp4")
+    return p
+
+
+def run_eval(args) -> dict:
+    from gatevision.nav import plots
+    from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
+    from gatevision.nav.train import NavTrainConfig
+
+    if args.policy == "model":
+        if not args.model:
+            raise ValueError("--model is required with --policy model")
+        model_path = Path(args.model)
+        if not model_path.is_file():
+            raise FileNotFoundError(f"controller {str(model_path)!r} does not exist")
+        cfg_path = model_path.parent / "nav_config.json"
+        if not cfg_path.is_file():
+            raise FileNotFoundError(f"{str(cfg_path)!r} is missing: the run's config says which features it reads")
+        cfg = NavTrainConfig.from_dict(json.loads(cfg_path.read_text()))
+        if args.features:
+            trained, wanted = cfg.spec, get_feature(args.features)
+            if trained.dp_fc != wanted.dp_fc or trained.vision_fc != wanted.vision_fc or (
+                    trained.vision in ("basic", "raw", "conv")) != (wanted.vision in ("basic", "raw", "conv")):
+                raise ValueError(f"the model was trained on {cfg.features!r}, whose inputs differ from {args.features!r}")
+            cfg = replace(cfg, features=args.features)
+    else:
+        cfg = NavTrainConfig(features=args.features or "oracle-bb", detector=args.detector)
+    cfg = replace(cfg, **{k: v for k, v in (("detector", args.detector), ("start", args.start),
+                                            ("image_size", args.image_size)) if v is not None})
+    if args.policy == "model":
+        from sb3_contrib import RecurrentPPO
+
+        model = RecurrentPPO.load(args.model, device="cpu")
+        make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
+    else:
+        make_policy = servo_policy
+    policy = make_policy(args.envs)
+    name = args.name or (f"{args.policy}:{cfg.features}")
+    result = evaluate_policy(policy, cfg, episodes=args.episodes, seed=args.seed, n_envs=args.envs)
+    out = Path(args.out or (Path(args.model).parent if args.model else f"runs/eval-{args.policy}-{cfg.features}"))
+    out.mkdir(parents=True, exist_ok=True)
+    tag = name.replace(":", "_").replace("/", "_")
+    summary = {"name": name, "features": cfg.features, "start": cfg.start, **result["summary"]}
+    (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
+        {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
+    plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")
+    plots.outcome_bars({name: summary}, out / f"outcomes_{tag}.png")
+    summary["files"] = {"json": str(out / f"eval_{tag}.json"), "paths": str(out / f"paths_{tag}.png")}
+    if args.video:
+        _video(cfg, make_policy(1), args.seed, args.video)
+        summary["files"]["video"] = args.video
+    return summary
+
+
+def _video(cfg, policy, seed: int, path: str) -> None:
+    import numpy as np
+
+    from gatevision.features.adapter import ObservationAdapter
+    from gatevision.nav.env import GateNavEnv
+    from gatevision.nav.render import write_video
+
+    env = GateNavEnv(cfg.env_config(), render_mode="rgb_array")
+    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector)
+    obs, _ = env.reset(seed=seed)
+    frames, start, done = [env.render()], np.array([True]), False
+    while not done:
+        batch = {k: v[None] for k, v in obs.items()}
+        action = policy(adapter(batch), start)[0]
+        start = np.array([False])
+        obs, _, terminated, truncated, _ = env.step(action)
+        frames.append(env.render())
+        done = terminated or truncated
+    env.close()
+    write_video(frames, path)
+
+
+def format_table(rows: list[dict]) -> str:
+    cols = [("name", "{}"), ("q_S", "{:.2f}"), ("q_E", "{:.2f}"), ("q_M", "{:.2f}"), ("q_C", "{:.2f}"),
+            ("success_rate", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_reward", "{:.3f}"),
+            ("mean_length", "{:.0f}"), ("it_per_s", "{:.0f}")]
+    head = " | ".join(c for c, _ in cols)
+    lines = [f"| {head} |", "|" + "|".join("---" for _ in cols) + "|"]
+    for r in rows:
+        lines.append("| " + " | ".join(fmt.format(r[c]) if r.get(c) is not None else "-" for c, fmt in cols) + " |")
+    return "\n".join(lines)
+
+
+def _eval(argv) -> int:
+    args = eval_parser().parse_args(argv)
+    summary = run_eval(args)
+    print(format_table([summary]))
+    print(json.dumps(summary["files"], indent=2))
+    return 0
+
+
+def _experiment(argv) -> int:
+    from gatevision.nav.experiments import run_experiment
+
+    p = argparse.ArgumentParser(prog="gatevision-nav experiment", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                                description="Exp. 1 (rewards: the four reward forms) or Exp. 2 (features: Table 6 "
+                                            "configurations) over several seeds: one table (mean and spread) and plots.")
+    p.add_argument("which", choices=("rewards", "features"))
+    p.add_argument("--features", nargs="+", default=None, help="configurations for 'features' (default: a CPU subset)")
+    p.add_argument("--rewards", nargs="+", default=list(FORMS), choices=FORMS, help="forms for 'rewards'")
+    p.add_argument("--detector", default=None, help="detector for detector-based features")
+    p.add_argument("--seeds", type=int, default=2, help="training seeds per configuration")
+    p.add_argument("--preset", default="cpu", help="PPO preset of every run")
+    p.add_argument("--steps", type=int, default=150_000, help="environment steps per run")
+    p.add_argument("--max-minutes", type=float, default=None, help="wall-time limit per run")
+    p.add_argument("--episodes", type=int, default=30, help="evaluation episodes per run")
+    p.add_argument("--image-size", type=int, default=None, help="camera size for image-based features")
+    p.add_argument("--out", default=None, help="experiment folder (default runs/exp-<which>)")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    result = run_experiment(args)
+    print(result["table"])
+    print(f"report: {result['report']}")
+    return 0
+
+
+COMMANDS = {"features": _features, "train": _train, "eval": _eval, "experiment": _experiment}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
+        print("usage: gatevision-nav {features,train,eval,experiment} [--help]\n\n"
+              "  features    list the visual feature configurations (Table 6)\n"
+              "  train       train a RecurrentPPO controller (e.g. --features basic-bb --detector det.onnx)\n"
+              "  eval        evaluate a controller or the servo baseline on seeded episodes\n"
+              "  experiment  Exp. 1 (rewards) or Exp. 2 (features) over several seeds", file=sys.stderr)
+        return 0 if argv and argv[0] in ("-h", "--help") else 2
+    try:
+        return COMMANDS[argv[0]](argv[1:])
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        print(f"gatevision-nav: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

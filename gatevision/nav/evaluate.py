@@ -1,0 +1,128 @@
+"""Seeded evaluation of a controller (learned or the servo): the paper's metrics (Eq. 25-27)
+plus SPL and time to the gate, per-episode records for the plots."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from gatevision.features.adapter import BoxNoise, ObservationAdapter
+from gatevision.nav.env import GateNavEnv
+from gatevision.nav.servo import ServoConfig, VisualServo
+
+
+def model_policy(model, deterministic: bool = True):
+    """Wrap an SB3 (recurrent) model as ``policy(obs, episode_start) -> actions``."""
+    state = {"lstm": None}
+
+    def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:
+        actions, state["lstm"] = model.predict(obs, state=state["lstm"], episode_start=episode_start,
+                                               deterministic=deterministic)
+        return actions
+
+    return act
+
+
+def servo_policy(n_envs: int, config: ServoConfig | None = None):
+    """The visual-servo baseline on the ``bbox`` key (detector or oracle box)."""
+    servos = [VisualServo(config) for _ in range(n_envs)]
+
+    def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(servos), 4), dtype=np.float32)
+        for i, servo in enumerate(servos):
+            if episode_start[i]:
+                servo.reset()
+            out[i] = servo(obs["bbox"][i], float(obs["depth"][i, 0]))
+        return out
+
+    return act
+
+
+def summarize(episodes: list[dict], seconds: float) -> dict:
+    """Eq. 25-27: mean reward, mean length, it/s, q_S, q_E, q_M (over |T| = |S|+|E|+|M|), q_C;
+    plus the success rate over all episodes, SPL and the mean time to the gate."""
+    n = len(episodes)
+    outcomes = [e["outcome"] for e in episodes]
+    s, em, m = outcomes.count("success"), outcomes.count("emerged"), outcomes.count("missed")
+    t = s + em + m
+    decisions = sum(e["length"] for e in episodes)
+    spl = [e["shortest"] / max(e["path_length"], e["shortest"]) if e["outcome"] == "success" else 0.0
+           for e in episodes]
+    ttg = [e["time_s"] for e in episodes if e["outcome"] == "success"]
+    returns = np.array([e["return"] for e in episodes])
+    return {
+        "episodes": n, "mean_reward": float(returns.mean()), "std_reward": float(returns.std()),
+        "mean_eval_reward": float(np.mean([e["eval_reward_mean"] for e in episodes])),
+        "mean_length": float(np.mean([e["length"] for e in episodes])), "it_per_s": decisions / max(seconds, 1e-9),
+        "q_S": s / t if t else 0.0, "q_E": em / t if t else 0.0, "q_M": m / t if t else 0.0,
+        "q_C": float(np.mean([e["collisions"] > 0 for e in episodes])),
+        "success_rate": s / n, "timeouts": outcomes.count("timeout"), "spl": float(np.mean(spl)),
+        "time_to_gate_s": float(np.mean(ttg)) if ttg else None,
+    }
+
+
+def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int = 2, start: str | None = None,
+                    detector: str | None = None) -> dict:
+    """Run ``episodes`` seeded episodes (seeds seed, seed+1, ...) of ``policy`` with the
+    features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by side in this process so
+    that the detector runs once per step on all their images. No detector-error noise."""
+    if start is not None or detector is not None:
+        cfg = replace(cfg, **({"start": start} if start else {}), **({"detector": detector} if detector else {}))
+    env_cfg = cfg.env_config()
+    n_envs = max(1, min(n_envs, episodes))
+    envs = [GateNavEnv(env_cfg) for _ in range(n_envs)]
+    adapter = ObservationAdapter(cfg.spec, envs[0].observation_space, cfg.detector, box_noise=BoxNoise(), seed=seed)
+    queue = list(range(seed, seed + episodes))
+    current: list[dict | None] = [None] * n_envs
+    obs_list: list[dict | None] = [None] * n_envs
+    starts = np.ones(n_envs, dtype=bool)
+    records: list[dict] = []
+
+    def begin(i: int) -> None:
+        s = queue.pop(0)
+        obs, info = envs[i].reset(seed=s)
+        obs_list[i] = obs
+        start_pos = envs[i].state.position.copy()
+        current[i] = {"seed": s, "return": 0.0, "eval_sum": 0.0, "length": 0, "collisions": 0,
+                      "shortest": float(np.linalg.norm(envs[i].target - start_pos)),
+                      "path": [info["gate_coords"].tolist()], "velocity": [[0.0, 0.0, 0.0]]}
+        starts[i] = True
+
+    t0 = time.perf_counter()
+    try:
+        for i in range(n_envs):
+            begin(i)
+        while any(c is not None for c in current):
+            batch = {k: np.stack([o[k] for o in obs_list]) for k in obs_list[0]}
+            actions = policy(adapter(batch), starts.copy())
+            starts[:] = False
+            for i, env in enumerate(envs):
+                if current[i] is None:
+                    continue
+                obs, r, terminated, truncated, info = env.step(actions[i])
+                obs_list[i] = obs
+                rec = current[i]
+                rec["return"] += r
+                rec["eval_sum"] += info["eval_reward"]
+                rec["length"] += 1
+                rec["collisions"] += int(info["collision"])
+                rec["path"].append(info["gate_coords"].tolist())
+                v = info["velocity"]
+                f = env.gate_frame
+                rec["velocity"].append([float(-(f[:, 1] @ v)), float(f[:, 2] @ v), float(f[:, 0] @ v)])
+                if terminated or truncated:
+                    rec.update(outcome=info["outcome"], path_length=info["path_length"],
+                               time_s=info["step"] * env.vehicle.physics_dt, eval_reward_mean=rec["eval_sum"] / rec["length"],
+                               quarter=info["quarter"])
+                    records.append(rec)
+                    current[i] = None
+                    if queue:
+                        begin(i)
+    finally:
+        for env in envs:
+            env.close()
+    seconds = time.perf_counter() - t0
+    records.sort(key=lambda r: r["seed"])
+    return {"summary": summarize(records, seconds), "episodes": records}

@@ -1,0 +1,154 @@
+"""Feature registry, detector features for a batch of envs, RecurrentPPO training, evaluation."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from gatevision.features import FEATURES, get_feature
+from gatevision.features.adapter import BoxNoise, ObservationAdapter
+from gatevision.nav import GateNavEnv
+from gatevision.nav.cli import main as nav_main
+from gatevision.nav.evaluate import evaluate_policy, servo_policy, summarize
+from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, build_model, make_vec_env
+from gatevision.tinyyolo import TinyYolo, TinyYoloConfig
+from gatevision.tinyyolo.export import export_onnx
+
+TINY_PPO = PPO_PRESETS["tiny"]
+
+
+@pytest.fixture(scope="module")
+def detector(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("det") / "tiny.onnx"
+    return str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), path))
+
+
+def test_registry_has_table6_and_suggests_names():
+    table6 = {"bbox", "conv", "conv-fc", "conv-bb", "conv-bb-fc", "raw", "raw-fc", "raw-bb", "raw-bb-fc", "basic",
+              "basic-fc", "basic-bb", "basic-bb-fc"}
+    assert table6 | {"oracle-bb"} == set(FEATURES)
+    assert get_feature("default").name == "bbox"
+    assert get_feature("raw-bb-fc").vision_fc == (1024, 256) and get_feature("raw").dp_fc == (1024, 256, 64, 64)
+    assert get_feature("conv-fc").vision_fc == (256,) and get_feature("conv").dp_fc == (256, 64, 64, 64)
+    with pytest.raises(ValueError, match="basic-bb"):
+        get_feature("basic_bb")
+
+
+@pytest.mark.parametrize("name", sorted(FEATURES))
+def test_every_configuration_builds_and_runs_a_forward_pass(name, detector):
+    cfg = NavTrainConfig(features=name, detector=detector, image_size=64, ppo=TINY_PPO, episode_steps=100)
+    venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
+    obs = venv.reset()
+    spec = get_feature(name)
+    assert ("image" in obs) == spec.keeps_image
+    assert ("bbox" in obs) == (spec.with_bbox or spec.vision == "bbox")
+    if spec.vision in ("basic", "raw"):
+        assert obs[spec.vision].shape[1] == venv.observation_space[spec.vision].shape[0]
+    model = build_model(cfg, venv, device="cpu")
+    extractor = model.policy.features_extractor
+    assert extractor.features_dim == spec.dp_fc[-1]
+    action, _ = model.predict(obs, state=None, episode_start=np.ones(1, bool), deterministic=True)
+    assert action.shape == (1, 4)
+    venv.close()
+
+
+def test_detector_runs_once_per_step_for_all_envs(detector, monkeypatch):
+    cfg = NavTrainConfig(features="basic-bb", detector=detector, image_size=64, ppo=TINY_PPO, episode_steps=100)
+    venv = make_vec_env(cfg, n_envs=3, seed=0, subprocess=False)
+    calls = []
+    featurizer = venv.adapter.featurizer
+    real = featurizer.detector.__call__
+
+    def counting(images, outputs):
+        calls.append(len(images))
+        return real(images, outputs=outputs)
+
+    monkeypatch.setattr(featurizer.detector, "__call__", counting)
+    monkeypatch.setattr(type(featurizer.detector), "__call__", lambda self, images, outputs: counting(images, outputs))
+    venv.reset()
+    for _ in range(4):
+        obs, *_ = venv.step(np.zeros((3, 4), np.float32))
+    assert calls == [3] * 5 and "image" not in obs  # the rollout buffer never sees images
+    venv.close()
+
+
+def test_feature_errors(detector, tmp_path):
+    env = GateNavEnv(image_size=32)
+    with pytest.raises(ValueError, match="expects 64x64"):
+        ObservationAdapter(get_feature("bbox"), env.observation_space, detector)
+    env64 = GateNavEnv(image_size=64)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        ObservationAdapter(get_feature("bbox"), env64.observation_space, str(tmp_path / "missing.onnx"))
+    with pytest.raises(ValueError, match="needs a detector"):
+        ObservationAdapter(get_feature("raw"), env64.observation_space, None)
+    with pytest.raises(ValueError, match="unknown feature"):
+        NavTrainConfig(features="basicbb")
+    assert nav_main(["train", "--features", "bassic-bb", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_box_noise_model():
+    rng = np.random.default_rng(0)
+    boxes = np.tile(np.array([[1.0, 0.5, 0.5, 0.3, 0.2]], np.float32), (2000, 1))
+    noisy = BoxNoise(centre_std=0.02, size_std=0.1, miss_prob=0.1, false_prob=0.0).apply(boxes, rng)
+    assert abs((noisy[:, 0] < 0.5).mean() - 0.1) < 0.03
+    assert abs(noisy[noisy[:, 0] > 0.5, 1].std() - 0.02) < 0.005
+    empty = BoxNoise(false_prob=0.2).apply(np.zeros((2000, 5), np.float32), rng)
+    assert abs((empty[:, 0] > 0.5).mean() - 0.2) < 0.03
+
+
+def test_metrics_on_scripted_episodes():
+    def ep(outcome, collisions=0, path=10.0, shortest=5.0, steps=100):
+        return {"outcome": outcome, "return": 1.0, "eval_reward_mean": 0.5, "length": steps, "collisions": collisions,
+                "path_length": path, "shortest": shortest, "time_s": steps * 0.2}
+    s = summarize([ep("success"), ep("success", collisions=2, path=5.0), ep("missed"), ep("emerged"), ep("timeout")], 1.0)
+    assert s["q_S"] == pytest.approx(2 / 4) and s["q_M"] == pytest.approx(1 / 4) and s["q_E"] == pytest.approx(1 / 4)
+    assert s["success_rate"] == pytest.approx(2 / 5) and s["q_C"] == pytest.approx(1 / 5)
+    assert s["spl"] == pytest.approx((0.5 + 1.0) / 5)
+    assert s["it_per_s"] == pytest.approx(500)
+
+
+def test_evaluation_with_known_controllers():
+    cfg = NavTrainConfig(features="oracle-bb", episode_steps=1000)
+    good = evaluate_policy(servo_policy(2), cfg, episodes=4, seed=0, n_envs=2)["summary"]
+    assert good["q_S"] == 1.0 and good["episodes"] == 4
+
+    def surface(obs, starts):
+        return np.tile(np.array([0, 0, 1, 0], np.float32), (len(obs["imu"]), 1))
+
+    bad = evaluate_policy(surface, cfg, episodes=3, seed=0, n_envs=2)["summary"]
+    assert bad["q_E"] == 1.0 and bad["q_S"] == 0.0 and bad["mean_length"] < 20
+
+
+def test_cli_train_save_load_eval(tmp_path, detector, capsys):
+    out = tmp_path / "ctrl"
+    rc = nav_main(["train", "--features", "oracle-bb", "--preset", "tiny", "--steps", "200", "--out", str(out),
+                   "--episode-steps", "200", "--no-progress"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["steps"] >= 200
+    for name in ("best.zip", "last.zip", "nav_config.json", "eval_history.json", "summary.json"):
+        assert (out / name).is_file(), name
+    assert nav_main(["train", "--features", "oracle-bb", "--preset", "tiny", "--out", str(out), "--no-progress"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    rc = nav_main(["train", "--features", "oracle-bb", "--preset", "tiny", "--steps", "400", "--out", str(out),
+                   "--episode-steps", "200", "--no-progress", "--resume"])
+    assert rc == 0 and json.loads(capsys.readouterr().out)["steps"] >= 400
+    rc = nav_main(["eval", "--model", str(out / "best.zip"), "--episodes", "3", "--envs", "2",
+                   "--video", str(tmp_path / "ep.gif")])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "q_S" in text and (tmp_path / "ep.gif").stat().st_size > 0
+    data = json.loads((out / "eval_model_oracle-bb.json").read_text())
+    assert data["summary"]["episodes"] == 3 and len(data["episodes"]) == 3
+    assert (out / "paths_model_oracle-bb.png").is_file()
+    # the same policy reads the detector's box instead of the oracle's (same input layout)
+    rc = nav_main(["eval", "--model", str(out / "best.zip"), "--features", "bbox", "--detector", detector,
+                   "--image-size", "64", "--episodes", "2"])
+    assert rc == 0
+    rc = nav_main(["eval", "--policy", "servo", "--features", "oracle-bb", "--episodes", "2",
+                   "--out", str(tmp_path / "servo")])
+    assert rc == 0 and (tmp_path / "servo" / "eval_servo_oracle-bb.json").is_file()
+    assert nav_main(["eval", "--model", str(tmp_path / "nope.zip")]) == 2
