@@ -58,6 +58,12 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="total environment steps")
     p.add_argument("--envs", type=int, help="parallel environments")
     p.add_argument("--lstm", type=int, help="LSTM state size")
+    p.add_argument("--n-steps", type=int, help="steps per env per rollout")
+    p.add_argument("--minibatches", type=int, help="minibatches per rollout")
+    p.add_argument("--epochs", type=int, help="PPO epochs per rollout")
+    p.add_argument("--lr", type=float, help="learning rate (constant)")
+    p.add_argument("--ent-coef", type=float, help="entropy coefficient")
+    p.add_argument("--gamma", type=float, help="discount factor")
     p.add_argument("--max-minutes", type=float, help="stop after this many minutes")
     p.add_argument("--eval-every", type=int, help="steps between evaluations/checkpoints")
     p.add_argument("--eval-episodes", type=int, help="episodes per evaluation")
@@ -77,6 +83,8 @@ def config_from_args(args):
 
     ppo = PPO_PRESETS[args.preset]
     kw = {k: v for k, v in (("total_steps", args.steps), ("n_envs", args.envs), ("lstm_hidden", args.lstm),
+                            ("n_steps", args.n_steps), ("n_minibatches", args.minibatches), ("n_epochs", args.epochs),
+                            ("learning_rate", args.lr), ("ent_coef", args.ent_coef), ("gamma", args.gamma),
                             ("max_minutes", args.max_minutes), ("eval_every", args.eval_every),
                             ("eval_episodes", args.eval_episodes)) if v is not None}
     ppo = replace(ppo, **kw)
@@ -188,8 +196,8 @@ def _video(cfg, policy, seed: int, path: str) -> None:
 
 
 def format_table(rows: list[dict]) -> str:
-    cols = [("name", "{}"), ("q_S", "{:.2f}"), ("q_E", "{:.2f}"), ("q_M", "{:.2f}"), ("q_C", "{:.2f}"),
-            ("success_rate", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_reward", "{:.3f}"),
+    cols = [("name", "{}"), ("success_rate", "{:.2f}"), ("q_S", "{:.2f}"), ("q_E", "{:.2f}"), ("q_M", "{:.2f}"),
+            ("q_C", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_reward", "{:.3f}"),
             ("mean_length", "{:.0f}"), ("it_per_s", "{:.0f}")]
     head = " | ".join(c for c, _ in cols)
     lines = [f"| {head} |", "|" + "|".join("---" for _ in cols) + "|"]

@@ -25,10 +25,11 @@ def aggregate(rows: list[dict]) -> dict:
 
 
 def table(results: dict[str, dict]) -> str:
-    lines = ["| configuration | seeds | q_S | q_E | q_M | q_C | SPL | mean reward | eval reward (Eq. 33) | steps/s |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| configuration | seeds | success (all episodes) | q_S | q_E | q_M | q_C | SPL | mean reward | "
+             "eval reward (Eq. 33) | train steps/s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
-        lines.append(f"| {name} | {r['seeds']} | {r['q_S']:.2f} ± {r['q_S_std']:.2f} | {r['q_E']:.2f} ± {r['q_E_std']:.2f}"
+        lines.append(f"| {name} | {r['seeds']} | {r['success_rate']:.2f} ± {r['success_rate_std']:.2f} | "
+                     f"{r['q_S']:.2f} ± {r['q_S_std']:.2f} | {r['q_E']:.2f} ± {r['q_E_std']:.2f}"
                      f" | {r['q_M']:.2f} ± {r['q_M_std']:.2f} | {r['q_C']:.2f} ± {r['q_C_std']:.2f} | "
                      f"{r['spl']:.2f} ± {r['spl_std']:.2f} | {r['mean_reward']:.1f} ± {r['mean_reward_std']:.1f} | "
                      f"{r['mean_eval_reward']:.3f} ± {r['mean_eval_reward_std']:.3f} | {r.get('train_steps_per_s', 0):.0f} |")
@@ -44,7 +45,7 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
     names = list(results)
     fig, ax = plt.subplots(figsize=(max(5, 1.3 * len(names) + 2), 4))
     x = np.arange(len(names))
-    for k, (metric, colour) in enumerate((("q_S", "tab:green"), ("q_E", "tab:purple"), ("q_M", "tab:red"),
+    for k, (metric, colour) in enumerate((("success_rate", "tab:green"), ("q_E", "tab:purple"), ("q_M", "tab:red"),
                                           ("q_C", "tab:gray"))):
         ax.bar(x + (k - 1.5) * 0.2, [results[n][metric] for n in names], 0.2,
                yerr=[results[n][f"{metric}_std"] for n in names], color=colour, label=metric, capsize=3)
@@ -60,10 +61,10 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
     for name, runs in histories.items():
         for i, h in enumerate(runs):
             if h:
-                ax.plot([e["steps"] for e in h], [e["q_S"] for e in h], "o-", ms=3, alpha=0.8,
+                ax.plot([e["steps"] for e in h], [e["success_rate"] for e in h], "o-", ms=3, alpha=0.8,
                         label=name if i == 0 else None)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("q_S during training (eval episodes)")
+    ax.set_ylabel("success rate during training (eval episodes)")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

@@ -243,8 +243,7 @@ class _Progress(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.bar:
-            self.bar.n = self.num_timesteps
-            self.bar.refresh()
+            self.bar.update(self.num_timesteps - self.bar.n)  # tqdm redraws at most every 0.1 s
         limit = self.cfg.ppo.max_minutes
         if limit is not None and time.perf_counter() - self.start_time > limit * 60:
             self.timed_out = True
@@ -261,18 +260,22 @@ class _Progress(BaseCallback):
         metrics = evaluate_policy(model_policy(self.model), self.cfg, episodes=self.cfg.ppo.eval_episodes,
                                   seed=10_000, n_envs=2)["summary"]
         metrics["steps"] = int(self.num_timesteps)
-        metrics["score"] = metrics["q_S"] + 1e-3 * metrics["mean_eval_reward"]
+        # success over ALL episodes (q_S of Eq. 27 leaves timeouts out of |T|, so a policy that
+        # stalls in 9 of 10 episodes and passes once has q_S = 1)
+        metrics["score"] = metrics["success_rate"] + 1e-3 * metrics["mean_eval_reward"]
         self.history.append(metrics)
         (self.out / "eval_history.json").write_text(json.dumps(self.history, indent=2) + "\n")
         if metrics["score"] > self.best:
             self.best = metrics["score"]
             self.model.save(self.out / "best.zip")
         self.logger.record("eval/q_S", metrics["q_S"])
+        self.logger.record("eval/success_rate", metrics["success_rate"])
         self.logger.record("eval/mean_reward", metrics["mean_reward"])
         self.logger.record("eval/mean_eval_reward", metrics["mean_eval_reward"])
         if self.bar:
-            self.bar.write(f"step {self.num_timesteps}: q_S {metrics['q_S']:.2f} q_M {metrics['q_M']:.2f} "
-                           f"q_E {metrics['q_E']:.2f} reward {metrics['mean_reward']:.2f}")
+            self.bar.write(f"step {self.num_timesteps}: success {metrics['success_rate']:.2f} (q_S {metrics['q_S']:.2f} "
+                           f"q_M {metrics['q_M']:.2f} q_E {metrics['q_E']:.2f}) q_C {metrics['q_C']:.2f} "
+                           f"reward {metrics['mean_reward']:.2f}")
         return metrics
 
     def _on_training_end(self) -> None:

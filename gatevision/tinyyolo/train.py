@@ -78,14 +78,15 @@ class TrainConfig:
 
 PRESETS = {
     "paper": TrainConfig(),
-    "cpu": TrainConfig(model=TinyYoloConfig(input_size=256, width=0.25), steps=6000, lr=1e-3,
-                       checkpoint_every=500, buffer_size=4000, max_minutes=45.0),
+    "cpu": TrainConfig(model=TinyYoloConfig(input_size=256, width=0.25), steps=3000, lr=1e-3,
+                       checkpoint_every=500, buffer_size=4000, max_minutes=30.0),
     "tiny": TrainConfig(model=TinyYoloConfig(input_size=64, width=0.125), steps=200, batch_size=8, lr=3e-3,
                         checkpoint_every=100, buffer_size=64, log_every=20),
 }
-"""``paper``: Table 1 (run it on a GPU). ``cpu``: reaches the quality target on a 2-core
-CPU within 45 minutes (width 0.25, 256 input = 8x8 grid, lr 1e-3, evaluation every 500
-steps, the whole 4000-image training split in the buffer). ``tiny``: smoke tests."""
+"""``paper``: Table 1 (run it on a GPU). ``cpu``: for a 2-core CPU (width 0.25, 256 input =
+8x8 grid, lr 1e-3, evaluation every 500 steps, the whole 4000-image training split in the
+buffer; about 0.4 s per step, 3000 steps or 30 minutes). Measured: the quality target
+(README) is met from step 1500 on. ``tiny``: smoke tests."""
 
 
 class RunFolderError(RuntimeError):
