@@ -4,6 +4,7 @@ module of ``nav`` that imports SB3."""
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -14,7 +15,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper, VecNormalize
 from torch import nn
 
 from gatevision.features.adapter import BoxNoise, ObservationAdapter
@@ -44,6 +45,9 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     lstm_hidden: int = 256
     """LSTM state size (paper: 256)."""
+    normalize_reward: bool = False
+    """Scale rewards by a running estimate of the return's std (SB3 VecNormalize, rewards
+    only: the policy's inputs are untouched, so evaluation needs no statistics)."""
     total_steps: int = 10_000_000
     """Environment steps (decisions) in all envs together (paper: 24 h per model)."""
     eval_every: int = 50_000
@@ -69,13 +73,17 @@ class PPOConfig:
 
 PPO_PRESETS = {
     "paper": PPOConfig(),
-    "cpu": PPOConfig(n_envs=8, n_steps=128, n_minibatches=4, n_epochs=5, learning_rate=5e-4, lstm_hidden=64,
-                     total_steps=600_000, eval_every=100_000, eval_episodes=20, max_minutes=30.0),
+    "cpu": PPOConfig(n_envs=16, n_steps=128, n_minibatches=2, n_epochs=4, learning_rate=3e-4, lstm_hidden=64,
+                     normalize_reward=True, total_steps=1_500_000, eval_every=100_000, eval_episodes=20,
+                     max_minutes=30.0),
     "tiny": PPOConfig(n_envs=2, n_steps=16, n_minibatches=2, n_epochs=1, lstm_hidden=16, total_steps=128,
                       eval_every=64, eval_episodes=2),
 }
-"""``paper``: Table 3. ``cpu``: tuned for a 2-core machine (longer rollouts, bigger batches,
-a smaller LSTM; measured in the README). ``tiny``: smoke tests."""
+"""``paper``: Table 3. ``cpu``: tuned for a 2-core machine (measured, README): sb3-contrib
+runs the LSTM step by step over every sequence that holds an episode start, so its update
+costs about n_epochs * n_minibatches / n_envs LSTM passes per sample: 16 in-process envs,
+2 minibatches of 1024 and 4 epochs make it 4x cheaper than the paper's ratio; a 64-unit
+LSTM; rewards normalized. ``tiny``: smoke tests."""
 
 
 @dataclass(frozen=True)
@@ -301,8 +309,14 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
         if saved.features != cfg.features:
             raise ValueError(f"--resume: {str(out)!r} trains {saved.features!r}, not {cfg.features!r}")
     (out / "nav_config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
-    torch.set_num_threads(1)  # the env processes need the cores; small networks gain nothing from threads
-    venv = make_vec_env(cfg, cfg.ppo.n_envs, seed=cfg.seed)
+    # Without images an env step costs ~0.5 ms: in-process envs beat subprocesses (IPC costs
+    # more than the step; measured 2x) and torch may use the cores for the update. With
+    # images (rendering ~30 ms) the envs go to subprocesses and torch keeps one thread.
+    subprocess = cfg.spec.needs_image
+    torch.set_num_threads(1 if subprocess else max(1, os.cpu_count() or 1))
+    venv = make_vec_env(cfg, cfg.ppo.n_envs, seed=cfg.seed, subprocess=subprocess)
+    if cfg.ppo.normalize_reward:
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg.ppo.gamma)
     if resume and (out / "last.zip").exists():
         model = RecurrentPPO.load(out / "last.zip", env=venv, device=device, tensorboard_log=str(out / "tb"))
     else:
