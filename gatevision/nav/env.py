@@ -372,22 +372,20 @@ class GateNavEnv(gym.Env):
     def _advance(self, a: np.ndarray, n: int) -> tuple[bool, str | None]:
         """Advance ``n`` physics steps under action ``a``; returns (collided, outcome).
 
-        Under water the whole decision is one closed-form rollout; obstacles are tested per
-        physics step only where the path comes near one (or leaves the pool), and the
-        surface and gate-plane crossings are found on the sub-step positions."""
-        collided, outcome = False, None
-        if self.state.position[2] > 0.0:
-            traj = None
-        else:
+        Far from obstacles and under water the whole decision is one closed-form rollout
+        and the gate-plane crossing is found on its sub-step positions; near an obstacle,
+        near a wall or at the surface it goes step by step with collide-and-slide."""
+        traj = None
+        if self.state.position[2] <= 0.0:
             traj = dynamics.rollout(self.state, a, self.vehicle, n)
-            if traj.position[:, 2].max() + self.vehicle.size[2] / 2 > 0.0:
-                traj = None  # surfaces during the decision: exact step-by-step below
+            top = traj.position[:, 2].max() + self.vehicle.size[2] / 2
+            if top > 0.0 or self._near_obstacle(traj.position) or not all(self._in_pool(p) for p in traj.position):
+                traj = None
         if traj is None:
+            collided, outcome = False, None
             for _ in range(n):
-                new = dynamics.step(self.state, a, self.vehicle)
-                if not self._in_pool(new.position) or self._contact(new.position, new.yaw):
-                    collided = True
-                    new.position, new.velocity = self.state.position.copy(), np.zeros(3)
+                new, hit = self._resolve(self.state, dynamics.step(self.state, a, self.vehicle))
+                collided |= hit
                 self._move_to(new)
                 outcome = self._crossing(self.state.position)
                 if outcome is None and self.state.position[2] + self.vehicle.size[2] / 2 > 0.0:
@@ -396,20 +394,6 @@ class GateNavEnv(gym.Env):
                     break
             return collided, outcome
         pts = traj.position
-        risky = self._near_obstacle(pts) or not all(self._in_pool(p) for p in (pts[0], pts[-1]))
-        last = n - 1
-        if risky:
-            for k in range(n):
-                if not self._in_pool(pts[k]) or self._contact(pts[k], traj.yaw[k]):
-                    collided, last = True, k - 1
-                    break
-        if collided:
-            if last >= 0:
-                self._move_to(traj.state(last))
-            stopped = self.state.copy()
-            stopped.velocity = np.zeros(3)
-            self._move_to(stopped, steps=n - 1 - last if last >= 0 else n)
-            return collided, self._crossing(self.state.position)
         along = np.array([self._gate_coords(p)[2] for p in pts])
         prev = np.concatenate([[self.along_prev], along[:-1]])
         cross = np.flatnonzero((prev < 0.0) & (along >= 0.0))
@@ -420,6 +404,29 @@ class GateNavEnv(gym.Env):
         self._move_to(traj.state(n - 1), steps=n, path_points=pts)
         self.along_prev = along[-1]
         return False, None
+
+    def _free(self, p: np.ndarray, yaw: float) -> bool:
+        return self._in_pool(p) and not self._contact(p, yaw)
+
+    def _resolve(self, old: VehicleState, new: VehicleState) -> tuple[VehicleState, bool]:
+        """Collide and slide: a blocked step keeps the first of its axis-wise parts that is
+        free (horizontal, vertical, then each horizontal axis) and loses the velocity along
+        the blocked axes, so a vehicle pressed against a bar can still slide along it."""
+        if self._free(new.position, new.yaw):
+            return new, False
+        if not self._free(old.position, new.yaw):
+            new.yaw = old.yaw  # turning into an obstacle is blocked too
+        delta = new.position - old.position
+        for mask in ((1.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)):
+            m = np.asarray(mask)
+            candidate = old.position + delta * m
+            if np.any(m * delta) and self._free(candidate, new.yaw):
+                new.position = candidate
+                new.velocity = new.velocity * m
+                return new, True
+        new.position = old.position.copy()
+        new.velocity = np.zeros(3)
+        return new, True
 
     def _move_to(self, new: VehicleState, steps: int = 1, path_points: np.ndarray | None = None) -> None:
         pts = np.vstack([self.state.position, path_points if path_points is not None else new.position])
