@@ -57,12 +57,11 @@ def _stage(name: str) -> None:
 
 def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
     from gatevision.features.adapter import BoxNoise
-    from gatevision.nav.cli import format_table
-    from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
+    from gatevision.nav.evaluate import evaluate_policy, format_table, model_policy, servo_policy
     from gatevision.nav import plots as nav_plots
     from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, train_controller
-    from gatevision.tinyyolo.cli import format_metrics
     from gatevision.tinyyolo.export import export_checkpoint
+    from gatevision.tinyyolo.metrics import format_metrics
     from gatevision.tinyyolo.train import PRESETS, train
 
     out.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from gatevision.features.registry import FEATURES, get_feature
 from gatevision.nav.env import STARTS
+from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
 
 
@@ -193,17 +194,6 @@ def _video(cfg, policy, seed: int, path: str) -> None:
         done = terminated or truncated
     env.close()
     write_video(frames, path)
-
-
-def format_table(rows: list[dict]) -> str:
-    cols = [("name", "{}"), ("success_rate", "{:.2f}"), ("q_S", "{:.2f}"), ("q_E", "{:.2f}"), ("q_M", "{:.2f}"),
-            ("q_C", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_reward", "{:.3f}"),
-            ("mean_length", "{:.0f}"), ("it_per_s", "{:.0f}")]
-    head = " | ".join(c for c, _ in cols)
-    lines = [f"| {head} |", "|" + "|".join("---" for _ in cols) + "|"]
-    for r in rows:
-        lines.append("| " + " | ".join(fmt.format(r[c]) if r.get(c) is not None else "-" for c, fmt in cols) + " |")
-    return "\n".join(lines)
 
 
 def _eval(argv) -> int:

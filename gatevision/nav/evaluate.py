@@ -126,3 +126,14 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     seconds = time.perf_counter() - t0
     records.sort(key=lambda r: r["seed"])
     return {"summary": summarize(records, seconds), "episodes": records}
+
+
+def format_table(rows: list[dict]) -> str:
+    cols = [("name", "{}"), ("success_rate", "{:.2f}"), ("q_S", "{:.2f}"), ("q_E", "{:.2f}"), ("q_M", "{:.2f}"),
+            ("q_C", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_reward", "{:.3f}"),
+            ("mean_length", "{:.0f}"), ("it_per_s", "{:.0f}")]
+    head = " | ".join(c for c, _ in cols)
+    lines = [f"| {head} |", "|" + "|".join("---" for _ in cols) + "|"]
+    for r in rows:
+        lines.append("| " + " | ".join(fmt.format(r[c]) if r.get(c) is not None else "-" for c, fmt in cols) + " |")
+    return "\n".join(lines)

@@ -327,10 +327,10 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
     try:
         model.learn(total_timesteps=max(cfg.ppo.total_steps - model.num_timesteps, 1), callback=callback,
                     reset_num_timesteps=False, tb_log_name="run")
+        elapsed = time.perf_counter() - start  # training only: the final evaluation is not counted
         final = callback.evaluate()
     finally:
         venv.close()
-    elapsed = time.perf_counter() - start
     summary = {"steps": int(model.num_timesteps), "minutes": elapsed / 60,
                "steps_per_s": (model.num_timesteps - start_steps) / elapsed, "stopped_by_time_limit": callback.timed_out,
                "final": final, "best_score": callback.best, "out": str(out)}

@@ -8,6 +8,7 @@ import sys
 from dataclasses import replace
 
 from gatevision.tinyyolo.checkpoint import CheckpointError
+from gatevision.tinyyolo.metrics import format_metrics
 from gatevision.tinyyolo.data import DatasetError
 from gatevision.tinyyolo.train import PRESETS, RunFolderError
 
@@ -94,17 +95,6 @@ def run_eval(argv) -> int:
         with open(args.json, "w") as fh:
             json.dump(metrics, fh, indent=2)
     return 0
-
-
-def format_metrics(m: dict) -> str:
-    rows = [("images (pos/neg)", f"{m['images']} ({m['positives']}/{m['negatives']})"),
-            ("threshold", f"{m['threshold']:.3f}"), ("mean IoU (positives)", f"{m['mean_iou']:.4f}"),
-            ("median IoU", f"{m['median_iou']:.4f}"), ("IoU < 0.3", f"{m['frac_iou_below_0.3']:.2%}"),
-            ("precision @0.5", f"{m['precision_50']:.4f}"), ("recall @0.5", f"{m['recall_50']:.4f}"),
-            ("AP @0.5", f"{m['ap_50']:.4f}"), ("AP @0.5:0.95", f"{m['ap_50_95']:.4f}"),
-            ("FPR on negatives", f"{m['fpr_negatives']:.2%}")]
-    width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
 def export_parser(prog: str = "gatevision-export-onnx") -> argparse.ArgumentParser:

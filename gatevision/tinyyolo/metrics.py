@@ -95,3 +95,14 @@ def iou_histogram(pred: np.ndarray, gt_boxes: list[np.ndarray], bins: int = 20) 
     ious = best_ious(np.asarray(pred), gt_boxes)[positive]
     counts, edges = np.histogram(ious, bins=bins, range=(0.0, 1.0))
     return counts.tolist(), edges.tolist()
+
+
+def format_metrics(m: dict) -> str:
+    rows = [("images (pos/neg)", f"{m['images']} ({m['positives']}/{m['negatives']})"),
+            ("threshold", f"{m['threshold']:.3f}"), ("mean IoU (positives)", f"{m['mean_iou']:.4f}"),
+            ("median IoU", f"{m['median_iou']:.4f}"), ("IoU < 0.3", f"{m['frac_iou_below_0.3']:.2%}"),
+            ("precision @0.5", f"{m['precision_50']:.4f}"), ("recall @0.5", f"{m['recall_50']:.4f}"),
+            ("AP @0.5", f"{m['ap_50']:.4f}"), ("AP @0.5:0.95", f"{m['ap_50_95']:.4f}"),
+            ("FPR on negatives", f"{m['fpr_negatives']:.2%}")]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
