@@ -152,3 +152,19 @@ def test_cli_train_save_load_eval(tmp_path, detector, capsys):
                    "--out", str(tmp_path / "servo")])
     assert rc == 0 and (tmp_path / "servo" / "eval_servo_oracle-bb.json").is_file()
     assert nav_main(["eval", "--model", str(tmp_path / "nope.zip")]) == 2
+
+
+def test_experiment_commands_run_and_aggregate(tmp_path, detector, capsys):
+    out = tmp_path / "exp1"
+    rc = nav_main(["experiment", "rewards", "--rewards", "complex", "velocity", "--seeds", "2", "--steps", "64",
+                   "--preset", "tiny", "--episodes", "1", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results) == {"complex", "velocity"} and results["complex"]["seeds"] == 2
+    assert (out / "report.md").is_file() and (out / "outcomes.png").is_file()
+    assert "| complex | 2 |" in capsys.readouterr().out
+    rc = nav_main(["experiment", "features", "--features", "oracle-bb", "bbox", "--detector", detector,
+                   "--image-size", "64", "--seeds", "1", "--steps", "32", "--preset", "tiny", "--episodes", "1",
+                   "--out", str(tmp_path / "exp2"), "--no-progress"])
+    assert rc == 0
+    assert set(json.loads((tmp_path / "exp2" / "results.json").read_text())) == {"oracle-bb", "bbox"}
