@@ -139,7 +139,7 @@ def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
     best = det_summary["best_metrics"]
     lines = [
         "# gatevision pipeline report", "",
-        f"CPU preset, all stages on this machine; stage times: "
+        "CPU preset, all stages on this machine; stage times: "
         + ", ".join(f"{k} {v / 60:.1f} min" for k, v in times.items()) + " (0 = reused from an earlier run).", "",
         "## 1. Synthetic dataset (Algorithm 1)", "",
         f"{summary['counts']['train']} training + {summary['counts']['test']} test images (seed {cfg.seed}) and "
@@ -151,7 +151,7 @@ def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
         f"(test mean IoU {best['mean_iou']:.3f}), operating threshold {best['threshold']:.2f} chosen on that split.", "",
         f"On the **independent seed-{cfg.eval_seed} test split** (threshold fixed beforehand), ONNX Runtime:", "",
         "```", format_metrics(det_eval), "```", "",
-        f"ONNX export parity with torch (max abs diff): "
+        "ONNX export parity with torch (max abs diff): "
         + ", ".join(f"{k} {v:.1e}" for k, v in export["max_abs_diff"].items()), "",
         "![curves](detector_curves.png)", "", "![IoU histogram](detector_iou_hist.png)", "",
         "![examples: ground truth red, prediction green](detector_examples.png)", "",

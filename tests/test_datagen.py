@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import iou
 from gatevision.datagen import runner as gen_module
 from gatevision.datagen import DatagenConfig, DatasetMismatchError, Shard, generate, image_kind, make_image
 from gatevision.datagen.cli import main as cli_main

@@ -1,7 +1,6 @@
 """Feature registry, detector features for a batch of envs, RecurrentPPO training, evaluation."""
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest

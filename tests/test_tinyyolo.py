@@ -5,7 +5,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import albumentations as A
-import cv2
 import numpy as np
 import pytest
 import torch
@@ -19,7 +18,7 @@ from gatevision.tinyyolo.cli import main as yolo_main
 from gatevision.tinyyolo.data import augment, build_augmentation
 from gatevision.tinyyolo.export import export_onnx, parity
 from gatevision.tinyyolo.metrics import average_precision, box_iou, detection_metrics
-from gatevision.tinyyolo.train import PRESETS, train
+from gatevision.tinyyolo.train import PRESETS
 
 TINY = TinyYoloConfig(input_size=64, width=0.125)
 

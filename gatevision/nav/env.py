@@ -14,7 +14,7 @@ from gatevision.nav.dynamics import VehicleParams, VehicleState
 from gatevision.nav.rewards import RewardConfig
 from gatevision.sim.camera import CameraConfig, camera_pose, project
 from gatevision.sim.gate import GateSpec, gate_preset
-from gatevision.sim.geometry import Pose, rot_z, rpy_matrix
+from gatevision.sim.geometry import Pose, rot_z
 from gatevision.sim.pool import QUARTERS, PoolSpec
 from gatevision.sim.shapes import bounding_corners
 from gatevision.sim.water import WaterConfig, apply_water, sample_water
