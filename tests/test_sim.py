@@ -124,6 +124,8 @@ def test_jerlov_coefficients_and_red_lost_first():
         water_optics("II")
     with pytest.raises(ValueError, match="not available"):
         WaterConfig(types=("williamson2022:I",))
+    with pytest.raises(ValueError, match="veil_brightness"):
+        WaterConfig(veil_brightness=(0.2, 1.5))
 
 
 def test_formation_model_matches_the_equation(rng):

@@ -279,10 +279,14 @@ class GateNavEnv(gym.Env):
 
     # -- geometry -----------------------------------------------------------
 
-    def _gate_coords(self, p: np.ndarray) -> np.ndarray:
-        """World point -> (X lateral (right), Y vertical, Z along the normal) from the gate centre."""
-        local = self.gate_frame.T @ (np.asarray(p) - self.gate_centre)
+    def to_gate_frame(self, v: np.ndarray) -> np.ndarray:
+        """World vector -> the gate's axes (X lateral, right; Y vertical; Z along the normal)."""
+        local = self.gate_frame.T @ np.asarray(v)
         return np.array([-local[1], local[2], local[0]])
+
+    def _gate_coords(self, p: np.ndarray) -> np.ndarray:
+        """World point -> gate coordinates (to_gate_frame) from the gate centre."""
+        return self.to_gate_frame(np.asarray(p) - self.gate_centre)
 
     def _in_pool(self, p: np.ndarray) -> bool:
         pool = self.config.pool
@@ -455,12 +459,9 @@ class GateNavEnv(gym.Env):
     def _terms(self) -> rewards.RewardTerms:
         s = self.state
         offset = self._gate_coords(s.position) - self._gate_coords(self.target)
-        to_target_world = self.target - s.position
-        frame = self.gate_frame
-        to_gate = lambda v: np.array([-(frame[:, 1] @ v), frame[:, 2] @ v, frame[:, 0] @ v])  # noqa: E731
         dgamma = rewards.wrap_angle(self.approach_yaw - s.yaw)
-        return rewards.compute_terms(offset=offset, dgamma=dgamma, velocity=to_gate(s.velocity),
-                                     to_target=to_gate(to_target_world), yaw_rate_norm=s.yaw_rate / self.vehicle.max_yaw_rate,
+        return rewards.compute_terms(offset=offset, dgamma=dgamma, velocity=self.to_gate_frame(s.velocity),
+                                     to_target=self.to_gate_frame(self.target - s.position), yaw_rate_norm=s.yaw_rate / self.vehicle.max_yaw_rate,
                                      step=self.steps, episode_steps=self.config.episode_steps,
                                      v_max=self.vehicle.max_speed, cfg=self.config.reward)
 
@@ -495,7 +496,8 @@ class GateNavEnv(gym.Env):
         info = {"outcome": outcome, "collision": bool(collided), "step": self.steps,
                 "pose": np.array([*s.position, np.degrees(s.yaw)], dtype=np.float32),
                 "gate_coords": self._gate_coords(s.position).astype(np.float32),
-                "velocity": s.velocity.astype(np.float32), "path_length": float(self.path_length),
+                "velocity": s.velocity.astype(np.float32),
+                "gate_velocity": self.to_gate_frame(s.velocity).astype(np.float32), "path_length": float(self.path_length),
                 "quarter": self.quarter}
         if terms is not None:
             info["reward_terms"] = terms.as_dict()

@@ -109,9 +109,7 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
                 rec["length"] += 1
                 rec["collisions"] += int(info["collision"])
                 rec["path"].append(info["gate_coords"].tolist())
-                v = info["velocity"]
-                f = env.gate_frame
-                rec["velocity"].append([float(-(f[:, 1] @ v)), float(f[:, 2] @ v), float(f[:, 0] @ v)])
+                rec["velocity"].append(info["gate_velocity"].tolist())
                 if terminated or truncated:
                     rec.update(outcome=info["outcome"], path_length=info["path_length"],
                                time_s=info["step"] * env.vehicle.physics_dt, eval_reward_mean=rec["eval_sum"] / rec["length"],

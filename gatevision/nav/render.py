@@ -25,7 +25,6 @@ def top_view(env, inset: np.ndarray | None) -> np.ndarray:
     canvas = np.full((SIZE, SIZE, 3), (18, 70, 95), dtype=np.uint8)
     frame = env.gate_frame
     centre = env.gate_centre - frame[:, 0] * env.config.pool.start_distance / 2
-    scale = SIZE / (2 * HALF_SPAN)
     for k in range(-12, 13, 2):  # 2 m grid
         for axis in (0, 1):
             a = centre + frame[:, axis] * k + frame[:, 1 - axis] * -HALF_SPAN
@@ -49,12 +48,11 @@ def top_view(env, inset: np.ndarray | None) -> np.ndarray:
     tri = np.array([_to_px(tip, centre, frame), _to_px(s.position - heading * 0.3 + side * 0.3, centre, frame),
                     _to_px(s.position - heading * 0.3 - side * 0.3, centre, frame)], dtype=np.int32)
     cv2.fillConvexPoly(canvas, tri, (255, 255, 255))
-    text = f"t={s and env.steps * env.vehicle.physics_dt:.1f}s depth={-s.position[2]:.2f}m"
+    text = f"t={env.steps * env.vehicle.physics_dt:.1f}s depth={-s.position[2]:.2f}m"
     cv2.putText(canvas, text, (8, SIZE - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     if inset is not None:
         small = cv2.resize(inset, (SIZE // 3, SIZE // 3), interpolation=cv2.INTER_AREA)
         canvas[4:4 + small.shape[0], SIZE - 4 - small.shape[1]:SIZE - 4] = small
-    del scale
     return canvas
 
 

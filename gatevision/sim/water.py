@@ -67,7 +67,7 @@ class WaterConfig:
             lo, hi = getattr(self, name)
             if not lo <= hi:
                 raise ValueError(f"WaterConfig.{name} must be (low, high) with low <= high, got {(lo, hi)}")
-        if not 0 <= self.veil_brightness[0] and self.veil_brightness[1] <= 1:
+        if not (0 <= self.veil_brightness[0] and self.veil_brightness[1] <= 1):
             raise ValueError(f"veil_brightness must lie in [0, 1], got {self.veil_brightness}")
         if self.noise_sigma[0] < 0 or self.blur_sigma[0] < 0:
             raise ValueError("noise_sigma and blur_sigma must be >= 0")
