@@ -8,16 +8,10 @@ Stages (imports run one way, top to bottom):
 
 - ``gatevision.sim``: the PyBullet pool world, gate, props, camera and water optics.
 - ``gatevision.datagen``: Algorithm 1, writes YOLO-layout datasets (uses ``sim``).
+- ``gatevision.tinyyolo``: the detector: model, paper loss, training, ONNX export, runtime.
+- ``gatevision.features``: the controller's visual inputs (Table 6) from detector taps.
+- ``gatevision.nav``: the env (registered as ``gatevision/GateNav-v0`` on import), servo,
+  controller training, DAgger distillation, evaluation; SB3 only in ``nav.sb3``.
 """
 
 __version__ = "0.1.0"
-
-
-def _register() -> None:
-    import gymnasium
-
-    if "gatevision/GateNav-v0" not in gymnasium.registry:
-        gymnasium.register(id="gatevision/GateNav-v0", entry_point="gatevision.nav.env:GateNavEnv")
-
-
-_register()

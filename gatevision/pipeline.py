@@ -103,9 +103,9 @@ def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
 
     _stage("4/4 evaluation")
     t = time.perf_counter()
-    from sb3_contrib import RecurrentPPO
+    from gatevision.nav.sb3 import load_controller
 
-    model = RecurrentPPO.load(ctrl_dir / "best.zip", device="cpu")
+    model, _ = load_controller(ctrl_dir / "best.zip")
     with_detector = replace(ctrl_cfg, features="bbox", detector=str(onnx_path))
     runs = {
         "PPO-LSTM, detector box": (lambda: model_policy(model), with_detector),

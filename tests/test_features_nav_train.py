@@ -11,7 +11,8 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.nav import GateNavEnv
 from gatevision.nav.cli import main as nav_main
 from gatevision.nav.evaluate import evaluate_policy, servo_policy, summarize
-from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, build_model, make_vec_env
+from gatevision.nav.sb3 import build_model, make_vec_env
+from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
 from gatevision.tinyyolo import TinyYolo, TinyYoloConfig
 from gatevision.tinyyolo.export import export_onnx
 

@@ -16,6 +16,10 @@ from gymnasium import spaces
 from gatevision.features.batch import DetectorFeaturizer
 from gatevision.features.registry import FeatureSpec
 
+PRIVILEGED_KEYS = ("oracle", "privileged")
+"""Env observation keys a privileged (asymmetric) critic reads: the true box [C, x, y, w, h]
+and the vehicle's state in the gate frame (``GateNavEnv``'s ``privileged`` key)."""
+
 
 @dataclass(frozen=True)
 class BoxNoise:
@@ -58,11 +62,14 @@ class BoxNoise:
 class ObservationAdapter:
     """Maps batched env observations to the keys a feature configuration feeds the policy:
     ``imu``, ``depth`` always; ``bbox`` (detector or oracle), ``basic``/``raw`` (flattened
-    maps), ``image`` (for the CNN)."""
+    maps), ``image`` (for the CNN); with ``privileged=True`` also the env's ``oracle`` and
+    ``privileged`` keys unchanged, for an asymmetric critic (the actor never reads them)."""
 
     def __init__(self, spec: FeatureSpec, env_space: spaces.Dict, detector: str | None = None,
-                 box_noise: BoxNoise | None = None, seed: int = 0, threads: int | None = None) -> None:
+                 box_noise: BoxNoise | None = None, seed: int = 0, threads: int | None = None,
+                 privileged: bool = False) -> None:
         self.spec = spec
+        self.privileged = privileged
         self.box_noise = box_noise or BoxNoise()
         self.rng = np.random.default_rng(seed)
         keys = set(env_space.spaces)
@@ -82,6 +89,13 @@ class ObservationAdapter:
             out[spec.vision] = spaces.Box(0.0, np.inf, shape=(self.featurizer.sizes[spec.vision],), dtype=np.float32)
         if spec.keeps_image:
             out["image"] = env_space["image"]
+        if privileged:
+            missing = [k for k in PRIVILEGED_KEYS if k not in keys]
+            if missing:
+                raise ValueError(f"a privileged critic needs the env keys {missing}: build the env with oracle=True "
+                                 f"and privileged=True")
+            for k in PRIVILEGED_KEYS:
+                out[k] = env_space[k]
         self.observation_space = spaces.Dict(out)
 
     def __call__(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -93,4 +107,6 @@ class ObservationAdapter:
             out["bbox"] = self.box_noise.apply(box, self.rng) if self.box_noise.active else box.astype(np.float32)
         if self.spec.keeps_image:
             out["image"] = obs["image"]
+        if self.privileged:
+            out.update({k: obs[k].astype(np.float32) for k in PRIVILEGED_KEYS})
         return {k: out[k] for k in self.observation_space.spaces}

@@ -113,7 +113,7 @@ def eval_parser() -> argparse.ArgumentParser:
                                 description="Evaluate a trained controller (--model) or the visual-servo baseline "
                                             "(--policy servo) on seeded episodes: q_S, q_E, q_M, q_C, rewards, SPL.")
     _add_common(p)
-    p.add_argument("--model", default=None, help="controller .zip (its nav_config.json beside it gives the features)")
+    p.add_argument("--model", default=None, help="controller .zip (it carries its own features configuration)")
     p.add_argument("--policy", choices=("model", "servo"), default="model")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=1000, help="first episode seed")
@@ -130,15 +130,11 @@ def run_eval(args) -> dict:
     from gatevision.nav.train import NavTrainConfig
 
     if args.policy == "model":
+        from gatevision.nav.sb3 import load_controller
+
         if not args.model:
             raise ValueError("--model is required with --policy model")
-        model_path = Path(args.model)
-        if not model_path.is_file():
-            raise FileNotFoundError(f"controller {str(model_path)!r} does not exist")
-        cfg_path = model_path.parent / "nav_config.json"
-        if not cfg_path.is_file():
-            raise FileNotFoundError(f"{str(cfg_path)!r} is missing: the run's config says which features it reads")
-        cfg = NavTrainConfig.from_dict(json.loads(cfg_path.read_text()))
+        model, cfg = load_controller(args.model, device="cpu")
         if args.features:
             trained, wanted = cfg.spec, get_feature(args.features)
             if trained.dp_fc != wanted.dp_fc or trained.vision_fc != wanted.vision_fc or (
@@ -150,9 +146,6 @@ def run_eval(args) -> dict:
     cfg = replace(cfg, **{k: v for k, v in (("detector", args.detector), ("start", args.start),
                                             ("image_size", args.image_size)) if v is not None})
     if args.policy == "model":
-        from sb3_contrib import RecurrentPPO
-
-        model = RecurrentPPO.load(args.model, device="cpu")
         make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         make_policy = servo_policy

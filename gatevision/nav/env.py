@@ -22,6 +22,10 @@ from gatevision.sim.world import Light, PoolWorld
 
 STARTS = ("paper", "hard")
 OUTCOMES = ("success", "missed", "emerged", "timeout")
+PRIVILEGED_DIM = 9
+"""Size of the ``privileged`` observation: gate coordinates of the vehicle (X, Y, Z; m),
+its velocity in the gate frame (m/s), sin and cos of the heading error to the gate normal,
+and the yaw rate (rad/s)."""
 
 # Props around the gate, in the gate's approach frame (x along the approach, y left, z up), m.
 PROP_LAYOUT = {
@@ -41,6 +45,9 @@ class NavEnvConfig:
     """Camera vertical field of view, deg."""
     oracle: bool = False
     """Add the privileged ``oracle`` key: the true [C, x, y, w, h] of the gate in the image."""
+    privileged: bool = False
+    """Add the ``privileged`` key: the vehicle's state in the gate frame, for a privileged
+    (asymmetric) critic or teacher; never an input of a deployable policy."""
     oracle_max_range: float = 15.0
     """The oracle reports C = 0 beyond this distance to the gate centre, m (murky water hides it)."""
     reward_form: str = "complex"
@@ -112,6 +119,9 @@ class GateNavEnv(gym.Env):
     | `oracle` | (5,) f32      | (oracle=True) true [C, x, y, w, h] of the gate in the image:   |
     |          |               | C = 1 when its projected box is in view and it is within       |
     |          |               | oracle_max_range, else all 0                                    |
+    | `privileged` | (9,) f32  | (privileged=True) gate coordinates (m), gate-frame velocity    |
+    |          |               | (m/s), sin/cos of the heading error, yaw rate: for a privileged|
+    |          |               | critic or teacher, never for a deployable policy               |
     Linear acceleration is the finite difference of the body velocity over a decision; the
     angular acceleration (what the paper's simulator emitted) is in ``info``.
 
@@ -179,6 +189,13 @@ class GateNavEnv(gym.Env):
                                                       physicsClientId=self.world.client)
         self._obstacles = [self.world.gate_id, *self.world.prop_ids.values()]
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.observation_space = self.observation_space_for(config)
+        self.state: VehicleState | None = None
+        self._closed = False
+
+    @staticmethod
+    def observation_space_for(config: NavEnvConfig) -> spaces.Dict:
+        """The observation space of an env built with ``config`` (no world is built)."""
         imu_bound = np.array([100.0] * 3 + [20.0] * 3 + [180.0] * 3, dtype=np.float32)
         obs = {"imu": spaces.Box(-imu_bound, imu_bound, dtype=np.float32),
                "depth": spaces.Box(0.0, float(config.pool.deep_depth + 1.0), shape=(1,), dtype=np.float32)}
@@ -186,9 +203,9 @@ class GateNavEnv(gym.Env):
             obs["image"] = spaces.Box(0, 255, shape=(config.image_size, config.image_size, 3), dtype=np.uint8)
         if config.oracle:
             obs["oracle"] = spaces.Box(0.0, 1.0, shape=(5,), dtype=np.float32)
-        self.observation_space = spaces.Dict(obs)
-        self.state: VehicleState | None = None
-        self._closed = False
+        if config.privileged:
+            obs["privileged"] = spaces.Box(-np.inf, np.inf, shape=(PRIVILEGED_DIM,), dtype=np.float32)
+        return spaces.Dict(obs)
 
     # -- episode set-up ----------------------------------------------------
 
@@ -483,6 +500,10 @@ class GateNavEnv(gym.Env):
             obs["image"] = self._render_camera()
         if cfg.oracle:
             obs["oracle"] = self._gate_box(s)
+        if cfg.privileged:
+            dgamma = rewards.wrap_angle(self.approach_yaw - s.yaw)
+            obs["privileged"] = np.array([*self._gate_coords(s.position), *self.to_gate_frame(s.velocity),
+                                          np.sin(dgamma), np.cos(dgamma), s.yaw_rate], dtype=np.float32)
         return obs
 
     def _render_camera(self) -> np.ndarray:
@@ -499,6 +520,8 @@ class GateNavEnv(gym.Env):
                 "velocity": s.velocity.astype(np.float32),
                 "gate_velocity": self.to_gate_frame(s.velocity).astype(np.float32), "path_length": float(self.path_length),
                 "quarter": self.quarter}
+        if outcome is not None:
+            info["is_success"] = outcome == "success"  # read by SB3's callbacks and RL Zoo
         if terms is not None:
             info["reward_terms"] = terms.as_dict()
             info["eval_reward"] = rewards.eval_reward(terms)

@@ -78,8 +78,8 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
 def run_experiment(args) -> dict:
     from gatevision.features.registry import get_feature
     from gatevision.nav.evaluate import evaluate_policy, model_policy
+    from gatevision.nav.sb3 import load_controller
     from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, train_controller
-    from sb3_contrib import RecurrentPPO
 
     out = Path(args.out or f"runs/exp-{args.which}")
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +107,7 @@ def run_experiment(args) -> dict:
                 row = json.loads(done.read_text())
             else:
                 summary = train_controller(cfg, run_dir, overwrite=True, progress=not args.no_progress)
-                model = RecurrentPPO.load(run_dir / "best.zip", device="cpu")
+                model, _ = load_controller(run_dir / "best.zip")
                 row = evaluate_policy(model_policy(model), cfg, episodes=args.episodes, seed=50_000)["summary"]
                 row["train_steps_per_s"] = summary["steps_per_s"]
                 done.write_text(json.dumps(row, indent=2) + "\n")

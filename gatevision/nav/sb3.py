@@ -1,0 +1,235 @@
+"""The one door to Stable-Baselines3 / sb3-contrib: vectorized envs, building, saving,
+loading and warm-starting RecurrentPPO controllers, the training callback, and the
+recurrent policy's forward pass over whole sequences (for distillation).
+
+A controller ``.zip`` is SB3's own file plus one extra member, ``gatevision.json``: the
+training config (features, env options, PPO settings) and, when rewards were normalized,
+the ``VecNormalize`` statistics. So a ``.zip`` alone is enough to evaluate, export or
+continue it (``load_controller``)."""
+
+from __future__ import annotations
+
+import json
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from sb3_contrib import RecurrentPPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+from gatevision.features.adapter import ObservationAdapter
+from gatevision.features.sb3 import AsymmetricLstmPolicy, FeatureVecEnv, GateExtractor
+from gatevision.nav.env import GateNavEnv, NavEnvConfig
+
+META_NAME = "gatevision.json"
+"""The member of a controller .zip that holds its config and normalization statistics."""
+CRITICS = ("shared", "privileged")
+
+
+def _make_env(env_cfg: NavEnvConfig, seed: int):
+    def factory():
+        env = Monitor(GateNavEnv(env_cfg), info_keywords=("outcome",))
+        env.reset(seed=seed)
+        return env
+
+    return factory
+
+
+def make_vec_env(cfg, n_envs: int, seed: int, subprocess: bool = True) -> FeatureVecEnv:
+    """``n_envs`` envs of ``cfg`` (a NavTrainConfig) behind the features adapter: one
+    detector call per step for all envs. Subprocesses (forkserver) when ``subprocess``."""
+    env_cfg = cfg.env_config()
+    factories = [_make_env(env_cfg, seed + i) for i in range(n_envs)]
+    venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else DummyVecEnv(factories)
+    space = GateNavEnv.observation_space_for(env_cfg)
+    adapter = ObservationAdapter(cfg.spec, space, cfg.detector, box_noise=cfg.box_noise, seed=seed,
+                                 privileged=cfg.critic == "privileged")
+    return FeatureVecEnv(venv, adapter)
+
+
+def normalize_rewards(venv, gamma: float) -> VecNormalize:
+    """Scale rewards by a running estimate of the return's std (observations untouched)."""
+    return VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
+
+
+def build_model(cfg, venv, tensorboard: str | None = None, device: str = "auto") -> RecurrentPPO:
+    """A fresh RecurrentPPO for ``cfg``: the configuration's Vision + DP layers (Table 6) as
+    the features extractor, an LSTM, linear action and value heads; with
+    ``cfg.critic == 'privileged'`` the critic has its own extractor over privileged state."""
+    p = cfg.ppo
+    spec = cfg.spec
+    policy_kwargs = dict(features_extractor_class=GateExtractor,
+                         features_extractor_kwargs=dict(vision_fc=tuple(spec.vision_fc), dp_fc=tuple(spec.dp_fc)),
+                         lstm_hidden_size=p.lstm_hidden, net_arch=dict(pi=[], vf=[]), n_lstm_layers=1)
+    policy = AsymmetricLstmPolicy if cfg.critic == "privileged" else "MultiInputLstmPolicy"
+    return RecurrentPPO(policy, venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,
+                        learning_rate=p.learning_rate, clip_range=p.clip_range, gamma=p.gamma, gae_lambda=p.gae_lambda,
+                        ent_coef=p.ent_coef, vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, seed=cfg.seed,
+                        policy_kwargs=policy_kwargs, tensorboard_log=tensorboard, device=device, verbose=0)
+
+
+def _find_vecnormalize(venv) -> VecNormalize | None:
+    while venv is not None:
+        if isinstance(venv, VecNormalize):
+            return venv
+        venv = getattr(venv, "venv", None)
+    return None
+
+
+def save_controller(model: RecurrentPPO, path: str | Path, cfg, extra: dict | None = None) -> Path:
+    """``model.save(path)`` plus ``gatevision.json`` (config, VecNormalize statistics, extra)
+    inside the same .zip; written to a temporary file and renamed (no half-written zips)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp.zip")
+    model.save(tmp)
+    meta = {"config": cfg.to_dict(), "num_timesteps": int(model.num_timesteps), **(extra or {})}
+    norm = _find_vecnormalize(model.get_env())
+    if norm is not None:
+        rms = norm.ret_rms
+        meta["vecnormalize"] = {"ret_mean": float(rms.mean), "ret_var": float(rms.var), "ret_count": float(rms.count),
+                                "returns": norm.returns.tolist(), "clip_reward": norm.clip_reward,
+                                "gamma": norm.gamma, "epsilon": norm.epsilon}
+    with zipfile.ZipFile(tmp, "a") as z:
+        z.writestr(META_NAME, json.dumps(meta, indent=2, default=float))
+    tmp.replace(path)
+    return path
+
+
+def read_meta(path: str | Path) -> dict:
+    """The ``gatevision.json`` of a controller .zip; for files from before it existed, the
+    ``nav_config.json`` beside it. Raises FileNotFoundError naming what is missing."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"controller {str(path)!r} does not exist")
+    try:
+        with zipfile.ZipFile(path) as z:
+            if META_NAME in z.namelist():
+                return json.loads(z.read(META_NAME))
+    except zipfile.BadZipFile:
+        raise ValueError(f"controller {str(path)!r} is not a valid .zip (corrupt or not an SB3 model)") from None
+    beside = path.parent / "nav_config.json"
+    if beside.is_file():
+        return {"config": json.loads(beside.read_text())}
+    raise FileNotFoundError(f"controller {str(path)!r} holds no {META_NAME} and no nav_config.json lies beside it: "
+                            f"its features configuration is unknown")
+
+
+def load_controller(path: str | Path, env=None, device: str = "cpu", **kwargs):
+    """Load a controller .zip; returns ``(model, cfg)`` with its NavTrainConfig."""
+    from gatevision.nav.train import NavTrainConfig
+
+    meta = read_meta(path)
+    cfg = NavTrainConfig.from_dict(meta["config"])
+    model = RecurrentPPO.load(path, env=env, device=device, **kwargs)
+    return model, cfg
+
+
+def restore_vecnormalize(venv: VecNormalize, path: str | Path) -> bool:
+    """Put the reward-normalization statistics saved in ``path`` back into ``venv``."""
+    stats = read_meta(path).get("vecnormalize")
+    if stats is None:
+        return False
+    venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = stats["ret_mean"], stats["ret_var"], stats["ret_count"]
+    if len(stats["returns"]) == venv.num_envs:
+        venv.returns = np.asarray(stats["returns"], dtype=np.float64)
+    return True
+
+
+def init_from(model: RecurrentPPO, path: str | Path) -> dict:
+    """Copy every parameter of the controller in ``path`` whose name and shape match into
+    ``model`` (a distilled student's actor into a fresh, maybe privileged-critic, model).
+    Returns the copied and the skipped names; refuses when the actor does not match."""
+    source = RecurrentPPO.load(path, device="cpu").policy.state_dict()
+    target = model.policy.state_dict()
+    copied, skipped = [], []
+    for name, value in source.items():
+        if name in target and target[name].shape == value.shape:
+            target[name] = value.clone()
+            copied.append(name)
+        else:
+            skipped.append(name)
+    actor = [n for n in target if n.startswith(("pi_features_extractor.", "lstm_actor.", "action_net."))]
+    missing = [n for n in actor if n not in copied]
+    if missing:
+        raise ValueError(f"--init-from {str(path)!r}: its actor does not match this configuration (e.g. {missing[0]}); "
+                         f"it was trained for other features or LSTM size")
+    model.policy.load_state_dict(target)
+    return {"copied": copied, "skipped": skipped}
+
+
+def action_mean_sequence(policy: BasePolicy, obs: dict[str, torch.Tensor], state: tuple[torch.Tensor, torch.Tensor]
+                         ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+    """The actor's deterministic action (the Gaussian's mean, before clipping) over a batch
+    of sequences: ``obs`` values (T, B, ...) all within episodes (state reset at t = 0 by
+    passing zeros), ``state`` (h, c) of shape (1, B, H). The same computation as
+    RecurrentPPO's ``predict(deterministic=True)`` stepped one decision at a time (tested)."""
+    t, b = next(iter(obs.values())).shape[:2]
+    flat = {k: v.reshape(t * b, *v.shape[2:]) for k, v in obs.items()}
+    features = BasePolicy.extract_features(policy, flat, policy.pi_features_extractor)
+    hidden, state = policy.lstm_actor(features.reshape(t, b, -1), state)
+    latent = policy.mlp_extractor.forward_actor(hidden)
+    return policy.action_net(latent), state
+
+
+class TrainingCallback(BaseCallback):
+    """tqdm progress, the wall-time limit, periodic evaluation with best/last checkpoints."""
+
+    def __init__(self, cfg, out: Path, start_steps: int, progress: bool, evaluate) -> None:
+        super().__init__()
+        self.cfg, self.out = cfg, out
+        self.evaluate_fn = evaluate
+        self.start_time = time.perf_counter()
+        self.next_eval = (start_steps // cfg.ppo.eval_every + 1) * cfg.ppo.eval_every
+        self.bar = None
+        self.history: list[dict] = []
+        hist = out / "eval_history.json"
+        if hist.exists():
+            self.history = json.loads(hist.read_text())
+        self.best = max((h["score"] for h in self.history), default=-np.inf)
+        self.progress = progress
+        self.timed_out = False
+
+    def _on_training_start(self) -> None:
+        if self.progress:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.cfg.ppo.total_steps, initial=self.num_timesteps, unit="step",
+                            desc=f"nav {self.cfg.features}", dynamic_ncols=True)
+
+    def _on_step(self) -> bool:
+        if self.bar:
+            self.bar.update(self.num_timesteps - self.bar.n)  # tqdm redraws at most every 0.1 s
+        limit = self.cfg.ppo.max_minutes
+        if limit is not None and time.perf_counter() - self.start_time > limit * 60:
+            self.timed_out = True
+            return False
+        if self.num_timesteps >= self.next_eval:
+            self.next_eval += self.cfg.ppo.eval_every
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict:
+        save_controller(self.model, self.out / "last.zip", self.cfg)
+        metrics = self.evaluate_fn(self.model)
+        metrics["steps"] = int(self.num_timesteps)
+        self.history.append(metrics)
+        (self.out / "eval_history.json").write_text(json.dumps(self.history, indent=2) + "\n")
+        if metrics["score"] > self.best:
+            self.best = metrics["score"]
+            save_controller(self.model, self.out / "best.zip", self.cfg)
+        for key in ("q_S", "success_rate", "mean_reward", "mean_eval_reward"):
+            self.logger.record(f"eval/{key}", metrics[key])
+        if self.bar:
+            self.bar.write(f"step {self.num_timesteps}: success {metrics['success_rate']:.2f} (q_S {metrics['q_S']:.2f} "
+                           f"q_M {metrics['q_M']:.2f} q_E {metrics['q_E']:.2f}) q_C {metrics['q_C']:.2f} "
+                           f"reward {metrics['mean_reward']:.2f}")
+        return metrics
+
+    def _on_training_end(self) -> None:
+        if self.bar:
+            self.bar.close()
