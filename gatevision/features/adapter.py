@@ -67,7 +67,7 @@ class ObservationAdapter:
 
     def __init__(self, spec: FeatureSpec, env_space: spaces.Dict, detector: str | None = None,
                  box_noise: BoxNoise | None = None, seed: int = 0, threads: int | None = None,
-                 privileged: bool = False) -> None:
+                 privileged: bool = False, spinning: bool = True) -> None:
         self.spec = spec
         self.privileged = privileged
         self.box_noise = box_noise or BoxNoise()
@@ -81,7 +81,8 @@ class ObservationAdapter:
         if spec.needs_detector:
             if detector is None:
                 raise ValueError(f"feature configuration {spec.name!r} needs a detector (.onnx or .pt): pass --detector")
-            self.featurizer = DetectorFeaturizer(spec, detector, int(env_space["image"].shape[0]), threads=threads)
+            self.featurizer = DetectorFeaturizer(spec, detector, int(env_space["image"].shape[0]), threads=threads,
+                                                 spinning=spinning)
         out = {"imu": env_space["imu"], "depth": env_space["depth"]}
         if spec.with_bbox or spec.vision == "bbox":
             out["bbox"] = spaces.Box(0.0, 1.0, shape=(5,), dtype=np.float32)

@@ -15,7 +15,8 @@ class DetectorFeaturizer:
     configuration needs (``bbox``: (N, 5); ``basic``/``raw``: (N, C*S*S)), with one
     ONNX Runtime (or torch) call for the whole batch."""
 
-    def __init__(self, spec: FeatureSpec, detector: str | Path, image_size: int, threads: int | None = None) -> None:
+    def __init__(self, spec: FeatureSpec, detector: str | Path, image_size: int, threads: int | None = None,
+                 spinning: bool = True) -> None:
         if not spec.needs_detector:
             raise ValueError(f"feature configuration {spec.name!r} uses no detector")
         path = Path(detector)
@@ -23,7 +24,7 @@ class DetectorFeaturizer:
             raise FileNotFoundError(f"detector file {str(path)!r} does not exist; train one with "
                                     f"gatevision-train-yolo and export it with gatevision-export-onnx")
         self.spec = spec
-        self.detector = GateDetector(path, threads=threads)
+        self.detector = GateDetector(path, threads=threads, spinning=spinning)
         if image_size < self.detector.input_size:
             raise ValueError(f"the env renders {image_size}x{image_size} images but the detector {str(path)!r} "
                              f"expects {self.detector.input_size}x{self.detector.input_size}: upsampling would feed it "

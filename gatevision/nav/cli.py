@@ -71,6 +71,11 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--box-noise", choices=("none", "measured"), default="none",
                    help="detector-error model on the oracle box (oracle-bb only)")
     p.add_argument("--episode-steps", type=int, default=4000, help="L_episode in physics steps")
+    p.add_argument("--critic", choices=("shared", "privileged"), default="shared",
+                   help="privileged: asymmetric actor-critic, the critic reads the oracle box and the vehicle's "
+                        "gate-frame state, the actor only its configuration's input")
+    p.add_argument("--init-from", default=None,
+                   help="controller .zip whose matching parameters start the model (e.g. a distilled student)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
@@ -94,7 +99,8 @@ def config_from_args(args):
     return NavTrainConfig(features=features, detector=args.detector, reward_form=args.reward,
                           start=args.start or "paper", image_size=args.image_size or 416,
                           box_noise=BoxNoise.measured() if args.box_noise == "measured" else BoxNoise(),
-                          ppo=ppo, seed=args.seed, episode_steps=args.episode_steps)
+                          ppo=ppo, seed=args.seed, episode_steps=args.episode_steps, critic=args.critic,
+                          init_from=args.init_from)
 
 
 def _train(argv) -> int:
@@ -222,21 +228,72 @@ def _experiment(argv) -> int:
     return 0
 
 
-COMMANDS = {"features": _features, "train": _train, "eval": _eval, "experiment": _experiment}
+def distill_parser() -> argparse.ArgumentParser:
+    from gatevision.nav.distill import DistillConfig
+
+    d = DistillConfig()
+    p = argparse.ArgumentParser(prog="gatevision-nav distill", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                                description="DAgger: distill a privileged teacher (a controller .zip reading the oracle "
+                                            "box, or 'servo') into a vision student for --features, on the student's "
+                                            "own rollouts with the real detector in the loop. Writes student.zip, a "
+                                            "normal controller for eval, train --init-from and export.")
+    p.add_argument("--features", default=d.features, help=f"the student's configuration: {', '.join(FEATURES)}")
+    p.add_argument("--teacher", default=d.teacher, help="controller .zip (e.g. an oracle-bb policy) or 'servo'")
+    p.add_argument("--detector", default=None, help="detector .onnx the student reads (sets the camera size)")
+    p.add_argument("--out", default=None, help="run folder (default runs/distill-<features>)")
+    p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds")
+    p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round, help="episodes rolled out per round")
+    p.add_argument("--beta-first", type=float, default=d.beta_first, help="teacher-mixing probability, first round")
+    p.add_argument("--beta-last", type=float, default=d.beta_last, help="teacher-mixing probability, last round")
+    p.add_argument("--epochs", type=int, default=d.epochs, help="passes over the aggregate per round")
+    p.add_argument("--batch-episodes", type=int, default=d.batch_episodes, help="episodes per minibatch")
+    p.add_argument("--tbptt", type=int, default=d.tbptt, help="decisions per truncated-BPTT chunk")
+    p.add_argument("--lr", type=float, default=d.learning_rate, help="Adam learning rate")
+    p.add_argument("--lstm", type=int, default=d.lstm_hidden, help="student LSTM size")
+    p.add_argument("--envs", type=int, default=d.n_envs, help="envs rolled out side by side (subprocesses)")
+    p.add_argument("--minutes", type=float, default=None, help="safety cap on wall time")
+    p.add_argument("--start", choices=STARTS, default=d.start, help="start preset of the rollouts")
+    p.add_argument("--image-size", type=int, default=None, help="camera size (default: the detector's input size)")
+    p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps")
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--resume", action="store_true", help="continue the run in --out (finished rounds are kept)")
+    p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def _distill(argv) -> int:
+    from gatevision.nav.distill import DistillConfig, distill
+
+    args = distill_parser().parse_args(argv)
+    cfg = DistillConfig(features=args.features, teacher=args.teacher, detector=args.detector, rounds=args.rounds,
+                        episodes_per_round=args.episodes_per_round, beta_first=args.beta_first,
+                        beta_last=args.beta_last, epochs=args.epochs, batch_episodes=args.batch_episodes,
+                        tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
+                        minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
+                        episode_steps=args.episode_steps)
+    summary = distill(cfg, args.out or f"runs/distill-{cfg.features}", resume=args.resume, overwrite=args.overwrite,
+                      progress=not args.no_progress)
+    print(json.dumps(summary, indent=2, default=float))
+    return 0
+
+
+COMMANDS = {"features": _features, "train": _train, "distill": _distill, "eval": _eval, "experiment": _experiment}
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
-        print("usage: gatevision-nav {features,train,eval,experiment} [--help]\n\n"
+        print("usage: gatevision-nav {features,train,distill,eval,experiment} [--help]\n\n"
               "  features    list the visual feature configurations (Table 6)\n"
               "  train       train a RecurrentPPO controller (e.g. --features basic-bb --detector det.onnx)\n"
+              "  distill     DAgger: a privileged teacher -> a vision student (e.g. --features basic-bb)\n"
               "  eval        evaluate a controller or the servo baseline on seeded episodes\n"
               "  experiment  Exp. 1 (rewards) or Exp. 2 (features) over several seeds", file=sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     try:
         return COMMANDS[argv[0]](argv[1:])
-    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError, RuntimeError) as exc:
         print(f"gatevision-nav: error: {exc}", file=sys.stderr)
         return 2
 

@@ -292,7 +292,9 @@ class GateNavEnv(gym.Env):
         self.along_prev = self._gate_coords(self.state.position)[2]
         self.last_image: np.ndarray | None = None
         obs = self._observe(np.zeros(3), 0.0)
-        return obs, self._info(None, False, None, 0.0)
+        info = self._info(None, False, None, 0.0)
+        info["target_distance"] = float(np.linalg.norm(self.target - self.state.position))  # for SPL
+        return obs, info
 
     # -- geometry -----------------------------------------------------------
 

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from gatevision.features.adapter import BoxNoise, ObservationAdapter
-from gatevision.nav.env import GateNavEnv
+from gatevision.nav.rollout import EnvPool, run_episodes
 from gatevision.nav.servo import ServoConfig, VisualServo
 
 
@@ -63,66 +63,54 @@ def summarize(episodes: list[dict], seconds: float) -> dict:
     }
 
 
+class _EvalRecorder:
+    """Per-episode records for the metrics and the path plots."""
+
+    def __init__(self, physics_dt: float) -> None:
+        self.physics_dt = physics_dt
+        self.current: dict[int, dict] = {}
+        self.records: list[dict] = []
+
+    def begin(self, slot: int, seed: int, obs: dict, info: dict) -> None:
+        self.current[slot] = {"seed": seed, "return": 0.0, "eval_sum": 0.0, "length": 0, "collisions": 0,
+                              "shortest": float(info["target_distance"]), "path": [info["gate_coords"].tolist()],
+                              "velocity": [[0.0, 0.0, 0.0]]}
+
+    def step(self, slot: int, obs: dict, reward: float, info: dict, done: bool) -> None:
+        rec = self.current[slot]
+        rec["return"] += reward
+        rec["eval_sum"] += float(info["eval_reward"])
+        rec["length"] += 1
+        rec["collisions"] += int(info["collision"])
+        rec["path"].append(info["gate_coords"].tolist())
+        rec["velocity"].append(info["gate_velocity"].tolist())
+        if done:
+            rec.update(outcome=str(info["outcome"]), path_length=float(info["path_length"]),
+                       time_s=int(info["step"]) * self.physics_dt, eval_reward_mean=rec["eval_sum"] / rec["length"],
+                       quarter=str(info["quarter"]))
+            self.records.append(self.current.pop(slot))
+
+
 def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int = 2, start: str | None = None,
-                    detector: str | None = None) -> dict:
+                    detector: str | None = None, subprocess: bool | None = None) -> dict:
     """Run ``episodes`` seeded episodes (seeds seed, seed+1, ...) of ``policy`` with the
-    features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by side in this process so
-    that the detector runs once per step on all their images. No detector-error noise."""
+    features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by side, the detector once
+    per step on all their images. No detector-error noise. The envs go to subprocesses when
+    they render images (``subprocess=None``); results are the same either way."""
     if start is not None or detector is not None:
         cfg = replace(cfg, **({"start": start} if start else {}), **({"detector": detector} if detector else {}))
     env_cfg = cfg.env_config()
     n_envs = max(1, min(n_envs, episodes))
-    envs = [GateNavEnv(env_cfg) for _ in range(n_envs)]
-    adapter = ObservationAdapter(cfg.spec, envs[0].observation_space, cfg.detector, box_noise=BoxNoise(), seed=seed)
-    queue = list(range(seed, seed + episodes))
-    current: list[dict | None] = [None] * n_envs
-    obs_list: list[dict | None] = [None] * n_envs
-    starts = np.ones(n_envs, dtype=bool)
-    records: list[dict] = []
-
-    def begin(i: int) -> None:
-        s = queue.pop(0)
-        obs, info = envs[i].reset(seed=s)
-        obs_list[i] = obs
-        start_pos = envs[i].state.position.copy()
-        current[i] = {"seed": s, "return": 0.0, "eval_sum": 0.0, "length": 0, "collisions": 0,
-                      "shortest": float(np.linalg.norm(envs[i].target - start_pos)),
-                      "path": [info["gate_coords"].tolist()], "velocity": [[0.0, 0.0, 0.0]]}
-        starts[i] = True
-
+    if subprocess is None:
+        subprocess = env_cfg.image_size is not None
+    recorder = _EvalRecorder(env_cfg.vehicle.physics_dt)
     t0 = time.perf_counter()
-    try:
-        for i in range(n_envs):
-            begin(i)
-        while any(c is not None for c in current):
-            batch = {k: np.stack([o[k] for o in obs_list]) for k in obs_list[0]}
-            actions = policy(adapter(batch), starts.copy())
-            starts[:] = False
-            for i, env in enumerate(envs):
-                if current[i] is None:
-                    continue
-                obs, r, terminated, truncated, info = env.step(actions[i])
-                obs_list[i] = obs
-                rec = current[i]
-                rec["return"] += r
-                rec["eval_sum"] += info["eval_reward"]
-                rec["length"] += 1
-                rec["collisions"] += int(info["collision"])
-                rec["path"].append(info["gate_coords"].tolist())
-                rec["velocity"].append(info["gate_velocity"].tolist())
-                if terminated or truncated:
-                    rec.update(outcome=info["outcome"], path_length=info["path_length"],
-                               time_s=info["step"] * env.vehicle.physics_dt, eval_reward_mean=rec["eval_sum"] / rec["length"],
-                               quarter=info["quarter"])
-                    records.append(rec)
-                    current[i] = None
-                    if queue:
-                        begin(i)
-    finally:
-        for env in envs:
-            env.close()
+    with EnvPool(env_cfg, n_envs, subprocess=subprocess) as pool:
+        adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(), seed=seed)
+        run_episodes(pool, list(range(seed, seed + episodes)), lambda obs, starts: policy(adapter(obs), starts),
+                     recorder)
     seconds = time.perf_counter() - t0
-    records.sort(key=lambda r: r["seed"])
+    records = sorted(recorder.records, key=lambda r: r["seed"])
     return {"summary": summarize(records, seconds), "episodes": records}
 
 

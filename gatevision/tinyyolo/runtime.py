@@ -40,8 +40,9 @@ class GateDetector:
     or (N, H, W, 3)) of any size and returns {tap: array} for the requested outputs."""
 
     def __init__(self, path: str | Path, backend: str | None = None, device: str = "cpu",
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, spinning: bool = True) -> None:
         self.path = Path(path)
+        self.spinning = spinning
         if not self.path.is_file():
             raise FileNotFoundError(f"detector file {str(self.path)!r} does not exist (.pt checkpoint or .onnx)")
         self.backend = backend or ("onnx" if self.path.suffix.lower() == ".onnx" else "torch")
@@ -76,6 +77,8 @@ class GateDetector:
         options = ort.SessionOptions()
         if threads:
             options.intra_op_num_threads = threads
+        if not self.spinning:  # idle threads sleep instead of spinning: the cores go to the env processes
+            options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         self.session = ort.InferenceSession(str(self.path), options, providers=["CPUExecutionProvider"])
         # a dry pass gives the tap shapes (the graph leaves some spatial dims symbolic)

@@ -1,0 +1,527 @@
+"""DAgger distillation of a privileged teacher into a vision student (Ross et al. 2011).
+
+Each round rolls out a mixture of the current student and the teacher (at every decision
+the teacher's action is executed with probability beta, which decays over the rounds from
+``beta_first`` to ``beta_last``) and records, for every decision, what the student sees
+(the camera frame at the detector's input size as JPEG, IMU, depth, episode start) and what
+the teacher would do in that same state (the teacher reads its own privileged input: the
+oracle box, or the ``servo`` on it). All rounds' data are aggregated and the student's
+recurrent policy is regressed onto the teacher's actions by truncated back-propagation
+through time over the recorded episodes.
+
+The student is the network ``gatevision-nav train`` builds for the same features (Table-6
+Vision-FC and DP layers, LSTM), saved as a normal controller ``.zip``.
+
+Data on disk (``DIR/data/round_NNN.npz``, one file per round, written atomically): the
+frames as JPEG bytes (quality 95 like the detector's training images) with offsets, and
+float32 arrays ``imu`` (N, 9), ``depth`` (N, 1), ``oracle`` (N, 5), ``privileged`` (N, 9),
+``teacher_action`` / ``executed_action`` (N, 4), ``episode_start`` (N,), ``episode`` (N,).
+Detector taps are recomputed from the frames when training (one batched ONNX call per
+minibatch), so memory stays at the size of the JPEGs; only box-only inputs are cached.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from gatevision.features.adapter import BoxNoise, ObservationAdapter
+from gatevision.features.registry import get_feature
+from gatevision.nav.env import GateNavEnv, NavEnvConfig
+from gatevision.nav.rollout import EnvPool, run_episodes
+
+ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
+ROUND_SEED_STRIDE = 1_000_000
+"""Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
+evaluation ranges (1000.., 10 000.., 100 000..) for any seed >= 1, and from one another."""
+
+
+@dataclass(frozen=True)
+class DistillConfig:
+    """DAgger settings. Defaults: a CPU size (about 20-30 minutes for ``basic-bb`` on 2 cores)."""
+
+    features: str = "basic-bb"
+    """The student's feature configuration (Table 6)."""
+    teacher: str = "servo"
+    """A trained controller .zip (its own privileged inputs, e.g. ``oracle-bb``) or 'servo'
+    (the visual servo on the oracle box)."""
+    detector: str | None = None
+    """The detector the student reads (.onnx); its input size sets the camera size."""
+    rounds: int = 8
+    """DAgger rounds (rollouts + training on the aggregate)."""
+    episodes_per_round: int = 40
+    """Episodes rolled out per round."""
+    beta_first: float = 1.0
+    """Teacher-mixing probability of the first round (1: the teacher drives)."""
+    beta_last: float = 0.0
+    """Teacher-mixing probability of the last round (0: the student drives); linear between."""
+    epochs: int = 3
+    """Passes over the aggregated data after each round."""
+    batch_episodes: int = 16
+    """Episodes per minibatch."""
+    tbptt: int = 32
+    """Decisions per truncated-BPTT chunk (the LSTM state is carried, the gradient cut)."""
+    learning_rate: float = 1e-3
+    """Adam, a fresh optimizer each round."""
+    lstm_hidden: int = 64
+    """The student's LSTM size (the ``cpu`` PPO preset's)."""
+    student_log_std: float = -1.0
+    """Log-std of the student's action distribution after distillation (std 0.37): the
+    exploration a later ``train --init-from`` starts with (distillation fits only the mean)."""
+    n_envs: int = 2
+    """Envs rolled out side by side (in subprocesses)."""
+    minutes: float | None = None
+    """Safety cap on wall time: no new round or epoch starts after it."""
+    seed: int = 0
+    start: str = "paper"
+    """Start preset of the rollouts."""
+    reward_form: str = "complex"
+    image_size: int | None = None
+    """Camera size; None: the detector's input size (no downscaling, cheapest render)."""
+    episode_steps: int = 4000
+    """L_episode (physics steps)."""
+    jpeg_quality: int = 95
+
+    def __post_init__(self) -> None:
+        spec = get_feature(self.features)
+        if spec.vision == "oracle":
+            raise ValueError("the student must read its own sensors: 'oracle-bb' is the teacher's configuration")
+        for name in ("rounds", "episodes_per_round", "epochs", "batch_episodes", "tbptt", "lstm_hidden", "n_envs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"DistillConfig.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("beta_first", "beta_last"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"DistillConfig.{name} must be in [0, 1], got {getattr(self, name)}")
+        if self.teacher != "servo" and not self.teacher.endswith(".zip"):
+            raise ValueError(f"teacher must be a controller .zip or 'servo', got {self.teacher!r}")
+        if not 1 <= self.jpeg_quality <= 100:
+            raise ValueError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        if self.minutes is not None and self.minutes <= 0:
+            raise ValueError(f"minutes must be > 0, got {self.minutes}")
+
+    def beta(self, round_index: int) -> float:
+        """Linear decay from beta_first (round 0) to beta_last (the last round)."""
+        if self.rounds == 1:
+            return self.beta_first
+        return self.beta_first + (self.beta_last - self.beta_first) * round_index / (self.rounds - 1)
+
+    def round_seeds(self, round_index: int) -> list[int]:
+        base = self.seed * ROUND_SEED_STRIDE + round_index * 10_000
+        return list(range(base, base + self.episodes_per_round))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# -- policies -------------------------------------------------------------------------
+
+
+class Teacher:
+    """The teacher's action for a batch of env observations (its own privileged inputs)."""
+
+    def __init__(self, spec: str, space, n_envs: int, detector: str | None) -> None:
+        from gatevision.nav.evaluate import model_policy, servo_policy
+
+        self.name = spec
+        if spec == "servo":
+            servo = servo_policy(n_envs)
+            self.adapter = None
+            self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"]}, starts)
+        else:
+            from gatevision.nav.sb3 import load_controller
+
+            model, tcfg = load_controller(spec)
+            self.adapter = ObservationAdapter(tcfg.spec, space, tcfg.detector or detector, box_noise=BoxNoise(),
+                                              privileged=tcfg.critic == "privileged")
+            policy = model_policy(model)
+            self.act = lambda obs, starts: policy(self.adapter(obs), starts)
+
+    def __call__(self, obs: dict, starts: np.ndarray) -> np.ndarray:
+        return np.clip(np.asarray(self.act(obs, starts), dtype=np.float32), -1.0, 1.0)
+
+
+class _SpaceEnv:
+    """Only the spaces, for building a student model without envs."""
+
+    def __new__(cls, observation_space, action_space):
+        import gymnasium as gym
+
+        class SpaceEnv(gym.Env):
+            def __init__(self):
+                self.observation_space, self.action_space = observation_space, action_space
+
+            def reset(self, *, seed=None, options=None):
+                raise RuntimeError("a space-only env cannot be reset")
+
+            def step(self, action):
+                raise RuntimeError("a space-only env cannot be stepped")
+
+        return SpaceEnv()
+
+
+# -- recording --------------------------------------------------------------------------
+
+
+class _Recorder:
+    """Per-env buffers of (what the student saw, teacher action, executed action)."""
+
+    def __init__(self, n_envs: int, quality: int) -> None:
+        self.quality = quality
+        self.pending: dict[int, dict] = {}
+        self.buffers: dict[int, dict] = {}
+        self.episodes: list[dict] = []
+        self.teacher_actions = np.zeros((n_envs, 4), np.float32)
+        self.executed = np.zeros((n_envs, 4), np.float32)
+
+    def begin(self, slot: int, seed: int, obs: dict, info: dict) -> None:
+        self.pending[slot] = obs
+        self.buffers[slot] = {"seed": seed, "frames": [], **{k: [] for k in ROUND_KEYS[:-1]}}
+
+    def _push(self, slot: int) -> None:
+        obs, buf = self.pending[slot], self.buffers[slot]
+        ok, jpg = cv2.imencode(".jpg", cv2.cvtColor(obs["image"], cv2.COLOR_RGB2BGR),
+                               [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+        if not ok:
+            raise RuntimeError("JPEG encoding of a camera frame failed")
+        buf["frames"].append(jpg.reshape(-1))
+        for k in ("imu", "depth", "oracle", "privileged"):
+            buf[k].append(np.asarray(obs[k], np.float32))
+        buf["teacher_action"].append(self.teacher_actions[slot].copy())
+        buf["executed_action"].append(self.executed[slot].copy())
+        buf["episode_start"].append(len(buf["frames"]) == 1)
+
+    def step(self, slot: int, obs: dict, reward: float, info: dict, done: bool) -> None:
+        self._push(slot)
+        self.pending[slot] = obs
+        if done:
+            buf = self.buffers.pop(slot)
+            buf.update(outcome=str(info["outcome"]), length=len(buf["frames"]))
+            self.episodes.append(buf)
+
+
+def _pack_round(episodes: list[dict]) -> dict[str, np.ndarray]:
+    episodes = sorted(episodes, key=lambda e: e["seed"])  # order independent of which env ran what
+    frames = [f for e in episodes for f in e["frames"]]
+    offsets = np.cumsum([0] + [len(f) for f in frames]).astype(np.int64)
+    out = {"jpeg": np.concatenate(frames).astype(np.uint8) if frames else np.zeros(0, np.uint8), "offsets": offsets,
+           "seeds": np.array([e["seed"] for e in episodes], np.int64),
+           "lengths": np.array([e["length"] for e in episodes], np.int64)}
+    for k in ROUND_KEYS[:-1]:
+        dtype = bool if k == "episode_start" else np.float32
+        out[k] = np.concatenate([np.asarray(e[k], dtype) for e in episodes])
+    out["episode"] = np.concatenate([np.full(e["length"], i, np.int32) for i, e in enumerate(episodes)])
+    return out
+
+
+class DaggerData:
+    """The aggregated DAgger data of a run folder: one ``round_NNN.npz`` per round."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self.rounds: list[dict[str, np.ndarray]] = []
+
+    def path(self, r: int) -> Path:
+        return self.folder / f"round_{r:03d}.npz"
+
+    def write(self, r: int, data: dict[str, np.ndarray]) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = self.folder / f".round_{r:03d}.tmp.npz"
+        np.savez(tmp, **data)
+        tmp.replace(self.path(r))
+
+    def load(self, r: int) -> dict[str, np.ndarray]:
+        try:
+            with np.load(self.path(r)) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(f"DAgger data {str(self.path(r))!r} is unreadable ({exc}); delete it to roll out that "
+                             f"round again") from None
+
+    def episodes(self) -> list[tuple[int, int]]:
+        """(round, episode) of every recorded episode."""
+        return [(r, e) for r, d in enumerate(self.rounds) for e in range(len(d["lengths"]))]
+
+    def frames(self) -> int:
+        return int(sum(len(d["episode"]) for d in self.rounds))
+
+    def nbytes(self) -> int:
+        return int(sum(sum(v.nbytes for v in d.values()) for d in self.rounds))
+
+    def episode(self, r: int, e: int) -> dict[str, np.ndarray]:
+        d = self.rounds[r]
+        start = int(d["lengths"][:e].sum())
+        sl = slice(start, start + int(d["lengths"][e]))
+        out = {k: d[k][sl] for k in ROUND_KEYS}
+        offs = d["offsets"][sl.start:sl.stop + 1]
+        out["frames"] = [d["jpeg"][offs[i]:offs[i + 1]] for i in range(len(offs) - 1)]
+        return out
+
+
+def decode(frames: list[np.ndarray]) -> np.ndarray:
+    return np.stack([cv2.cvtColor(cv2.imdecode(f, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB) for f in frames])
+
+
+# -- training ---------------------------------------------------------------------------
+
+
+class _Featurizer:
+    """Recorded episodes -> the student's inputs (batched detector call); box-only inputs are
+    cached, map and image inputs recomputed (their size would not stay bounded)."""
+
+    def __init__(self, adapter: ObservationAdapter) -> None:
+        self.adapter = adapter
+        spec = adapter.spec
+        self.cacheable = not spec.keeps_image and spec.vision not in ("basic", "raw")
+        self.cache: dict[tuple[int, int], dict[str, np.ndarray]] = {}
+
+    def __call__(self, data: DaggerData, keys: list[tuple[int, int]]) -> list[dict[str, np.ndarray]]:
+        todo = [k for k in keys if k not in self.cache]
+        out = {}
+        if todo:
+            eps = [data.episode(*k) for k in todo]
+            images = decode([f for e in eps for f in e["frames"]])
+            obs = {"image": images, "imu": np.concatenate([e["imu"] for e in eps]),
+                   "depth": np.concatenate([e["depth"] for e in eps])}
+            feats = self.adapter(obs)
+            start = 0
+            for k, e in zip(todo, eps):
+                n = len(e["imu"])
+                out[k] = {name: v[start:start + n] for name, v in feats.items()}
+                out[k]["teacher_action"] = e["teacher_action"]
+                start += n
+                if self.cacheable:
+                    self.cache[k] = out[k]
+        return [self.cache.get(k) or out[k] for k in keys]
+
+
+def _pad(episodes: list[dict[str, np.ndarray]]) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+    """(T, B, ...) tensors, zero-padded, and the (T, B) mask of real steps."""
+    t_max, b = max(len(e["teacher_action"]) for e in episodes), len(episodes)
+    out = {}
+    for k in episodes[0]:
+        shape = episodes[0][k].shape[1:]
+        arr = np.zeros((t_max, b, *shape), dtype=episodes[0][k].dtype)
+        for i, e in enumerate(episodes):
+            arr[:len(e[k]), i] = e[k]
+        out[k] = torch.as_tensor(arr)
+    mask = torch.zeros(t_max, b)
+    for i, e in enumerate(episodes):
+        mask[:len(e["teacher_action"]), i] = 1.0
+    return out, mask
+
+
+def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: DistillConfig, round_index: int,
+                  deadline: float | None = None, progress=None) -> dict:
+    """``cfg.epochs`` passes of truncated BPTT over all recorded episodes: masked MSE
+    between the actor's mean action and the teacher's. Returns the mean loss per epoch."""
+    from gatevision.nav.sb3 import action_mean_sequence
+
+    rng = np.random.default_rng([cfg.seed, round_index, 1])
+    torch.manual_seed(cfg.seed * 1000 + round_index)
+    opt = torch.optim.Adam([p for n, p in policy.named_parameters() if _actor_param(n)], lr=cfg.learning_rate)
+    keys = data.episodes()
+    losses = []
+    policy.set_training_mode(True)
+    hidden = policy.lstm_actor.hidden_size
+    for _ in range(cfg.epochs):
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        order = rng.permutation(len(keys))
+        total, count = 0.0, 0.0
+        for s in range(0, len(order), cfg.batch_episodes):
+            batch = [keys[i] for i in order[s:s + cfg.batch_episodes]]
+            obs, mask = _pad(featurize(data, batch))
+            target = obs.pop("teacher_action")
+            b = mask.shape[1]
+            state = (torch.zeros(1, b, hidden), torch.zeros(1, b, hidden))
+            for t0 in range(0, mask.shape[0], cfg.tbptt):
+                sl = slice(t0, t0 + cfg.tbptt)
+                m = mask[sl]
+                if m.sum() == 0:
+                    break
+                mean, state = action_mean_sequence(policy, {k: v[sl] for k, v in obs.items()}, state)
+                err = ((mean.reshape(*m.shape, -1) - target[sl]) ** 2).sum(-1)
+                loss = (err * m).sum() / m.sum() / 4.0
+                opt.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+                opt.step()
+                state = (state[0].detach(), state[1].detach())
+                total += loss.item() * float(m.sum())
+                count += float(m.sum())
+            if progress is not None:
+                progress.update(len(batch))
+        losses.append(total / max(count, 1.0))
+    policy.set_training_mode(False)
+    return {"losses": losses}
+
+
+def _actor_param(name: str) -> bool:
+    return name.startswith(("features_extractor.", "pi_features_extractor.", "lstm_actor.", "mlp_extractor.policy_net",
+                            "action_net."))
+
+
+# -- the run ----------------------------------------------------------------------------
+
+
+def student_train_config(cfg: DistillConfig, image_size: int):
+    """The NavTrainConfig the student is saved with (what ``eval`` and ``train --init-from`` read)."""
+    from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
+
+    return NavTrainConfig(features=cfg.features, detector=cfg.detector, reward_form=cfg.reward_form, start=cfg.start,
+                          image_size=image_size, ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden),
+                          seed=cfg.seed, episode_steps=cfg.episode_steps)
+
+
+def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,
+            progress: bool = True) -> dict:
+    """Run DAgger; writes ``student.zip`` (after the last finished round), ``student_round_NNN.zip``,
+    ``data/``, ``rounds.json``, ``distill_config.json``, ``tb/``, ``summary.json``."""
+    from gatevision.nav import sb3
+    from gatevision.tinyyolo.runtime import GateDetector
+
+    out = Path(out)
+    cfg_path = out / "distill_config.json"
+    if cfg_path.exists() and not (resume or overwrite):
+        raise FileExistsError(f"{str(out)!r} already holds a distillation run; pass --resume to continue it or "
+                              f"--overwrite to start again")
+    if resume and cfg_path.exists():
+        saved = json.loads(cfg_path.read_text())
+        free = {"rounds", "minutes", "beta_last"}
+        diffs = [k for k, v in cfg.to_dict().items() if k not in free and saved.get(k) != v]
+        if diffs:
+            raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
+                             f"its own settings (see distill_config.json) or start a new run")
+    if overwrite and not resume:
+        for p in [*out.glob("student*.zip"), *(out / "data").glob("round_*.npz"), out / "rounds.json",
+                  out / "summary.json"]:
+            p.unlink(missing_ok=True)
+    if cfg.detector is None:
+        raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
+    if cfg.teacher != "servo" and not Path(cfg.teacher).is_file():
+        raise FileNotFoundError(f"teacher {cfg.teacher!r} does not exist (a controller .zip, or 'servo')")
+    image_size = cfg.image_size or GateDetector(cfg.detector).input_size
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+    env_cfg = NavEnvConfig(image_size=image_size, oracle=True, privileged=True, reward_form=cfg.reward_form,
+                           start=cfg.start, episode_steps=cfg.episode_steps)
+    space = GateNavEnv.observation_space_for(env_cfg)
+    spec = get_feature(cfg.features)
+    adapter = ObservationAdapter(spec, space, cfg.detector, spinning=False)
+    train_cfg = student_train_config(cfg, image_size)
+    student = sb3.build_model(train_cfg, _SpaceEnv(adapter.observation_space, _action_space()), device="cpu")
+    data = DaggerData(out / "data")
+    history = json.loads((out / "rounds.json").read_text()) if resume and (out / "rounds.json").exists() else []
+    done_rounds = len(history)
+    for r in range(done_rounds):
+        data.rounds.append(data.load(r))
+    if done_rounds:
+        student.policy.load_state_dict(sb3.RecurrentPPO.load(out / f"student_round_{done_rounds - 1:03d}.zip",
+                                                             device="cpu").policy.state_dict())
+    featurize = _Featurizer(adapter)
+    writer = _writer(out / "tb")
+    t_start = time.perf_counter()
+    deadline = t_start + cfg.minutes * 60 if cfg.minutes else None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.rounds * cfg.episodes_per_round, initial=done_rounds * cfg.episodes_per_round,
+                   unit="episode", desc=f"distill {cfg.features}", dynamic_ncols=True)
+    stopped_by_time = False
+    try:
+        for r in range(done_rounds, cfg.rounds):
+            if deadline is not None and time.perf_counter() > deadline:
+                stopped_by_time = True
+                break
+            t0 = time.perf_counter()
+            beta = cfg.beta(r)
+            if data.path(r).exists():  # rolled out before an interruption: same data, not rolled out again
+                round_data = data.load(r)
+            else:
+                round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar)
+                data.write(r, round_data)
+            data.rounds.append(round_data)
+            t1 = time.perf_counter()
+            fit = train_student(student.policy, data, featurize, cfg, r, deadline=deadline)
+            with torch.no_grad():
+                student.policy.log_std.fill_(cfg.student_log_std)
+            meta = {"distill": {"round": r, "config": cfg.to_dict()}}
+            sb3.save_controller(student, out / f"student_round_{r:03d}.zip", train_cfg, extra=meta)
+            sb3.save_controller(student, out / "student.zip", train_cfg, extra=meta)
+            outcomes = _outcomes(round_data)
+            row = {"round": r, "beta": beta, "episodes": int(len(round_data["lengths"])),
+                   "frames": int(len(round_data["episode"])), "total_frames": data.frames(),
+                   "data_mb": data.nbytes() / 2 ** 20, "success_rate": outcomes,
+                   "teacher_student_gap": float(np.abs(round_data["teacher_action"] - round_data["executed_action"]).mean()),
+                   "losses": fit["losses"], "rollout_s": t1 - t0, "train_s": time.perf_counter() - t1}
+            history.append(row)
+            (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
+            for key in ("beta", "success_rate", "total_frames", "teacher_student_gap"):
+                writer.add_scalar(f"distill/{key}", row[key], r)
+            if fit["losses"]:
+                writer.add_scalar("distill/loss", fit["losses"][-1], r)
+            if bar is not None:
+                bar.write(f"round {r}: beta {beta:.2f}, {row['frames']} frames (total {row['total_frames']}), "
+                          f"rollout success {outcomes:.2f}, loss {fit['losses'][-1] if fit['losses'] else float('nan'):.4f}")
+    finally:
+        if bar is not None:
+            bar.close()
+        writer.close()
+    summary = {"rounds_done": len(history), "frames": data.frames(), "data_mb": data.nbytes() / 2 ** 20,
+               "minutes": (time.perf_counter() - t_start) / 60, "stopped_by_time_limit": stopped_by_time,
+               "student": str(out / "student.zip") if history else None, "image_size": image_size,
+               "teacher": cfg.teacher, "features": cfg.features, "last_round": history[-1] if history else None}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _action_space():
+    from gymnasium import spaces
+
+    return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+
+
+def _outcomes(round_data: dict) -> float:
+    """Success rate of a round's rollouts (the mixture of student and teacher that drove)."""
+    return float(np.mean(round_data["success"])) if len(round_data["success"]) else float("nan")
+
+
+def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: ObservationAdapter, student, r: int,
+             beta: float, bar) -> dict[str, np.ndarray]:
+    from gatevision.nav.evaluate import model_policy
+
+    rng = np.random.default_rng([cfg.seed, r, 0])
+    recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality)
+    teacher = Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector)
+    student_act = model_policy(student)
+
+    def act(obs: dict, starts: np.ndarray) -> np.ndarray:
+        t = teacher(obs, starts)
+        s = np.clip(student_act(adapter(obs), starts), -1.0, 1.0)
+        use_teacher = rng.random(len(t)) < beta
+        executed = np.where(use_teacher[:, None], t, s).astype(np.float32)
+        recorder.teacher_actions[:] = t
+        recorder.executed[:] = executed
+        return executed
+
+    with EnvPool(env_cfg, cfg.n_envs, subprocess=cfg.n_envs > 1) as pool:
+        run_episodes(pool, cfg.round_seeds(r), act, recorder, progress=bar)
+    packed = _pack_round(recorder.episodes)
+    order = sorted(recorder.episodes, key=lambda e: e["seed"])
+    packed["success"] = np.array([e["outcome"] == "success" for e in order])
+    return packed
+
+
+def _writer(path: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError as exc:  # tensorboard is a declared dependency: say so instead of logging nowhere
+        raise RuntimeError(f"TensorBoard logging needs the 'tensorboard' package ({exc}); reinstall gatevision") from exc
+    return SummaryWriter(str(path))
