@@ -380,8 +380,9 @@ def student_train_config(cfg: DistillConfig, image_size: int):
 
 
 def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,
-            progress: bool = True) -> dict:
-    """Run DAgger; writes ``student.zip`` (after the last finished round), ``student_round_NNN.zip``,
+            progress: bool = True, teacher=None) -> dict:
+    """Run DAgger; ``teacher`` (a ``Teacher``-like callable ``(env_obs, starts) -> actions``)
+    replaces ``cfg.teacher`` from Python. Writes ``student.zip`` (after the last finished round), ``student_round_NNN.zip``,
     ``data/``, ``rounds.json``, ``distill_config.json``, ``tb/``, ``summary.json``."""
     from gatevision.nav import sb3
     from gatevision.tinyyolo.runtime import GateDetector
@@ -404,7 +405,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             p.unlink(missing_ok=True)
     if cfg.detector is None:
         raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
-    if cfg.teacher != "servo" and not Path(cfg.teacher).is_file():
+    if teacher is None and cfg.teacher != "servo" and not Path(cfg.teacher).is_file():
         raise FileNotFoundError(f"teacher {cfg.teacher!r} does not exist (a controller .zip, or 'servo')")
     image_size = cfg.image_size or GateDetector(cfg.detector).input_size
     out.mkdir(parents=True, exist_ok=True)
@@ -445,7 +446,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             if data.path(r).exists():  # rolled out before an interruption: same data, not rolled out again
                 round_data = data.load(r)
             else:
-                round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar)
+                round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar, teacher)
                 data.write(r, round_data)
             data.rounds.append(round_data)
             t1 = time.perf_counter()
@@ -494,12 +495,12 @@ def _outcomes(round_data: dict) -> float:
 
 
 def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: ObservationAdapter, student, r: int,
-             beta: float, bar) -> dict[str, np.ndarray]:
+             beta: float, bar, teacher=None) -> dict[str, np.ndarray]:
     from gatevision.nav.evaluate import model_policy
 
     rng = np.random.default_rng([cfg.seed, r, 0])
     recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality)
-    teacher = Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector)
+    teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector)
     student_act = model_policy(student)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:

@@ -1,0 +1,177 @@
+"""DAgger distillation: the student's sequence forward pass equals SB3's step-by-step
+predict, a fixed linear teacher is imitated, beta schedule, resume == uninterrupted run,
+the student loads in eval / train --init-from, the privileged critic reads what the actor
+does not."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from gatevision.features.adapter import ObservationAdapter
+from gatevision.features.registry import get_feature
+from gatevision.nav.cli import main as nav_main
+from gatevision.nav.distill import DaggerData, DistillConfig, distill
+from gatevision.nav.env import GateNavEnv, NavEnvConfig
+from gatevision.nav.sb3 import action_mean_sequence, build_model, load_controller, make_vec_env
+from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
+from gatevision.tinyyolo import TinyYolo, TinyYoloConfig
+from gatevision.tinyyolo.export import export_onnx
+
+TINY = dict(rounds=2, episodes_per_round=3, episode_steps=300, epochs=2, batch_episodes=2, lstm_hidden=16)
+
+
+@pytest.fixture(scope="module")
+def detector(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("det") / "tiny.onnx"
+    return str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), path))
+
+
+class LinearTeacher:
+    """a = W [depth, 1]: a fixed linear function of what the student also reads."""
+
+    W = np.array([[0.6, -0.2], [0.0, 0.3], [-0.5, 0.4], [0.3, -0.1]], np.float32)
+
+    def __call__(self, obs, starts):
+        x = np.concatenate([obs["depth"], np.ones_like(obs["depth"])], axis=1)
+        return np.clip(x @ self.W.T, -1, 1).astype(np.float32)
+
+
+def test_beta_schedule_and_config_errors():
+    cfg = DistillConfig(rounds=5)
+    assert [cfg.beta(r) for r in range(5)] == pytest.approx([1.0, 0.75, 0.5, 0.25, 0.0])
+    assert DistillConfig(rounds=1).beta(0) == 1.0
+    assert DistillConfig(rounds=3, beta_first=0.5, beta_last=0.1).beta(1) == pytest.approx(0.3)
+    with pytest.raises(ValueError, match="teacher's configuration"):
+        DistillConfig(features="oracle-bb")
+    with pytest.raises(ValueError, match="beta_first"):
+        DistillConfig(beta_first=1.5)
+    with pytest.raises(ValueError, match="episodes_per_round"):
+        DistillConfig(episodes_per_round=0)
+    with pytest.raises(ValueError, match="teacher must be"):
+        DistillConfig(teacher="teacher.pt")
+
+
+def test_sequence_forward_equals_step_by_step_predict(detector):
+    cfg = NavTrainConfig(features="basic-bb", detector=detector, image_size=64, ppo=PPO_PRESETS["tiny"],
+                         episode_steps=200)
+    venv = make_vec_env(cfg, n_envs=2, seed=0, subprocess=False)
+    model = build_model(cfg, venv, device="cpu")
+    obs = venv.reset()
+    seq, state, stepped = [], None, []
+    starts = np.ones(2, bool)
+    for _ in range(12):
+        seq.append(obs)
+        a, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
+        stepped.append(a)
+        obs, _, _, _ = venv.step(a)
+        starts = np.zeros(2, bool)
+    venv.close()
+    batch = {k: torch.as_tensor(np.stack([o[k] for o in seq])) for k in seq[0]}
+    zeros = torch.zeros(1, 2, model.policy.lstm_actor.hidden_size)
+    with torch.no_grad():
+        mean, _ = action_mean_sequence(model.policy, batch, (zeros, zeros))
+    expected = np.stack(stepped)
+    assert np.abs(np.clip(mean.reshape(12, 2, 4).numpy(), -1, 1) - expected).max() < 1e-5
+
+
+def test_dagger_imitates_a_linear_teacher(tmp_path, detector):
+    cfg = DistillConfig(features="bbox", detector=detector, **{**TINY, "rounds": 3, "epochs": 40,
+                                                               "learning_rate": 3e-3})
+    summary = distill(cfg, tmp_path / "d", progress=False, teacher=LinearTeacher())
+    rounds = json.loads((tmp_path / "d" / "rounds.json").read_text())
+    assert [r["beta"] for r in rounds] == pytest.approx([1.0, 0.5, 0.0])
+    first, last = rounds[0]["losses"], rounds[-1]["losses"]
+    assert last[-1] < 0.1 * first[0]  # the regression loss falls by 10x
+    # in the last round the student drives alone (beta 0): its executed actions are its own
+    data = DaggerData(tmp_path / "d" / "data")
+    r2 = data.load(2)
+    # the student's actions after round 1's training match the teacher's within 0.1 on average
+    # per component (the teacher's actions span about +-0.6; a constant guess errs by ~0.25)
+    gap = np.abs(r2["executed_action"] - r2["teacher_action"]).mean()
+    assert gap < 0.1, gap
+    assert summary["rounds_done"] == 3 and summary["frames"] == sum(r["frames"] for r in rounds)
+
+
+def test_resume_gives_the_same_data_and_student(tmp_path, detector):
+    cfg = DistillConfig(features="bbox", detector=detector, **TINY)
+    distill(cfg, tmp_path / "a", progress=False)
+    distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "rounds": 1}), tmp_path / "b", progress=False)
+    # an interruption after round 1's rollout was written, before its training finished
+    distill(cfg, tmp_path / "c", progress=False)
+    (tmp_path / "c" / "student_round_001.zip").unlink()
+    rounds = json.loads((tmp_path / "c" / "rounds.json").read_text())
+    (tmp_path / "c" / "rounds.json").write_text(json.dumps(rounds[:1]))
+    for folder in ("b", "c"):
+        distill(cfg, tmp_path / folder, resume=True, progress=False)
+    for folder in ("b", "c"):
+        for r in range(2):
+            a = DaggerData(tmp_path / "a" / "data").load(r)
+            b = DaggerData(tmp_path / folder / "data").load(r)
+            assert a.keys() == b.keys()
+            for k in a:
+                assert np.array_equal(a[k], b[k]), (folder, r, k)
+        sa = load_controller(tmp_path / "a" / "student.zip")[0].policy.state_dict()
+        sb = load_controller(tmp_path / folder / "student.zip")[0].policy.state_dict()
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    with pytest.raises(FileExistsError, match="--resume"):
+        distill(cfg, tmp_path / "a", progress=False)
+    with pytest.raises(ValueError, match="other settings"):
+        distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "seed": 3}), tmp_path / "a", resume=True,
+                progress=False)
+
+
+def test_cli_distill_then_eval_and_init_from(tmp_path, detector, capsys):
+    out = tmp_path / "student"
+    rc = nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "1",
+                   "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16", "--out", str(out),
+                   "--no-progress"])
+    assert rc == 0
+    assert json.loads(capsys.readouterr().out)["rounds_done"] == 1
+    for name in ("student.zip", "student_round_000.zip", "rounds.json", "distill_config.json", "summary.json"):
+        assert (out / name).is_file(), name
+    assert list((out / "tb").iterdir())
+    # a normal controller: eval needs nothing beside the .zip
+    (out / "nav_config.json").unlink(missing_ok=True)
+    rc = nav_main(["eval", "--model", str(out / "student.zip"), "--episodes", "2", "--out", str(tmp_path / "ev")])
+    assert rc == 0 and "q_S" in capsys.readouterr().out
+    rc = nav_main(["train", "--features", "bbox", "--detector", detector, "--image-size", "64", "--preset", "tiny",
+                   "--lstm", "16", "--steps", "64", "--episode-steps", "200", "--init-from", str(out / "student.zip"),
+                   "--critic", "privileged", "--out", str(tmp_path / "ft"), "--no-progress"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["init_from"]["copied"] > 0
+    # the actor was copied, the privileged critic was not (another input size)
+    assert "vf_features_extractor.dp.0.weight" in summary["init_from"]["skipped"]
+    assert nav_main(["distill", "--features", "bbox", "--detector", str(tmp_path / "none.onnx"), "--out",
+                     str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert nav_main(["train", "--features", "basic-bb", "--detector", detector, "--image-size", "64", "--preset",
+                     "tiny", "--init-from", str(out / "student.zip"), "--out", str(tmp_path / "bad"),
+                     "--no-progress"]) == 2
+    assert "does not match" in capsys.readouterr().err
+
+
+def test_privileged_critic_reads_what_the_actor_does_not(detector):
+    cfg = NavTrainConfig(features="bbox", detector=detector, image_size=64, ppo=PPO_PRESETS["tiny"], episode_steps=200,
+                         critic="privileged")
+    venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
+    assert {"oracle", "privileged"} <= set(venv.observation_space.spaces)
+    model = build_model(cfg, venv, device="cpu")
+    policy = model.policy
+    actor, critic = policy.pi_features_extractor, policy.vf_features_extractor
+    assert actor is not critic and not actor.privileged and critic.privileged
+    assert actor.dp[0].in_features == 5 + 10  # box + sensors
+    assert critic.dp[0].in_features == 5 + 9 + 10  # oracle box + gate-frame state + sensors
+    obs = venv.reset()
+    t = {k: torch.as_tensor(v) for k, v in obs.items()}
+    other = dict(t, oracle=torch.rand_like(t["oracle"]), privileged=t["privileged"] + 3.0)
+    with torch.no_grad():
+        assert torch.equal(actor(t), actor(other))
+        assert not torch.equal(critic(t), critic(other))
+    venv.close()
+    with pytest.raises(ValueError, match="privileged critic needs"):
+        env = GateNavEnv(NavEnvConfig(image_size=64))
+        ObservationAdapter(get_feature("bbox"), env.observation_space, detector, privileged=True)
