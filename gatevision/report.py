@@ -1,0 +1,66 @@
+"""The main job's report.md: a small writer over the pipeline's results."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+
+
+def _table(rows: list[dict]) -> str:
+    from gatevision.nav.evaluate import format_table
+
+    return format_table(rows)
+
+
+def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_summary: dict, det_eval: dict,
+                          export: dict, teacher: dict, students: dict, results: dict, figures: list[Path]) -> Path:
+    from gatevision.features.adapter import BoxNoise
+    from gatevision.tinyyolo.metrics import format_metrics
+
+    rel = lambda p: Path(p).relative_to(out).as_posix()  # noqa: E731
+    best = det_summary["best_metrics"]
+    student_lines = []
+    for features, s in students.items():
+        last = s.get("last_round") or {}
+        student_lines.append(f"- `{features}`: {s['rounds_done']} rounds, {s['frames']} recorded decisions "
+                             f"({s['data_mb']:.0f} MB of JPEG frames + sensors), {s['minutes']:.1f} min; last round's "
+                             f"regression loss {last.get('losses', [float('nan')])[-1]:.4f}.")
+    lines = [
+        "# gatevision pipeline report", "",
+        "CPU preset, all stages on this machine; stage times: "
+        + ", ".join(f"{k} {v / 60:.1f} min" for k, v in times.items()) + " (~0 = reused from an earlier run).", "",
+        "## 1. Synthetic dataset (Algorithm 1)", "",
+        f"{dataset['counts']['train']} training + {dataset['counts']['test']} test images (seed {cfg.seed}) and "
+        f"{cfg.test_n} test images with seed {cfg.eval_seed}, YOLO layout (`dataset/data.yaml`).", "",
+        "![dataset preview](dataset_preview.png)", "",
+        "## 2. TinyYOLO detector", "",
+        f"`cpu` preset (width 0.25, 256 input, 8x8 grid): {det_summary['steps']} steps in "
+        f"{det_summary['minutes']:.1f} min; best checkpoint at step {det_summary['best_step']} "
+        f"(test mean IoU {best['mean_iou']:.3f}), operating threshold {best['threshold']:.2f} chosen on that split.", "",
+        f"On the **independent seed-{cfg.eval_seed} test split** (threshold fixed beforehand), ONNX Runtime:", "",
+        "```", format_metrics(det_eval), "```", "",
+        "ONNX export parity with torch (max abs diff): "
+        + ", ".join(f"{k} {v:.1e}" for k, v in export["max_abs_diff"].items()), "",
+        "![curves](detector_curves.png)", "", "![IoU histogram](detector_iou_hist.png)", "",
+        "![examples: ground truth red, prediction green](detector_examples.png)", "",
+        "## 3. Teacher (RecurrentPPO on the privileged box)", "",
+        f"`oracle-bb` with the measured detector-error model ({asdict(BoxNoise.measured())}), reward `complex`, "
+        f"`{cfg.start}` start, `cpu` PPO preset: {teacher['steps']} steps in {teacher['minutes']:.1f} min "
+        f"({teacher['steps_per_s']:.0f} steps/s); model selection on {cfg.selection_episodes} seeded episodes.", "",
+        "## 4. Students (DAgger with the real detector in the loop)", "",
+        f"Each student rolls out {cfg.distill_episodes} episodes per round for {cfg.distill_rounds} rounds (teacher "
+        f"mixing beta from 1 to 0), records the camera frames at the detector's input size and the teacher's action "
+        f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT).", "",
+        *student_lines, "",
+        "## 5. Evaluation", "",
+        f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start). "
+        f"success_rate = successes / all episodes; q_S, q_E, q_M are the paper's, over |T| = |S| + |E| + |M| "
+        f"(Eq. 25-27, timeouts left out); q_C = share of episodes with a collision; SPL = success weighted by path "
+        f"length. 'detector' rows read the real detector's box from rendered images (ONNX Runtime).", "",
+        _table(list(results.values())), "",
+        f"![outcomes]({rel(out / 'eval' / 'outcomes.png')})", "",
+        *[f"![paths]({rel(f)})\n" for f in figures],
+    ]
+    report = out / "report.md"
+    report.write_text("\n".join(lines) + "\n")
+    return report

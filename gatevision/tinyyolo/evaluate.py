@@ -1,0 +1,28 @@
+"""One detector evaluation: a .pt or .onnx detector on a YOLO-layout split, the metrics of
+``metrics.detection_metrics`` at the model's own operating threshold (or a given one)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gatevision.tinyyolo.data import YoloDataset
+from gatevision.tinyyolo.metrics import detection_metrics
+from gatevision.tinyyolo.runtime import GateDetector
+
+
+def predict_split(detector: GateDetector, ds: YoloDataset, batch: int = 32) -> np.ndarray:
+    """(N, 5) boxes [C, x, y, w, h] for every image of ``ds``, in batches."""
+    preds = [detector([ds.read(i) for i in range(s, min(s + batch, len(ds)))], outputs=("bbox",))["bbox"]
+             for s in range(0, len(ds), batch)]
+    return np.concatenate(preds) if preds else np.zeros((0, 5), np.float32)
+
+
+def evaluate_detector(weights: str | Path | GateDetector, data: str | Path, split: str = "test",
+                      threshold: float | None = None, batch: int = 32) -> dict:
+    """Metrics of ``weights`` on ``data``'s ``split``; ``threshold`` None: the model's own."""
+    det = weights if isinstance(weights, GateDetector) else GateDetector(weights)
+    ds = YoloDataset.load(data, split)
+    return detection_metrics(predict_split(det, ds, batch), ds.boxes,
+                             threshold=det.threshold if threshold is None else threshold)

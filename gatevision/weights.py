@@ -1,0 +1,69 @@
+"""The models this project trained and ships in ``weights/`` (see ``weights/MODEL_CARD.md``).
+
+    from gatevision import weights
+    weights.path("detector")      # Path to the shipped detector (.onnx)
+
+``weights/SHA256SUMS`` lists every shipped file's checksum; ``verify()`` checks them. The
+files are written by ``scripts/ship_weights.py`` from a finished main-job run folder.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+from pathlib import Path
+
+SHIPPED = {
+    "detector": "detector.onnx",
+    "detector-pt": "detector.pt",
+    "teacher": "teacher_oracle-bb.zip",
+    "bbox": "controller_bbox.zip",
+    "basic-bb": "controller_basic-bb.zip",
+}
+"""Shipped model names -> file names in ``weights/``."""
+
+
+def root() -> Path:
+    """The ``weights/`` folder of this checkout (gatevision is installed editable from it)."""
+    return Path(__file__).resolve().parents[1] / "weights"
+
+
+def path(name: str) -> Path:
+    """The shipped file called ``name`` (one of ``SHIPPED``); a clear error if it is unknown
+    or not shipped in this checkout."""
+    if name not in SHIPPED:
+        close = difflib.get_close_matches(name, list(SHIPPED), n=2)
+        raise ValueError(f"unknown shipped model {name!r}; known: {', '.join(SHIPPED)}"
+                         + (f". Did you mean {close[0]}?" if close else ""))
+    p = root() / SHIPPED[name]
+    if not p.is_file():
+        raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout; train one with "
+                                f"'bash run.sh' and ship it with 'python scripts/ship_weights.py runs/main'")
+    return p
+
+
+def available() -> dict[str, Path]:
+    """The shipped models present in this checkout."""
+    return {n: root() / f for n, f in SHIPPED.items() if (root() / f).is_file()}
+
+
+def sha256(p: Path) -> str:
+    h = hashlib.sha256()
+    with open(p, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def verify() -> dict[str, bool]:
+    """Checks every file listed in ``weights/SHA256SUMS``; {file name: checksum matches}."""
+    sums = root() / "SHA256SUMS"
+    if not sums.is_file():
+        raise FileNotFoundError(f"{str(sums)!r} is missing")
+    out = {}
+    for line in sums.read_text().splitlines():
+        if line.strip():
+            digest, name = line.split(maxsplit=1)
+            f = root() / name.strip()
+            out[name.strip()] = f.is_file() and sha256(f) == digest
+    return out
