@@ -120,6 +120,7 @@ def eval_parser() -> argparse.ArgumentParser:
                                             "(--policy servo) on seeded episodes: q_S, q_E, q_M, q_C, rewards, SPL.")
     _add_common(p)
     p.add_argument("--model", default=None, help="controller .zip (it carries its own features configuration)")
+    p.add_argument("--pilot", default=None, help="an exported pilot .onnx (gatevision-nav export) instead of --model")
     p.add_argument("--policy", choices=("model", "servo"), default="model")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=1000, help="first episode seed")
@@ -135,7 +136,13 @@ def run_eval(args) -> dict:
     from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
-    if args.policy == "model":
+    pilot = None
+    if args.pilot:
+        from gatevision.pilot import PilotPolicy
+
+        pilot = PilotPolicy(args.pilot)
+        cfg = NavTrainConfig.from_dict(pilot.config)
+    elif args.policy == "model":
         from gatevision.nav.sb3 import load_controller
 
         if not args.model:
@@ -151,14 +158,19 @@ def run_eval(args) -> dict:
         cfg = NavTrainConfig(features=args.features or "oracle-bb", detector=args.detector)
     cfg = replace(cfg, **{k: v for k, v in (("detector", args.detector), ("start", args.start),
                                             ("image_size", args.image_size)) if v is not None})
-    if args.policy == "model":
+    if pilot is not None:
+        def make_policy(n):
+            pilot.state = None
+            return pilot.step
+    elif args.policy == "model":
         make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         make_policy = servo_policy
     policy = make_policy(args.envs)
-    name = args.name or (f"{args.policy}:{cfg.features}")
+    name = args.name or (f"pilot:{cfg.features}" if pilot else f"{args.policy}:{cfg.features}")
     result = evaluate_policy(policy, cfg, episodes=args.episodes, seed=args.seed, n_envs=args.envs)
-    out = Path(args.out or (Path(args.model).parent if args.model else f"runs/eval-{args.policy}-{cfg.features}"))
+    source = args.pilot or args.model
+    out = Path(args.out or (Path(source).parent if source else f"runs/eval-{args.policy}-{cfg.features}"))
     out.mkdir(parents=True, exist_ok=True)
     tag = name.replace(":", "_").replace("/", "_")
     summary = {"name": name, "features": cfg.features, "start": cfg.start, **result["summary"]}
@@ -228,6 +240,30 @@ def _experiment(argv) -> int:
     return 0
 
 
+def _export(argv) -> int:
+    p = argparse.ArgumentParser(prog="gatevision-nav export", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                                description="Export a controller .zip's actor to ONNX for the robot: LSTM state as "
+                                            "explicit inputs/outputs (dynamic batch), deterministic action, the "
+                                            "features configuration in the metadata (gatevision.pilot.GatePilot runs "
+                                            "it without SB3). Checks parity with SB3's predict over a whole episode.")
+    p.add_argument("--model", required=True, help="controller .zip")
+    p.add_argument("--out", required=True, help="pilot .onnx to write")
+    p.add_argument("--detector", default=None, help="detector for the parity episode (default: the model's own)")
+    p.add_argument("--seed", type=int, default=1000, help="seed of the parity episode")
+    args = p.parse_args(argv)
+    from gatevision.nav.export import check_parity
+    from gatevision.nav.sb3 import export_pilot
+
+    info = export_pilot(args.model, args.out)
+    info["parity"] = check_parity(args.model, args.out, seed=args.seed, detector=args.detector)
+    print(json.dumps(info, indent=2))
+    if info["parity"]["max_abs_diff"] > 1e-5:
+        print(f"gatevision-nav: error: pilot differs from the model by {info['parity']['max_abs_diff']:.2e} (> 1e-5)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
 def distill_parser() -> argparse.ArgumentParser:
     from gatevision.nav.distill import DistillConfig
 
@@ -278,7 +314,8 @@ def _distill(argv) -> int:
     return 0
 
 
-COMMANDS = {"features": _features, "train": _train, "distill": _distill, "eval": _eval, "experiment": _experiment}
+COMMANDS = {"features": _features, "train": _train, "distill": _distill, "eval": _eval, "export": _export,
+            "experiment": _experiment}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -288,7 +325,8 @@ def main(argv: list[str] | None = None) -> int:
               "  features    list the visual feature configurations (Table 6)\n"
               "  train       train a RecurrentPPO controller (e.g. --features basic-bb --detector det.onnx)\n"
               "  distill     DAgger: a privileged teacher -> a vision student (e.g. --features basic-bb)\n"
-              "  eval        evaluate a controller or the servo baseline on seeded episodes\n"
+              "  eval        evaluate a controller, an exported pilot or the servo baseline on seeded episodes\n"
+              "  export      a controller .zip -> an onboard pilot .onnx (LSTM state explicit)\n"
               "  experiment  Exp. 1 (rewards) or Exp. 2 (features) over several seeds", file=sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     try:

@@ -233,3 +233,68 @@ class TrainingCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if self.bar:
             self.bar.close()
+
+
+class _PilotModule(torch.nn.Module):
+    """The actor of a recurrent policy as one step: (inputs..., h, c, episode_start) ->
+    (action clipped to [-1, 1], h', c'); the state is zeroed where episode_start is 1,
+    exactly as RecurrentPPO.predict(deterministic=True) does."""
+
+    def __init__(self, policy, keys: list[str]) -> None:
+        super().__init__()
+        self.keys = keys
+        self.extractor = policy.pi_features_extractor
+        self.lstm = policy.lstm_actor
+        self.head = policy.mlp_extractor.policy_net
+        self.action_net = policy.action_net
+
+    def forward(self, *args):
+        *inputs, h, c, start = args
+        obs = dict(zip(self.keys, inputs))
+        if "image" in obs:  # SB3's preprocessing of an image space
+            obs["image"] = obs["image"].float() / 255.0
+        features = self.extractor(obs)
+        keep = (1.0 - start).view(1, -1, 1)
+        out, (h2, c2) = self.lstm(features.unsqueeze(0), (h * keep, c * keep))
+        action = self.action_net(self.head(out[0]))
+        return torch.clamp(action, -1.0, 1.0), h2, c2
+
+
+def export_pilot(model_path: str | Path, out: str | Path, opset: int = 17) -> dict:
+    """Write a controller .zip's actor as ONNX with its LSTM state as explicit inputs and
+    outputs (dynamic batch) and the features configuration in the metadata; returns the
+    input names and sizes. ``GatePilot`` runs it without SB3."""
+    import onnx
+
+    model, cfg = load_controller(model_path)
+    policy = model.policy.eval()
+    spaces = policy.observation_space.spaces
+    keys = [k for k in ("bbox", "basic", "raw", "image", "imu", "depth") if k in spaces]
+    module = _PilotModule(policy, keys).eval()
+    hidden = policy.lstm_actor.hidden_size
+    batch = 2
+    dummies = []
+    for k in keys:
+        shape = spaces[k].shape
+        if k == "image" and shape[0] == 3:
+            shape = (shape[1], shape[2], 3)  # the pilot takes channel-last frames, like the camera
+        dummies.append(torch.zeros(batch, *shape, dtype=torch.uint8 if k == "image" else torch.float32))
+    state = torch.zeros(1, batch, hidden)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    names = keys + ["h", "c", "episode_start"]
+    torch.onnx.export(module, (*dummies, state, state, torch.ones(batch)), str(out), input_names=names,
+                      output_names=["action", "h_out", "c_out"], opset_version=opset, dynamo=False,
+                      dynamic_axes={**{k: {0: "batch"} for k in keys}, "h": {1: "batch"}, "c": {1: "batch"},
+                                    "episode_start": {0: "batch"}, "action": {0: "batch"}, "h_out": {1: "batch"},
+                                    "c_out": {1: "batch"}})
+    proto = onnx.load(str(out))
+    onnx.checker.check_model(proto)
+    meta = {"producer": "gatevision", "kind": "pilot", "features": cfg.features, "inputs": json.dumps(keys),
+            "lstm_hidden": str(hidden), "image_size": str(cfg.image_size), "detector": str(cfg.detector or ""),
+            "config": json.dumps(cfg.to_dict())}
+    for key, value in meta.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.save(proto, str(out))
+    return {"onnx": str(out), "inputs": keys, "lstm_hidden": hidden, "features": cfg.features}

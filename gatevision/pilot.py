@@ -1,0 +1,103 @@
+"""``GatePilot``: the onboard loop without SB3 or gymnasium. A camera frame, the IMU and the
+depth sensor in, a velocity command out; the detector and the exported policy
+(``gatevision-nav export``) run in ONNX Runtime, the LSTM state and the episode-start flag
+are kept between calls.
+
+    from gatevision.pilot import GatePilot
+    pilot = GatePilot("pilot.onnx", detector="detector.onnx")
+    pilot.reset()                                   # a new run
+    action = pilot(frame_rgb, imu, depth)           # [v_forward, v_right, v_up, yaw_rate] in [-1, 1]
+
+The IMU is the env's 9 values (linear acceleration m/s^2, angular velocity rad/s, roll/pitch/
+yaw in degrees from the start heading; body axes x forward, y left, z up) and depth in m.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from gatevision.features.registry import get_feature
+from gatevision.tinyyolo.runtime import GateDetector
+
+MAP_TAPS = ("basic", "raw")
+
+
+class PilotPolicy:
+    """The exported policy alone, for a batch of already computed inputs (``eval --pilot``)."""
+
+    def __init__(self, path: str | Path, threads: int | None = 1) -> None:
+        import onnx
+        import onnxruntime as ort
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"pilot {str(self.path)!r} does not exist; write one with gatevision-nav export")
+        try:
+            proto = onnx.load(str(self.path), load_external_data=False)
+        except Exception as exc:
+            raise ValueError(f"{str(self.path)!r} is not a readable ONNX model: {exc}") from exc
+        self.meta = {p.key: p.value for p in proto.metadata_props}
+        if self.meta.get("kind") != "pilot":
+            raise ValueError(f"{str(self.path)!r} is not a gatevision pilot (export one with gatevision-nav export)")
+        self.inputs: list[str] = json.loads(self.meta["inputs"])
+        self.hidden = int(self.meta["lstm_hidden"])
+        self.features = self.meta["features"]
+        self.config = json.loads(self.meta["config"])
+        options = ort.SessionOptions()
+        if threads:
+            options.intra_op_num_threads = threads
+        self.session = ort.InferenceSession(str(self.path), options, providers=["CPUExecutionProvider"])
+        self.state: tuple[np.ndarray, np.ndarray] | None = None
+
+    def step(self, obs: dict[str, np.ndarray], episode_start: np.ndarray) -> np.ndarray:
+        """One decision for a batch; keeps the (h, c) state between calls."""
+        n = len(episode_start)
+        if self.state is None or self.state[0].shape[1] != n:
+            self.state = (np.zeros((1, n, self.hidden), np.float32), np.zeros((1, n, self.hidden), np.float32))
+        feed = {k: np.asarray(obs[k], dtype=np.uint8 if k == "image" else np.float32) for k in self.inputs}
+        feed.update(h=self.state[0], c=self.state[1], episode_start=np.asarray(episode_start, np.float32))
+        action, h, c = self.session.run(["action", "h_out", "c_out"], feed)
+        self.state = (h, c)
+        return action
+
+
+class GatePilot:
+    """Detector + exported policy for one vehicle, from a raw camera frame of any size."""
+
+    def __init__(self, pilot: str | Path, detector: str | Path | None = None, threads: int | None = 1) -> None:
+        self.policy = PilotPolicy(pilot, threads=threads)
+        self.spec = get_feature(self.policy.features)
+        self.detector = None
+        if self.spec.needs_detector:
+            if detector is None:
+                from gatevision import weights
+
+                detector = weights.path("detector")
+            self.detector = GateDetector(detector, threads=threads)
+        self.taps = self.spec.detector_taps
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new run: the recurrent state is cleared at the next call."""
+        self._start = True
+
+    def __call__(self, frame: np.ndarray, imu, depth) -> np.ndarray:
+        imu = np.asarray(imu, np.float32).reshape(1, 9)
+        depth = np.asarray(depth, np.float32).reshape(1, 1)
+        if not (np.isfinite(imu).all() and np.isfinite(depth).all()):
+            raise ValueError(f"imu and depth must be finite, got imu={imu.tolist()} depth={depth.tolist()}")
+        obs = {"imu": imu, "depth": depth}
+        if self.detector is not None:
+            out = self.detector(frame, outputs=self.taps)
+            obs.update({k: v.reshape(1, -1) for k, v in out.items()})
+        if "image" in self.policy.inputs:
+            size = int(self.policy.meta["image_size"])
+            import cv2
+
+            obs["image"] = cv2.resize(np.asarray(frame, np.uint8), (size, size), interpolation=cv2.INTER_AREA)[None]
+        action = self.policy.step(obs, np.array([self._start]))[0]
+        self._start = False
+        return action

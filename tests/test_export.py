@@ -1,0 +1,72 @@
+"""The onboard pilot: ONNX export with explicit LSTM state equals SB3's predict over a whole
+episode, GatePilot runs from a raw frame without SB3/gymnasium, eval --pilot == eval --model
+episode by episode."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from gatevision.nav.cli import main as nav_main
+from gatevision.nav.export import check_parity
+from gatevision.nav.sb3 import build_model, export_pilot, make_vec_env, save_controller
+from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
+from gatevision.tinyyolo import TinyYolo, TinyYoloConfig
+from gatevision.tinyyolo.export import export_onnx
+
+
+@pytest.fixture(scope="module")
+def detector(tmp_path_factory):
+    torch.manual_seed(0)
+    return str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)),
+                           tmp_path_factory.mktemp("det") / "tiny.onnx"))
+
+
+def _controller(tmp_path, features, detector):
+    cfg = NavTrainConfig(features=features, detector=detector, image_size=64, ppo=PPO_PRESETS["tiny"],
+                         episode_steps=300)
+    venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
+    model = build_model(cfg, venv, device="cpu")
+    with torch.no_grad():  # a policy that moves: bias the forward command
+        model.policy.action_net.bias.copy_(torch.tensor([0.6, 0.0, 0.0, 0.1]))
+    path = save_controller(model, tmp_path / f"{features}.zip", cfg)
+    venv.close()
+    return path
+
+
+@pytest.mark.parametrize("features", ["bbox", "basic-bb", "oracle-bb"])
+def test_pilot_parity_over_an_episode(tmp_path, detector, features):
+    model = _controller(tmp_path, features, detector)
+    info = export_pilot(model, tmp_path / "pilot.onnx")
+    assert info["inputs"][-2:] == ["imu", "depth"]
+    parity = check_parity(model, tmp_path / "pilot.onnx", seed=3)
+    assert parity["decisions"] > 5  # a whole episode (or 30 decisions of 300 physics steps)
+    assert parity["max_abs_diff"] <= 1e-5
+
+
+def test_gate_pilot_from_a_frame_and_eval_agreement(tmp_path, detector, capsys):
+    model = _controller(tmp_path, "bbox", detector)
+    assert nav_main(["export", "--model", str(model), "--out", str(tmp_path / "pilot.onnx")]) == 0
+    assert json.loads(capsys.readouterr().out)["parity"]["max_abs_diff"] <= 1e-5
+    code = ("import sys; from gatevision.pilot import GatePilot; import numpy as np; "
+            f"p = GatePilot({str(tmp_path / 'pilot.onnx')!r}, detector={detector!r}); "
+            "a = p(np.zeros((480, 640, 3), np.uint8), np.zeros(9), 1.0); b = p(np.zeros((720, 1280, 3), np.uint8), "
+            "np.zeros(9), 1.0); print(a.shape, bool(abs(a).max() <= 1)); "
+            "print(any(m.split('.')[0] in ('stable_baselines3', 'sb3_contrib', 'gymnasium') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == "(4,) True" and out[1] == "False"
+    for flag, path, name in (("--model", model, "m"), ("--pilot", tmp_path / "pilot.onnx", "p")):
+        assert nav_main(["eval", flag, str(path), "--episodes", "3", "--out", str(tmp_path / name), "--name", name]) == 0
+    capsys.readouterr()
+    ep_m = json.loads((tmp_path / "m" / "eval_m.json").read_text())["episodes"]
+    ep_p = json.loads((tmp_path / "p" / "eval_p.json").read_text())["episodes"]
+    assert [(e["seed"], e["outcome"], e["length"]) for e in ep_m] == [(e["seed"], e["outcome"], e["length"]) for e in ep_p]
+    assert np.allclose([e["return"] for e in ep_m], [e["return"] for e in ep_p], atol=1e-4)
+    with pytest.raises(ValueError, match="finite"):
+        from gatevision.pilot import GatePilot
+
+        GatePilot(tmp_path / "pilot.onnx", detector=detector)(np.zeros((64, 64, 3), np.uint8), [np.nan] * 9, 1.0)
+    assert nav_main(["eval", "--pilot", str(tmp_path / "nope.onnx")]) == 2
