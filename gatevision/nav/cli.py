@@ -14,6 +14,25 @@ from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
 
 
+def _shipped_detector(features: str | None, detector: str | None) -> str | None:
+    """``--detector`` omitted for features that need one: the shipped detector, if any."""
+    if detector is None and features and get_feature(features).needs_detector:
+        from gatevision import weights
+
+        if "detector" in weights.available():
+            return str(weights.path("detector"))
+    return detector
+
+
+def _model_path(model: str | None) -> str | None:
+    """``--model`` may name a shipped controller (bbox, basic-bb, teacher) instead of a file."""
+    from gatevision import weights
+
+    if model and not Path(model).exists() and model in weights.SHIPPED:
+        return str(weights.path(model))
+    return model
+
+
 def _features(argv) -> int:
     p = argparse.ArgumentParser(prog="gatevision-nav features", description="List the feature configurations "
                                 "(Table 6) with their layers and input sizes.")
@@ -41,7 +60,8 @@ def _features(argv) -> int:
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--features", default=None, help=f"feature configuration: {', '.join(FEATURES)}")
-    p.add_argument("--detector", default=None, help="detector file (.onnx or .pt) for detector-based features")
+    p.add_argument("--detector", default=None, help="detector file (.onnx or .pt) for detector-based features "
+                   "(default: the shipped weights/detector.onnx)")
     p.add_argument("--start", choices=STARTS, default=None, help="start preset")
     p.add_argument("--image-size", type=int, default=None, help="camera image size when images are needed")
 
@@ -107,6 +127,8 @@ def _train(argv) -> int:
     from gatevision.nav.train import train_controller
 
     args = train_parser().parse_args(argv)
+    args.detector = _shipped_detector(args.features or "bbox", args.detector)
+    args.init_from = _model_path(args.init_from)
     cfg = config_from_args(args)
     out = args.out or f"runs/nav-{cfg.features}"
     summary = train_controller(cfg, out, resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
@@ -119,7 +141,8 @@ def eval_parser() -> argparse.ArgumentParser:
                                 description="Evaluate a trained controller (--model) or the visual-servo baseline "
                                             "(--policy servo) on seeded episodes: q_S, q_E, q_M, q_C, rewards, SPL.")
     _add_common(p)
-    p.add_argument("--model", default=None, help="controller .zip (it carries its own features configuration)")
+    p.add_argument("--model", default=None, help="controller .zip (it carries its own features configuration) or a "
+                   "shipped name: bbox, basic-bb, teacher")
     p.add_argument("--pilot", default=None, help="an exported pilot .onnx (gatevision-nav export) instead of --model")
     p.add_argument("--policy", choices=("model", "servo"), default="model")
     p.add_argument("--episodes", type=int, default=100)
@@ -136,6 +159,9 @@ def run_eval(args) -> dict:
     from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
+    args.model = _model_path(args.model)
+    if args.policy == "servo" or args.features:
+        args.detector = _shipped_detector(args.features or "oracle-bb", args.detector)
     pilot = None
     if args.pilot:
         from gatevision.pilot import PilotPolicy
@@ -246,7 +272,7 @@ def _export(argv) -> int:
                                             "explicit inputs/outputs (dynamic batch), deterministic action, the "
                                             "features configuration in the metadata (gatevision.pilot.GatePilot runs "
                                             "it without SB3). Checks parity with SB3's predict over a whole episode.")
-    p.add_argument("--model", required=True, help="controller .zip")
+    p.add_argument("--model", required=True, help="controller .zip (or a shipped name: bbox, basic-bb, teacher)")
     p.add_argument("--out", required=True, help="pilot .onnx to write")
     p.add_argument("--detector", default=None, help="detector for the parity episode (default: the model's own)")
     p.add_argument("--seed", type=int, default=1000, help="seed of the parity episode")
@@ -254,6 +280,7 @@ def _export(argv) -> int:
     from gatevision.nav.export import check_parity
     from gatevision.nav.sb3 import export_pilot
 
+    args.model = _model_path(args.model)
     info = export_pilot(args.model, args.out)
     info["parity"] = check_parity(args.model, args.out, seed=args.seed, detector=args.detector)
     print(json.dumps(info, indent=2))
@@ -302,6 +329,9 @@ def _distill(argv) -> int:
     from gatevision.nav.distill import DistillConfig, distill
 
     args = distill_parser().parse_args(argv)
+    args.detector = _shipped_detector(args.features, args.detector)
+    if args.teacher != "servo":
+        args.teacher = _model_path(args.teacher)
     cfg = DistillConfig(features=args.features, teacher=args.teacher, detector=args.detector, rounds=args.rounds,
                         episodes_per_round=args.episodes_per_round, beta_first=args.beta_first,
                         beta_last=args.beta_last, epochs=args.epochs, batch_episodes=args.batch_episodes,

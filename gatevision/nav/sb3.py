@@ -120,11 +120,19 @@ def read_meta(path: str | Path) -> dict:
 
 
 def load_controller(path: str | Path, env=None, device: str = "cpu", **kwargs):
-    """Load a controller .zip; returns ``(model, cfg)`` with its NavTrainConfig."""
+    """Load a controller .zip; returns ``(model, cfg)`` with its NavTrainConfig. A detector
+    recorded in the config that no longer exists is looked up beside the .zip by its file
+    name (how shipped weights travel: ``weights/controller_*.zip`` next to ``weights/detector.onnx``)."""
+    from dataclasses import replace
+
     from gatevision.nav.train import NavTrainConfig
 
     meta = read_meta(path)
     cfg = NavTrainConfig.from_dict(meta["config"])
+    if cfg.detector and not Path(cfg.detector).is_file():
+        beside = Path(path).parent / Path(cfg.detector).name
+        if beside.is_file():  # else the features adapter names the missing file (or --detector replaces it)
+            cfg = replace(cfg, detector=str(beside))
     model = RecurrentPPO.load(path, env=env, device=device, **kwargs)
     return model, cfg
 

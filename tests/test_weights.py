@@ -1,0 +1,48 @@
+"""Regression test of the shipped models: checksums, and each model still reaches its
+recorded metrics (weights/metrics.json) on a small freshly generated split / fresh episodes.
+
+Tolerances: the recorded detector metrics come from 400 images; on 80 fresh images the
+standard error of a mean IoU with per-image spread ~0.15 is ~0.02 and of a recall near 0.95
+~0.025, so 0.08 (IoU) and 0.10 (recall) are ~4 standard errors. Controllers: 20 fresh
+episodes vs a recorded success p; the bound p - 0.25 is more than 3 standard errors for any p."""
+
+import json
+
+import pytest
+
+from gatevision import weights
+
+SHIPPED = weights.available()
+pytestmark = pytest.mark.skipif(not (weights.root() / "SHA256SUMS").is_file(), reason="no weights shipped")
+
+
+def test_checksums_and_names():
+    assert all(weights.verify().values()), weights.verify()
+    assert set(SHIPPED) == set(weights.SHIPPED)
+    with pytest.raises(ValueError, match="Did you mean detector"):
+        weights.path("detectr")
+
+
+def test_shipped_detector_reaches_its_recorded_metrics(tmp_path):
+    from gatevision.datagen import DatagenConfig, generate
+    from gatevision.tinyyolo.evaluate import evaluate_detector
+
+    recorded = json.loads((weights.root() / "metrics.json").read_text())["detector"]
+    generate(DatagenConfig(n=1, test_n=80, seed=7), tmp_path / "fresh", workers=1, progress=False)
+    for name in ("detector", "detector-pt"):
+        m = evaluate_detector(weights.path(name), tmp_path / "fresh", "test")
+        assert m["mean_iou"] >= recorded["mean_iou"] - 0.08, (name, m["mean_iou"])
+        assert m["recall_50"] >= recorded["recall_50"] - 0.10, (name, m["recall_50"])
+
+
+@pytest.mark.parametrize("features", ["bbox", "basic-bb"])
+def test_shipped_controller_reaches_its_recorded_success(features):
+    from gatevision.nav.evaluate import evaluate_policy, model_policy
+    from gatevision.nav.sb3 import load_controller
+
+    recorded = json.loads((weights.root() / "metrics.json").read_text())["controllers"]
+    row = next(v for k, v in recorded.items() if k.startswith(f"{features}_DAgger"))
+    model, cfg = load_controller(weights.path(features))
+    assert cfg.detector == str(weights.path("detector"))  # found beside the controller
+    result = evaluate_policy(model_policy(model), cfg, episodes=20, seed=777_000, n_envs=2)["summary"]
+    assert result["success_rate"] >= row["success_rate"] - 0.25, result["success_rate"]
