@@ -27,6 +27,69 @@ def _commit() -> str:
         return "unknown"
 
 
+def _row(name: str, m: dict) -> str:
+    return (f"| {name} | {m['success_rate']:.2f} | {m['q_S']:.2f} | {m['q_M']:.2f} | {m['q_E']:.2f} | {m['q_C']:.2f} | "
+            f"{m['spl']:.2f} | {m['timeouts']} |")
+
+
+def model_card(m: dict) -> str:
+    cfg, det, dtrain = m["pipeline_config"], m["detector"], m["detector_training"]
+    rows = "\n".join(_row(k.replace("_", " "), v) for k, v in m["controllers"].items())
+    return f"""# gatevision shipped models: model card
+
+Produced by `bash run.sh` (the main job, `gatevision-pipeline --out runs/main`) and
+`python scripts/ship_weights.py runs/main` at commit `{m['commit']}`; everything trained on
+this project's synthetic data on a 2-core CPU, no GPU, no pretrained weights.
+
+## Models
+| file | what |
+|---|---|
+| `detector.onnx`, `detector.pt` | TinyYOLO gate detector, `cpu` preset (width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters); outputs `bbox` [C, x, y, w, h], `grid`, `basic`, `raw`; operating threshold {det['threshold']:.3f} stored in the file |
+| `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: the distillation teacher, not deployable |
+| `controller_bbox.zip`, `pilot_bbox.onnx` | `bbox` controller (detector box + IMU + depth -> velocity commands), distilled from the teacher by DAgger with this detector in the loop; the pilot is its ONNX export (LSTM state explicit) |
+| `controller_basic-bb.zip`, `pilot_basic-bb.onnx` | `basic-bb` (the detector's early feature map + box), the design card's configuration, same route |
+
+## Training data
+Generator `gatevision-datagen` defaults (Algorithm 1): {cfg['train_n']} training + {cfg['test_n']} test images,
+seed {cfg['seed']}, 416x416, RoboSub 2018 gate, TRANSDEC-like pool, Jerlov water types I-II, half
+negatives. Controllers: the `{cfg['start']}` start preset of `gatevision/GateNav-v0`.
+
+## Training
+- detector: `cpu` preset, {dtrain['steps']} steps, {dtrain['minutes']:.1f} min, best checkpoint at step {dtrain['best_step']};
+- teacher: `oracle-bb`, {cfg['teacher_steps']} PPO steps (`cpu` preset, reward `complex`);
+- students: DAgger, {cfg['distill_rounds']} rounds x {cfg['distill_episodes']} episodes, beta 1 -> 0, {cfg['distill_epochs']} epochs per round.
+
+## Metrics (independent of training)
+Detector on a 400-image split generated with seed {cfg['eval_seed']} (never seen in training; threshold fixed before):
+mean IoU {det['mean_iou']:.3f}, recall@0.5 {det['recall_50']:.3f}, precision@0.5 {det['precision_50']:.3f},
+AP@0.5 {det['ap_50']:.3f}, AP@0.5:0.95 {det['ap_50_95']:.3f}, false positives on negatives {100 * det['fpr_negatives']:.1f}%.
+Reproduce: `gatevision-datagen --n 1 --test-n 400 --seed 1 --out datasets/seed1` then
+`gatevision-train-yolo eval --weights weights/detector.onnx --data datasets/seed1`.
+
+Controllers, {cfg['eval_episodes']} seeded episodes each (seeds 100000.., the same for every row; real detector in the
+loop for "detector" rows; success = passes / all episodes; q_* as in the paper, Eq. 25-27):
+
+| row | success | q_S | q_M | q_E | q_C | SPL | timeouts |
+|---|---|---|---|---|---|---|---|
+{rows}
+
+Reproduce a row: `gatevision-nav eval --model weights/controller_bbox.zip --episodes 100 --seed 100000`.
+`tests/test_weights.py` re-checks every file against these numbers on fresh data (tolerances in its docstring).
+
+## Known limits
+- Synthetic only: no real image was used. On real pool photographs an earlier detector of
+  the same recipe found about half the gates and fired on 16% of non-gate photos (measured
+  outside the project); expect the same until the sim-to-real work lands.
+- One gate design (RoboSub 2018), one pool model, square 62-degree camera, clear to
+  moderately turbid water; the controllers were trained and measured on the `{cfg['start']}` start.
+- The controllers command velocities through the simulator's first-order vehicle model
+  (1.25 m/s, 1 rad/s at full command); a real vehicle needs the same scaling.
+
+## Licence
+MIT, like the code. Trained by this project; no third-party weights or data.
+"""
+
+
 def main(argv: list[str]) -> int:
     from gatevision import weights
     from gatevision.nav.sb3 import export_pilot
@@ -51,6 +114,7 @@ def main(argv: list[str]) -> int:
     for f in sorted((run / "eval").glob("*.json")):
         metrics["controllers"][f.stem] = json.loads(f.read_text())["summary"]
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    (out / "MODEL_CARD.md").write_text(model_card(metrics))
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".onnx", ".pt", ".zip", ".json"))
     (out / "SHA256SUMS").write_text("".join(f"{weights.sha256(out / n)}  {n}\n" for n in files))
     print("\n".join(f"{n}: {(out / n).stat().st_size / 2 ** 20:.1f} MB" for n in files))

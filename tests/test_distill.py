@@ -175,3 +175,18 @@ def test_privileged_critic_reads_what_the_actor_does_not(detector):
     with pytest.raises(ValueError, match="privileged critic needs"):
         env = GateNavEnv(NavEnvConfig(image_size=64))
         ObservationAdapter(get_feature("bbox"), env.observation_space, detector, privileged=True)
+
+
+def test_experiment_features_by_distillation(tmp_path, detector, capsys):
+    out = tmp_path / "exp2"
+    args = ["experiment", "features", "--method", "distill", "--features", "bbox", "basic-bb", "--detector", detector,
+            "--teacher", "servo", "--seeds", "2", "--rounds", "1", "--episodes-per-round", "1", "--episodes", "1",
+            "--image-size", "64", "--episode-steps", "200", "--out", str(out), "--no-progress"]
+    assert nav_main(args) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results) == {"bbox", "basic-bb"} and results["basic-bb"]["seeds"] == 2
+    assert "| basic-bb | 2 |" in capsys.readouterr().out
+    assert (out / "bbox" / "seed1" / "student.zip").is_file() and (out / "outcomes.png").is_file()
+    mtime = (out / "bbox" / "seed0" / "final_eval.json").stat().st_mtime_ns
+    assert nav_main(args) == 0  # resumable: finished runs are kept
+    assert (out / "bbox" / "seed0" / "final_eval.json").stat().st_mtime_ns == mtime

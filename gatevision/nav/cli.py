@@ -248,6 +248,12 @@ def _experiment(argv) -> int:
                                 description="Exp. 1 (rewards: the four reward forms) or Exp. 2 (features: Table 6 "
                                             "configurations) over several seeds: one table (mean and spread) and plots.")
     p.add_argument("which", choices=("rewards", "features"))
+    p.add_argument("--method", choices=("ppo", "distill"), default="ppo",
+                   help="ppo: RecurrentPPO per run; distill: DAgger students of one shared --teacher (features only)")
+    p.add_argument("--teacher", default="servo", help="teacher of --method distill: a controller .zip or 'servo'")
+    p.add_argument("--rounds", type=int, default=8, help="DAgger rounds per run (--method distill)")
+    p.add_argument("--episodes-per-round", type=int, default=40, help="DAgger episodes per round (--method distill)")
+    p.add_argument("--episode-steps", type=int, default=4000, help="L_episode in physics steps (--method distill)")
     p.add_argument("--features", nargs="+", default=None, help="configurations for 'features' (default: a CPU subset)")
     p.add_argument("--rewards", nargs="+", default=list(FORMS), choices=FORMS, help="forms for 'rewards'")
     p.add_argument("--detector", default=None, help="detector for detector-based features")
@@ -260,6 +266,9 @@ def _experiment(argv) -> int:
     p.add_argument("--out", default=None, help="experiment folder (default runs/exp-<which>)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
+    args.detector = _shipped_detector("bbox" if args.which == "features" else None, args.detector)
+    if args.teacher != "servo":
+        args.teacher = _model_path(args.teacher)
     result = run_experiment(args)
     print(result["table"])
     print(f"report: {result['report']}")

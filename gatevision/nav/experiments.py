@@ -95,6 +95,9 @@ def run_experiment(args) -> dict:
         configs = {n: dict(features=n) for n in names}
     (out / "experiment.json").write_text(json.dumps({"which": args.which, "configs": configs, "seeds": args.seeds,
                                                      "ppo": ppo.__dict__, "episodes": args.episodes}, indent=2) + "\n")
+    method = getattr(args, "method", "ppo")
+    if method == "distill":
+        return _run_distill_experiment(args, out, configs)
     results, histories = {}, {}
     for name, kw in configs.items():
         rows, hist, speeds = [], [], []
@@ -122,6 +125,55 @@ def run_experiment(args) -> dict:
     report = out / "report.md"
     report.write_text(f"# Experiment: {args.which}\n\n{args.seeds} seeds x {args.steps} steps ({args.preset} preset), "
                       f"{args.episodes} evaluation episodes per run (mean ± std over seeds).\n\n{text}\n\n"
+                      + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
+    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    return {"table": text, "report": str(report), "results": results}
+
+
+def _run_distill_experiment(args, out: Path, configs: dict) -> dict:
+    """Exp. 2 by distillation: every configuration x seed is a DAgger student of one shared
+    teacher, evaluated with the real detector in the loop on the same seeded episodes."""
+    from gatevision.nav.distill import DistillConfig, distill
+    from gatevision.nav.evaluate import evaluate_policy, model_policy
+    from gatevision.nav.sb3 import load_controller
+
+    if args.which != "features":
+        raise ValueError("--method distill applies to 'features' (Exp. 2); the reward forms need RL")
+    if args.detector is None:
+        raise ValueError("--method distill needs --detector (the students read the real detector)")
+    (out / "experiment.json").write_text(json.dumps({"which": "features", "method": "distill",
+                                                     "configs": list(configs), "seeds": args.seeds,
+                                                     "teacher": args.teacher, "rounds": args.rounds,
+                                                     "episodes_per_round": args.episodes_per_round,
+                                                     "episodes": args.episodes}, indent=2) + "\n")
+    results, histories = {}, {}
+    for name in configs:
+        rows = []
+        for seed in range(args.seeds):
+            run_dir = out / name / f"seed{seed}"
+            done = run_dir / "final_eval.json"
+            if done.exists():  # resumable: finished runs are kept
+                rows.append(json.loads(done.read_text()))
+                continue
+            dcfg = DistillConfig(features=name, teacher=args.teacher, detector=args.detector, rounds=args.rounds,
+                                 episodes_per_round=args.episodes_per_round, seed=seed,
+                                 minutes=args.max_minutes, image_size=args.image_size,
+                                 episode_steps=getattr(args, "episode_steps", 4000))
+            summary = distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(),
+                              progress=not args.no_progress)
+            model, scfg = load_controller(run_dir / "student.zip")
+            row = evaluate_policy(model_policy(model), scfg, episodes=args.episodes, seed=50_000)["summary"]
+            row["train_steps_per_s"] = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
+            done.write_text(json.dumps(row, indent=2) + "\n")
+            rows.append(row)
+        results[name] = {**aggregate(rows), "train_steps_per_s": float(np.mean([r["train_steps_per_s"] for r in rows]))}
+        histories[name] = []
+    text = table(results).replace("train steps/s", "recorded decisions/s")
+    figures = _plot(results, histories, out, "Exp. 2: features (DAgger students, real detector)")
+    report = out / "report.md"
+    report.write_text(f"# Experiment: features by distillation\n\nTeacher `{args.teacher}`, {args.seeds} seeds x "
+                      f"{args.rounds} DAgger rounds x {args.episodes_per_round} episodes; {args.episodes} evaluation "
+                      f"episodes per run with the real detector (mean ± std over seeds).\n\n{text}\n\n"
                       + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     return {"table": text, "report": str(report), "results": results}
