@@ -60,6 +60,13 @@ class PipelineConfig:
     """Seeded episodes per periodic evaluation of the teacher (model selection)."""
     students: tuple[str, ...] = ("bbox", "basic-bb")
     """Configurations distilled from the teacher."""
+    distill_teacher: str = "ppo"
+    """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3) or
+    'servo' (the visual servo on the oracle box)."""
+    distill_beta_rounds: int | None = None
+    """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
+    distill_batch: int = 16
+    """Episodes per distillation minibatch."""
     distill_rounds: int = 8
     """DAgger rounds per student."""
     distill_episodes: int = 40
@@ -76,6 +83,8 @@ class PipelineConfig:
     """L_episode in physics steps (Table 3); smaller only for tests."""
 
     def __post_init__(self) -> None:
+        if self.distill_teacher not in ("ppo", "servo"):
+            raise ValueError(f"distill_teacher must be 'ppo' or 'servo', got {self.distill_teacher!r}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:
@@ -140,8 +149,10 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
         run_dir = out / f"student_{features}"
         if not (run_dir / "summary.json").exists() or json.loads((run_dir / "summary.json").read_text())[
                 "rounds_done"] < cfg.distill_rounds:
-            dcfg = DistillConfig(features=features, teacher=str(out / "teacher" / "best.zip"), detector=str(detector),
+            teacher = "servo" if cfg.distill_teacher == "servo" else str(out / "teacher" / "best.zip")
+            dcfg = DistillConfig(features=features, teacher=teacher, detector=str(detector),
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,
+                                 beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,
                                  epochs=cfg.distill_epochs, minutes=cfg.distill_minutes, n_envs=cfg.workers,
                                  seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps)
             distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(), progress=progress)
@@ -229,6 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--selection-episodes", type=int, default=d.selection_episodes,
                    help="episodes per model-selection evaluation of the teacher")
     p.add_argument("--students", nargs="+", default=list(d.students), help="configurations distilled from the teacher")
+    p.add_argument("--distill-teacher", choices=("ppo", "servo"), default=d.distill_teacher,
+                   help="the students imitate the oracle-bb PPO teacher or the servo on the oracle box")
+    p.add_argument("--distill-beta-rounds", type=int, default=d.distill_beta_rounds,
+                   help="rounds over which beta decays to 0 (default: all)")
+    p.add_argument("--distill-batch", type=int, default=d.distill_batch, help="episodes per distillation minibatch")
     p.add_argument("--distill-rounds", type=int, default=d.distill_rounds, help="DAgger rounds per student")
     p.add_argument("--distill-episodes", type=int, default=d.distill_episodes, help="episodes per DAgger round")
     p.add_argument("--distill-epochs", type=int, default=d.distill_epochs, help="passes over the data per round")
@@ -245,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
                              detector_steps=args.detector_steps, detector_minutes=args.detector_minutes,
                              teacher_steps=args.teacher_steps, teacher_minutes=args.teacher_minutes,
                              selection_episodes=args.selection_episodes, students=tuple(args.students),
+                             distill_teacher=args.distill_teacher, distill_beta_rounds=args.distill_beta_rounds,
+                             distill_batch=args.distill_batch,
                              distill_rounds=args.distill_rounds, distill_episodes=args.distill_episodes,
                              distill_epochs=args.distill_epochs, distill_minutes=args.distill_minutes,
                              eval_episodes=args.eval_episodes)

@@ -44,6 +44,10 @@ def test_beta_schedule_and_config_errors():
     assert [cfg.beta(r) for r in range(5)] == pytest.approx([1.0, 0.75, 0.5, 0.25, 0.0])
     assert DistillConfig(rounds=1).beta(0) == 1.0
     assert DistillConfig(rounds=3, beta_first=0.5, beta_last=0.1).beta(1) == pytest.approx(0.3)
+    cfg = DistillConfig(rounds=6, beta_rounds=3)
+    assert [cfg.beta(r) for r in range(6)] == pytest.approx([1.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="beta_rounds"):
+        DistillConfig(rounds=3, beta_rounds=4)
     with pytest.raises(ValueError, match="teacher's configuration"):
         DistillConfig(features="oracle-bb")
     with pytest.raises(ValueError, match="beta_first"):

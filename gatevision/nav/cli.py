@@ -316,7 +316,9 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds")
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round, help="episodes rolled out per round")
     p.add_argument("--beta-first", type=float, default=d.beta_first, help="teacher-mixing probability, first round")
-    p.add_argument("--beta-last", type=float, default=d.beta_last, help="teacher-mixing probability, last round")
+    p.add_argument("--beta-last", type=float, default=d.beta_last, help="teacher-mixing probability after the decay")
+    p.add_argument("--beta-rounds", type=int, default=d.beta_rounds,
+                   help="rounds over which beta decays linearly (default: all); later rounds run at --beta-last")
     p.add_argument("--epochs", type=int, default=d.epochs, help="passes over the aggregate per round")
     p.add_argument("--batch-episodes", type=int, default=d.batch_episodes, help="episodes per minibatch")
     p.add_argument("--tbptt", type=int, default=d.tbptt, help="decisions per truncated-BPTT chunk")
@@ -343,7 +345,7 @@ def _distill(argv) -> int:
         args.teacher = _model_path(args.teacher)
     cfg = DistillConfig(features=args.features, teacher=args.teacher, detector=args.detector, rounds=args.rounds,
                         episodes_per_round=args.episodes_per_round, beta_first=args.beta_first,
-                        beta_last=args.beta_last, epochs=args.epochs, batch_episodes=args.batch_episodes,
+                        beta_last=args.beta_last, beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
                         tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
                         minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
                         episode_steps=args.episode_steps)

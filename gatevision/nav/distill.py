@@ -60,7 +60,10 @@ class DistillConfig:
     beta_first: float = 1.0
     """Teacher-mixing probability of the first round (1: the teacher drives)."""
     beta_last: float = 0.0
-    """Teacher-mixing probability of the last round (0: the student drives); linear between."""
+    """Teacher-mixing probability once the decay is over (0: the student drives)."""
+    beta_rounds: int | None = None
+    """Rounds over which beta decays linearly from beta_first to beta_last (None: all of
+    them); the rounds after it run at beta_last, on the student's own states."""
     epochs: int = 3
     """Passes over the aggregated data after each round."""
     batch_episodes: int = 16
@@ -102,14 +105,19 @@ class DistillConfig:
             raise ValueError(f"teacher must be a controller .zip or 'servo', got {self.teacher!r}")
         if not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
+        if self.beta_rounds is not None and not 1 <= self.beta_rounds <= self.rounds:
+            raise ValueError(f"beta_rounds must be in 1..rounds ({self.rounds}), got {self.beta_rounds}")
         if self.minutes is not None and self.minutes <= 0:
             raise ValueError(f"minutes must be > 0, got {self.minutes}")
 
     def beta(self, round_index: int) -> float:
-        """Linear decay from beta_first (round 0) to beta_last (the last round)."""
-        if self.rounds == 1:
-            return self.beta_first
-        return self.beta_first + (self.beta_last - self.beta_first) * round_index / (self.rounds - 1)
+        """Linear decay from beta_first (round 0) to beta_last (round beta_rounds - 1, by
+        default the last round), then beta_last."""
+        span = self.beta_rounds or self.rounds
+        if span == 1:
+            return self.beta_first if round_index == 0 or self.beta_rounds is None else self.beta_last
+        frac = min(round_index / (span - 1), 1.0)
+        return self.beta_first + (self.beta_last - self.beta_first) * frac
 
     def round_seeds(self, round_index: int) -> list[int]:
         base = self.seed * ROUND_SEED_STRIDE + round_index * 10_000
