@@ -60,20 +60,21 @@ class PipelineConfig:
     """Seeded episodes per periodic evaluation of the teacher (model selection)."""
     students: tuple[str, ...] = ("bbox", "basic-bb")
     """Configurations distilled from the teacher."""
-    distill_teacher: str = "ppo"
+    distill_teacher: str = "servo"
     """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3) or
-    'servo' (the visual servo on the oracle box)."""
-    distill_beta_rounds: int | None = None
+    'servo' (the visual servo on the oracle box; measured with the same detector and seeds:
+    the bbox student reached 88% from the servo, 43% from the PPO teacher)."""
+    distill_beta_rounds: int | None = 4
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
-    distill_batch: int = 16
+    distill_batch: int = 4
     """Episodes per distillation minibatch."""
     distill_rounds: int = 8
     """DAgger rounds per student."""
     distill_episodes: int = 40
     """Episodes rolled out per DAgger round."""
-    distill_epochs: int = 3
+    distill_epochs: int = 4
     """Passes over the aggregated data per round."""
-    distill_minutes: float = 30.0
+    distill_minutes: float = 25.0
     """Safety cap per student."""
     eval_episodes: int = 100
     """Seeded episodes per evaluated controller (the same seeds for every row)."""

@@ -1,7 +1,12 @@
 """Copy the models of a finished main-job run into ``weights/`` with their recorded
 metrics, onboard pilots, a model card and checksums.
 
-    python scripts/ship_weights.py runs/main
+    python scripts/ship_weights.py runs/main [--controller FEATURES=MODEL.zip=EVAL.json ...]
+
+Without --controller, the run's students (runs/main/student_<f>/student.zip) are shipped with
+their evaluation rows from runs/main/eval/. With it, the given controllers (a `.zip` that
+reads the `bbox` layout, e.g. the teacher evaluated on the detector's box, or a student of
+another run) are shipped with the given `gatevision-nav eval` JSON (100 seeded episodes).
 
 Writes weights/detector.onnx, detector.pt, teacher_oracle-bb.zip, controller_<features>.zip,
 pilot_<features>.onnx, metrics.json, MODEL_CARD.md, SHA256SUMS. The commit and the
@@ -34,7 +39,7 @@ def _row(name: str, m: dict) -> str:
 
 def model_card(m: dict) -> str:
     cfg, det, dtrain = m["pipeline_config"], m["detector"], m["detector_training"]
-    rows = "\n".join(_row(k.replace("_", " "), v) for k, v in m["controllers"].items())
+    rows = "\n".join(_row(f"`{k}` ({v['source']})", v) for k, v in m["controllers"].items())
     return f"""# gatevision shipped models: model card
 
 Produced by `bash run.sh` (the main job, `gatevision-pipeline --out runs/main`) and
@@ -46,8 +51,7 @@ this project's synthetic data on a 2-core CPU, no GPU, no pretrained weights.
 |---|---|
 | `detector.onnx`, `detector.pt` | TinyYOLO gate detector, `cpu` preset (width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters); outputs `bbox` [C, x, y, w, h], `grid`, `basic`, `raw`; operating threshold {det['threshold']:.3f} stored in the file |
 | `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: the distillation teacher, not deployable |
-| `controller_bbox.zip`, `pilot_bbox.onnx` | `bbox` controller (detector box + IMU + depth -> velocity commands), distilled from the teacher by DAgger with this detector in the loop; the pilot is its ONNX export (LSTM state explicit) |
-| `controller_basic-bb.zip`, `pilot_basic-bb.onnx` | `basic-bb` (the detector's early feature map + box), the design card's configuration, same route |
+| `controller_<features>.zip`, `pilot_<features>.onnx` | controllers reading this detector (`bbox`: its box + IMU + depth -> velocity commands); where each comes from is in the metrics table below (source); the pilot is its ONNX export (LSTM state explicit, `gatevision.pilot.GatePilot`) |
 
 ## Training data
 Generator `gatevision-datagen` defaults (Algorithm 1): {cfg['train_n']} training + {cfg['test_n']} test images,
@@ -94,10 +98,13 @@ def main(argv: list[str]) -> int:
     from gatevision import weights
     from gatevision.nav.sb3 import export_pilot
 
-    if len(argv) != 1:
-        print(__doc__, file=sys.stderr)
-        return 2
-    run = Path(argv[0])
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run")
+    p.add_argument("--controller", action="append", default=[], help="FEATURES=MODEL.zip=EVAL.json")
+    args = p.parse_args(argv)
+    run = Path(args.run)
     out = weights.root()
     out.mkdir(exist_ok=True)
     cfg = json.loads((run / "pipeline_config.json").read_text())
@@ -108,11 +115,19 @@ def main(argv: list[str]) -> int:
                "detector": json.loads((run / "detector" / "eval_other_seed.json").read_text()),
                "detector_training": json.loads((run / "detector" / "summary.json").read_text()),
                "controllers": {}}
-    for features in cfg["students"]:
-        shutil.copy(run / f"student_{features}" / "student.zip", out / f"controller_{features}.zip")
+    chosen = {}
+    for spec in args.controller:
+        features, model, evaluation = spec.split("=")
+        chosen[features] = (Path(model), json.loads(Path(evaluation).read_text())["summary"])
+    if not chosen:
+        for features in cfg["students"]:
+            row = run / "eval" / f"{features}_DAgger_student_detector.json"
+            chosen[features] = (run / f"student_{features}" / "student.zip", json.loads(row.read_text())["summary"])
+    for features, (model, summary) in chosen.items():
+        shutil.copy(model, out / f"controller_{features}.zip")
         export_pilot(out / f"controller_{features}.zip", out / f"pilot_{features}.onnx")
-    for f in sorted((run / "eval").glob("*.json")):
-        metrics["controllers"][f.stem] = json.loads(f.read_text())["summary"]
+        metrics["controllers"][features] = {**summary, "source": str(model)}
+    metrics["pipeline_rows"] = {f.stem: json.loads(f.read_text())["summary"] for f in sorted((run / "eval").glob("*.json"))}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     (out / "MODEL_CARD.md").write_text(model_card(metrics))
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".onnx", ".pt", ".zip", ".json"))

@@ -40,14 +40,17 @@ class LinearTeacher:
 
 
 def test_beta_schedule_and_config_errors():
-    cfg = DistillConfig(rounds=5)
+    cfg = DistillConfig(rounds=5, beta_rounds=None)
     assert [cfg.beta(r) for r in range(5)] == pytest.approx([1.0, 0.75, 0.5, 0.25, 0.0])
+    cfg = DistillConfig(rounds=8)  # default: decay over 4 rounds, then 4 rounds of the student alone
+    assert [cfg.beta(r) for r in range(8)] == pytest.approx([1.0, 2 / 3, 1 / 3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert DistillConfig(rounds=2).beta(1) == 0.0  # a short run still ends on the student's own states
     assert DistillConfig(rounds=1).beta(0) == 1.0
     assert DistillConfig(rounds=3, beta_first=0.5, beta_last=0.1).beta(1) == pytest.approx(0.3)
     cfg = DistillConfig(rounds=6, beta_rounds=3)
     assert [cfg.beta(r) for r in range(6)] == pytest.approx([1.0, 0.5, 0.0, 0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="beta_rounds"):
-        DistillConfig(rounds=3, beta_rounds=4)
+        DistillConfig(rounds=3, beta_rounds=0)
     with pytest.raises(ValueError, match="teacher's configuration"):
         DistillConfig(features="oracle-bb")
     with pytest.raises(ValueError, match="beta_first"):
@@ -83,7 +86,7 @@ def test_sequence_forward_equals_step_by_step_predict(detector):
 
 def test_dagger_imitates_a_linear_teacher(tmp_path, detector):
     cfg = DistillConfig(features="bbox", detector=detector, **{**TINY, "rounds": 3, "epochs": 40,
-                                                               "learning_rate": 3e-3})
+                                                               "learning_rate": 3e-3, "batch_episodes": 2})
     summary = distill(cfg, tmp_path / "d", progress=False, teacher=LinearTeacher())
     rounds = json.loads((tmp_path / "d" / "rounds.json").read_text())
     assert [r["beta"] for r in rounds] == pytest.approx([1.0, 0.5, 0.0])

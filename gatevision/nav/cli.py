@@ -318,7 +318,7 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--beta-first", type=float, default=d.beta_first, help="teacher-mixing probability, first round")
     p.add_argument("--beta-last", type=float, default=d.beta_last, help="teacher-mixing probability after the decay")
     p.add_argument("--beta-rounds", type=int, default=d.beta_rounds,
-                   help="rounds over which beta decays linearly (default: all); later rounds run at --beta-last")
+                   help="rounds over which beta decays linearly to --beta-last (later rounds: the student alone)")
     p.add_argument("--epochs", type=int, default=d.epochs, help="passes over the aggregate per round")
     p.add_argument("--batch-episodes", type=int, default=d.batch_episodes, help="episodes per minibatch")
     p.add_argument("--tbptt", type=int, default=d.tbptt, help="decisions per truncated-BPTT chunk")

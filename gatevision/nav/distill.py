@@ -61,13 +61,15 @@ class DistillConfig:
     """Teacher-mixing probability of the first round (1: the teacher drives)."""
     beta_last: float = 0.0
     """Teacher-mixing probability once the decay is over (0: the student drives)."""
-    beta_rounds: int | None = None
+    beta_rounds: int | None = 4
     """Rounds over which beta decays linearly from beta_first to beta_last (None: all of
-    them); the rounds after it run at beta_last, on the student's own states."""
-    epochs: int = 3
+    them); the rounds after it run at beta_last, on the student's own states (measured: the
+    student's own-rollout success rose 13% -> 3% -> 45% -> 40% -> 73% over four such rounds)."""
+    epochs: int = 4
     """Passes over the aggregated data after each round."""
-    batch_episodes: int = 16
-    """Episodes per minibatch."""
+    batch_episodes: int = 4
+    """Episodes per minibatch (4 rather than 16: 4x the gradient steps for the same compute;
+    measured: 88% vs 43% success, with the servo vs the PPO teacher, see README)."""
     tbptt: int = 32
     """Decisions per truncated-BPTT chunk (the LSTM state is carried, the gradient cut)."""
     learning_rate: float = 1e-3
@@ -105,15 +107,15 @@ class DistillConfig:
             raise ValueError(f"teacher must be a controller .zip or 'servo', got {self.teacher!r}")
         if not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
-        if self.beta_rounds is not None and not 1 <= self.beta_rounds <= self.rounds:
-            raise ValueError(f"beta_rounds must be in 1..rounds ({self.rounds}), got {self.beta_rounds}")
+        if self.beta_rounds is not None and self.beta_rounds < 1:
+            raise ValueError(f"beta_rounds must be >= 1 (or None), got {self.beta_rounds}")
         if self.minutes is not None and self.minutes <= 0:
             raise ValueError(f"minutes must be > 0, got {self.minutes}")
 
     def beta(self, round_index: int) -> float:
-        """Linear decay from beta_first (round 0) to beta_last (round beta_rounds - 1, by
-        default the last round), then beta_last."""
-        span = self.beta_rounds or self.rounds
+        """Linear decay from beta_first (round 0) to beta_last (round min(beta_rounds,
+        rounds) - 1), then beta_last."""
+        span = min(self.beta_rounds or self.rounds, self.rounds)
         if span == 1:
             return self.beta_first if round_index == 0 or self.beta_rounds is None else self.beta_last
         frac = min(round_index / (span - 1), 1.0)
