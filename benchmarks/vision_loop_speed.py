@@ -66,12 +66,12 @@ def _before(detector: str, n_envs: int, n: int) -> float:
     return rate
 
 
-def _after(detector: str, size: int, n_envs: int, n: int) -> float:
+def _after(detector: str, size: int, n_envs: int, n: int, spinning: bool = False) -> float:
     from gatevision.nav.rollout import EnvPool
 
     cfg = NavEnvConfig(image_size=size, episode_steps=4000)
     with EnvPool(cfg, n_envs, subprocess=n_envs > 1) as pool:
-        adapter = ObservationAdapter(get_feature("bbox"), pool.observation_space, detector, spinning=False)
+        adapter = ObservationAdapter(get_feature("bbox"), pool.observation_space, detector, spinning=spinning)
         obs, _ = pool.reset(list(range(n_envs)))
         rng = np.random.default_rng(0)
         steps = n // n_envs
@@ -93,6 +93,8 @@ def main() -> None:
     parser.add_argument("--detector", default=None, help="detector .onnx (default: random cpu-preset weights)")
     parser.add_argument("--n", type=int, default=400, help="decisions per measurement")
     parser.add_argument("--json", default="benchmarks/results/vision_loop.json")
+    parser.add_argument("--ablation", action="store_true",
+                        help="only the 2-env EnvPool loop at 256 and 416 with and without ONNX Runtime thread spinning")
     args = parser.parse_args()
     detector = args.detector
     if detector is None:
@@ -107,6 +109,15 @@ def main() -> None:
     from gatevision.tinyyolo.runtime import GateDetector
 
     size = GateDetector(detector).input_size
+    if args.ablation:
+        res = {f"2env_{s}_{'spinning' if spin else 'no_spin'}": _after(detector, s, 2, args.n, spinning=spin)
+               for s in (size, 416) for spin in (True, False)}
+        res = {k: round(v, 1) for k, v in res.items()}
+        print(json.dumps(res, indent=2))
+        out = Path(args.json).with_name(Path(args.json).stem + "_ablation.json")
+        out.write_text(json.dumps(res, indent=2) + "\n")
+        print(f"wrote {out}")
+        return
     res = {"detector_input": size,
            "env_only_416": _cpu_per_step(416, args.n // 2), f"env_only_{size}": _cpu_per_step(size, args.n // 2),
            "before_1env": _before(detector, 1, args.n // 2), "before_2env": _before(detector, 2, args.n),
