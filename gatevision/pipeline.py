@@ -68,7 +68,7 @@ class PipelineConfig:
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4
     """Episodes per distillation minibatch."""
-    distill_rounds: int = 8
+    distill_rounds: int = 12
     """DAgger rounds per student."""
     distill_episodes: int = 40
     """Episodes rolled out per DAgger round."""

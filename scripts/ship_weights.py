@@ -96,7 +96,7 @@ MIT, like the code. Trained by this project; no third-party weights or data.
 
 def main(argv: list[str]) -> int:
     from gatevision import weights
-    from gatevision.nav.sb3 import export_pilot
+    from gatevision.nav.sb3 import SHIPPED_PREFIX, export_pilot, rewrite_meta
 
     import argparse
 
@@ -125,6 +125,7 @@ def main(argv: list[str]) -> int:
             chosen[features] = (run / f"student_{features}" / "student.zip", json.loads(row.read_text())["summary"])
     for features, (model, summary) in chosen.items():
         shutil.copy(model, out / f"controller_{features}.zip")
+        rewrite_meta(out / f"controller_{features}.zip", detector=f"{SHIPPED_PREFIX}detector")
         export_pilot(out / f"controller_{features}.zip", out / f"pilot_{features}.onnx")
         metrics["controllers"][features] = {**summary, "source": str(model)}
     metrics["pipeline_rows"] = {f.stem: json.loads(f.read_text())["summary"] for f in sorted((run / "eval").glob("*.json"))}

@@ -45,6 +45,6 @@ def test_shipped_controller_reaches_its_recorded_success(features):
         pytest.skip(f"no {features} controller shipped")
     row = recorded[features]
     model, cfg = load_controller(weights.path(features))
-    assert cfg.detector == str(weights.path("detector"))  # found beside the controller
+    assert cfg.detector == str(weights.path("detector"))  # a shipped controller reads the shipped detector
     result = evaluate_policy(model_policy(model), cfg, episodes=20, seed=777_000, n_envs=2)["summary"]
     assert result["success_rate"] >= row["success_rate"] - 0.25, result["success_rate"]

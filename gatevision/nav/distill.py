@@ -44,7 +44,7 @@ evaluation ranges (1000.., 10 000.., 100 000..) for any seed >= 1, and from one 
 
 @dataclass(frozen=True)
 class DistillConfig:
-    """DAgger settings. Defaults: a CPU size (about 20-30 minutes for ``basic-bb`` on 2 cores)."""
+    """DAgger settings. Defaults: a CPU size (about 30 minutes for ``bbox`` on 2 cores)."""
 
     features: str = "basic-bb"
     """The student's feature configuration (Table 6)."""
@@ -53,8 +53,9 @@ class DistillConfig:
     (the visual servo on the oracle box)."""
     detector: str | None = None
     """The detector the student reads (.onnx); its input size sets the camera size."""
-    rounds: int = 8
-    """DAgger rounds (rollouts + training on the aggregate)."""
+    rounds: int = 12
+    """DAgger rounds (rollouts + training on the aggregate); measured for bbox: 88% after 8
+    rounds, 100% after 12 (100 seeded episodes, README)."""
     episodes_per_round: int = 40
     """Episodes rolled out per round."""
     beta_first: float = 1.0

@@ -29,6 +29,24 @@ from gatevision.nav.env import GateNavEnv, NavEnvConfig
 META_NAME = "gatevision.json"
 """The member of a controller .zip that holds its config and normalization statistics."""
 CRITICS = ("shared", "privileged")
+SHIPPED_PREFIX = "shipped:"
+"""A config's detector written as ``shipped:NAME`` means ``gatevision.weights.path(NAME)``."""
+
+
+def rewrite_meta(path: str | Path, **config_updates) -> None:
+    """Change fields of the config inside a controller .zip (e.g. point it at a shipped
+    detector); the zip is rebuilt next to it and renamed over it."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp.zip")
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == META_NAME:
+                meta = json.loads(data)
+                meta["config"].update(config_updates)
+                data = json.dumps(meta, indent=2, default=float).encode()
+            dst.writestr(item, data)
+    tmp.replace(path)
 
 
 def _make_env(env_cfg: NavEnvConfig, seed: int):
@@ -129,7 +147,11 @@ def load_controller(path: str | Path, env=None, device: str = "cpu", **kwargs):
 
     meta = read_meta(path)
     cfg = NavTrainConfig.from_dict(meta["config"])
-    if cfg.detector and not Path(cfg.detector).is_file():
+    if cfg.detector and cfg.detector.startswith(SHIPPED_PREFIX):  # a shipped controller reads a shipped detector
+        from gatevision import weights
+
+        cfg = replace(cfg, detector=str(weights.path(cfg.detector[len(SHIPPED_PREFIX):])))
+    elif cfg.detector and not Path(cfg.detector).is_file():
         beside = Path(path).parent / Path(cfg.detector).name
         if beside.is_file():  # else the features adapter names the missing file (or --detector replaces it)
             cfg = replace(cfg, detector=str(beside))
