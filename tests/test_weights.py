@@ -13,7 +13,6 @@ import pytest
 from gatevision import weights
 
 SHIPPED = weights.available()
-pytestmark = pytest.mark.skipif(not (weights.root() / "SHA256SUMS").is_file(), reason="no weights shipped")
 
 
 def test_checksums_and_names():
@@ -41,7 +40,7 @@ def test_shipped_controller_reaches_its_recorded_success(features):
     from gatevision.nav.sb3 import load_controller
 
     recorded = json.loads((weights.root() / "metrics.json").read_text())["controllers"]
-    if features not in recorded:
+    if features not in recorded:  # issue 10 ships basic-bb "once it works": not yet (issue 8)
         pytest.skip(f"no {features} controller shipped")
     row = recorded[features]
     model, cfg = load_controller(weights.path(features))

@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import cv2
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -157,23 +158,17 @@ class Teacher:
         return np.clip(np.asarray(self.act(obs, starts), dtype=np.float32), -1.0, 1.0)
 
 
-class _SpaceEnv:
+class _SpaceEnv(gym.Env):
     """Only the spaces, for building a student model without envs."""
 
-    def __new__(cls, observation_space, action_space):
-        import gymnasium as gym
+    def __init__(self, observation_space, action_space) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
 
-        class SpaceEnv(gym.Env):
-            def __init__(self):
-                self.observation_space, self.action_space = observation_space, action_space
+    def reset(self, *, seed=None, options=None):
+        raise RuntimeError("a space-only env cannot be reset")
 
-            def reset(self, *, seed=None, options=None):
-                raise RuntimeError("a space-only env cannot be reset")
-
-            def step(self, action):
-                raise RuntimeError("a space-only env cannot be stepped")
-
-        return SpaceEnv()
+    def step(self, action):
+        raise RuntimeError("a space-only env cannot be stepped")
 
 
 # -- recording --------------------------------------------------------------------------
@@ -495,9 +490,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
 
 
 def _action_space():
-    from gymnasium import spaces
-
-    return spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+    return gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
 
 
 def _outcomes(round_data: dict) -> float:
