@@ -91,7 +91,7 @@ def test_yolo_files_are_valid(tmp_path, tiny_cfg):
             assert key in r
     data = yaml.safe_load((out / "data.yaml").read_text())
     assert data["train"] == "images/train" and data["val"] == "images/test" and data["names"] == {0: "gate"}
-    assert Path(data["path"]) == out.resolve()
+    assert "path" not in data  # relative to the YAML's folder: the dataset can move
     saved = json.loads((out / "dataset.json").read_text())["config"]
     assert DatagenConfig.from_dict(saved) == tiny_cfg
 

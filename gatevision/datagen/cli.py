@@ -7,6 +7,7 @@ import json
 import sys
 from dataclasses import replace
 
+from gatevision import raykit
 from gatevision.datagen.config import IMAGE_FORMATS, DatagenConfig
 from gatevision.datagen.runner import Shard, generate
 from gatevision.datagen.layout import DatasetMismatchError
@@ -56,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="positives whose visible gate box is smaller (either side, output px) are redrawn")
     p.add_argument("--image-format", choices=IMAGE_FORMATS, default=d.image_format, help="image file format")
     p.add_argument("--jpeg-quality", type=int, default=d.jpeg_quality, help="JPEG quality 1-100")
+    raykit.add_argument(p, "render the images")
+    p.add_argument("--ray-retries", type=int, default=3, help="retries of a failed Ray task")
     p.add_argument("--preview", action="store_true", help="also write preview.png: 16 images with their boxes")
     p.add_argument("--overwrite", action="store_true",
                    help="replace a different dataset in --out (only the files this tool writes are removed)")
@@ -81,10 +84,11 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config_from_args(args)
         shard = Shard.parse(args.shard)
         summary = generate(cfg, args.out, workers=args.workers, shard=shard, overwrite=args.overwrite,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries)
         if args.preview:
             summary["preview"] = str(write_preview(args.out))
-    except (ValueError, FileNotFoundError, DatasetMismatchError, LabelRuleError) as exc:
+    except (ValueError, FileNotFoundError, DatasetMismatchError, LabelRuleError, raykit.RayUnavailableError,
+            raykit.RayTasksFailed) as exc:
         print(f"gatevision-datagen: error: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(summary, indent=2))

@@ -4,7 +4,7 @@
 
     <out>/
       dataset.json          resolved DatagenConfig + format version + jerlov caveats
-      data.yaml             path, train, val, names (standard YOLO tooling reads it)
+      data.yaml             train, val, names (relative to this folder) (standard YOLO tooling reads it)
       images/{train,test}/NNNNNN.jpg
       labels/{train,test}/NNNNNN.txt   "0 cx cy w h" (normalized) or empty for negatives
       meta/{train,test}/NNNNNN.json    one manifest record per image, written last
@@ -164,9 +164,11 @@ def write_manifest(out: Path, splits: dict[str, int]) -> dict:
 
 
 def write_data_yaml(out: Path, has_test: bool) -> None:
-    """``data.yaml`` as ultralytics-style tools read it (``path``, ``train``, ``val``, ``names``)."""
+    """``data.yaml`` as ultralytics-style tools read it (``train``, ``val``, ``names``). No
+    ``path`` key: such tools then resolve the folders against the YAML file's own folder, so
+    a dataset can be moved or copied (and two runs into different folders are the same bytes)."""
     import yaml
 
-    data = {"path": str(Path(out).resolve()), "train": "images/train",
+    data = {"train": "images/train",
             "val": "images/test" if has_test else "images/train", "nc": 1, "names": {0: "gate"}}
     atomic_write(out / "data.yaml", yaml.safe_dump(data, sort_keys=False).encode())

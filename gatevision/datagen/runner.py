@@ -78,12 +78,48 @@ def _work(task: tuple[str, int]) -> dict:
     return write_one(_WORKER["world"], _WORKER["cfg"], _WORKER["out"], *task)
 
 
+def _render_block(cfg_dict: dict, out: str, tasks: list[tuple[str, int]]) -> int:
+    """Render ``tasks`` in one world (a Ray task's body); skips images already complete, so a
+    retried or resumed block does not render them again. Returns the number rendered."""
+    cv2.setNumThreads(1)
+    cfg = DatagenConfig.from_dict(cfg_dict)
+    out_path = Path(out)
+    todo = [t for t in tasks if not layout.is_done(out_path, t[0], t[1], cfg.image_format)]
+    if todo:
+        with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, collisions=False) as world:
+            for split, index in todo:
+                write_one(world, cfg, out_path, split, index)
+    return len(todo)
+
+
+RAY_BLOCK = 32
+"""Images per Ray task: large enough that building a world (~0.2 s) is amortised, small
+enough that a retried task or a killed job loses little."""
+
+
+def _run_ray(cfg: DatagenConfig, out: Path, todo: list, bar, address: str | None, retries: int) -> None:
+    from gatevision import raykit
+
+    with raykit.session(address) as ray:
+        task = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=True)(_render_block)
+        blocks = [todo[i:i + RAY_BLOCK] for i in range(0, len(todo), RAY_BLOCK)]
+        futures = [task.remote(cfg.to_dict(), str(out), b) for b in blocks]
+        _, errors = raykit.wait_all(ray, futures, bar, {f: len(b) for f, b in zip(futures, blocks)})
+    if errors:
+        raise raykit.RayTasksFailed(f"{len(errors)} of {len(blocks)} Ray datagen tasks failed after {retries} retries "
+                           f"(rerun the same command to resume); first error: {errors[0][1]}")
+
+
 def generate(cfg: DatagenConfig, out: str | Path, *, workers: int = 1, shard: Shard = Shard(),
-             overwrite: bool = False, progress: bool = True) -> dict:
+             overwrite: bool = False, progress: bool = True, ray: str | None = None,
+             ray_retries: int = 3) -> dict:
     """Write the dataset of ``cfg`` into ``out`` (or this shard's part of it).
 
     Resumes an interrupted run of the same config; refuses a folder holding another
-    dataset unless ``overwrite``. Returns a summary (counts, images/s, paths)."""
+    dataset unless ``overwrite``. ``ray`` (an address, or ``"local"``) spreads the images
+    over a Ray cluster in blocks of :data:`RAY_BLOCK`, each task retried ``ray_retries``
+    times; every image depends only on (config, split, index), so the files are the same
+    bytes as a local run's. Returns a summary (counts, images/s, paths)."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     out = Path(out)
@@ -103,7 +139,9 @@ def generate(cfg: DatagenConfig, out: str | Path, *, workers: int = 1, shard: Sh
         bar = tqdm(total=in_shard, initial=in_shard - len(todo), unit="img", desc=f"datagen {out.name}",
                    dynamic_ncols=True)
     try:
-        if workers == 1 or len(todo) <= 1:
+        if ray is not None and todo:
+            _run_ray(cfg, out, todo, bar, ray, ray_retries)
+        elif workers == 1 or len(todo) <= 1:
             with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, collisions=False) as world:
                 for split, index in todo:
                     write_one(world, cfg, out, split, index)
@@ -126,5 +164,5 @@ def generate(cfg: DatagenConfig, out: str | Path, *, workers: int = 1, shard: Sh
         "out": str(out), "generated": len(todo), "elapsed_s": round(elapsed, 3),
         "images_per_s": round(len(todo) / elapsed, 2) if elapsed > 0 and todo else None,
         "counts": counts, "expected": splits, "complete": complete,
-        "shard": f"{shard.index}/{shard.count}",
+        "shard": f"{shard.index}/{shard.count}", "engine": "ray" if ray is not None else f"local x{workers}",
     }

@@ -8,6 +8,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from gatevision import raykit
 from gatevision.features.registry import FEATURES, get_feature
 from gatevision.nav.env import STARTS
 from gatevision.nav.evaluate import format_table
@@ -151,12 +152,14 @@ def eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="folder for metrics JSON and plots (default: beside the model)")
     p.add_argument("--name", default=None, help="label in tables and plots")
     p.add_argument("--video", default=None, help="also write the first episode's top view to this .gif/.mp4")
+    raykit.add_argument(p, "spread the episodes over actors")
+    p.add_argument("--ray-actors", type=int, default=2, help="Ray actors, each with --envs envs and its own detector")
     return p
 
 
 def run_eval(args) -> dict:
     from gatevision.nav import plots
-    from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
+    from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray, model_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
     args.model = _model_path(args.model)
@@ -192,9 +195,14 @@ def run_eval(args) -> dict:
         make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         make_policy = servo_policy
-    policy = make_policy(args.envs)
     name = args.name or (f"pilot:{cfg.features}" if pilot else f"{args.policy}:{cfg.features}")
-    result = evaluate_policy(policy, cfg, episodes=args.episodes, seed=args.seed, n_envs=args.envs)
+    if args.ray is not None:
+        spec = PolicySpec("pilot", args.pilot) if pilot else PolicySpec(args.policy, args.model)
+        result = evaluate_ray(spec, cfg, episodes=args.episodes, seed=args.seed, actors=args.ray_actors,
+                              n_envs=args.envs, address=args.ray, progress=True)
+    else:
+        result = evaluate_policy(make_policy(args.envs), cfg, episodes=args.episodes, seed=args.seed,
+                                 n_envs=args.envs)
     source = args.pilot or args.model
     out = Path(args.out or (Path(source).parent if source else f"runs/eval-{args.policy}-{cfg.features}"))
     out.mkdir(parents=True, exist_ok=True)
@@ -242,36 +250,61 @@ def _eval(argv) -> int:
 
 
 def _experiment(argv) -> int:
-    from gatevision.nav.experiments import run_experiment
+    from gatevision.nav.experiments import CPU_FEATURES, ExperimentConfig, run_experiment, summarize
 
+    d = ExperimentConfig()
     p = argparse.ArgumentParser(prog="gatevision-nav experiment", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                                 description="Exp. 1 (rewards: the four reward forms) or Exp. 2 (features: Table 6 "
-                                            "configurations) over several seeds: one table (mean and spread) and plots.")
+                                            "configurations) over several seeds: one table (mean and spread) and plots. "
+                                            "Every (configuration, seed) run has its own folder and resumes; rerun the "
+                                            "same command to finish a killed grid, or --table-only to rebuild the table.")
     p.add_argument("which", choices=("rewards", "features"))
-    p.add_argument("--method", choices=("ppo", "distill"), default="ppo",
+    p.add_argument("--method", choices=("ppo", "distill"), default=d.method,
                    help="ppo: RecurrentPPO per run; distill: DAgger students of one shared --teacher (features only)")
-    p.add_argument("--teacher", default="servo", help="teacher of --method distill: a controller .zip or 'servo'")
-    p.add_argument("--rounds", type=int, default=8, help="DAgger rounds per run (--method distill)")
-    p.add_argument("--episodes-per-round", type=int, default=40, help="DAgger episodes per round (--method distill)")
-    p.add_argument("--episode-steps", type=int, default=4000, help="L_episode in physics steps (--method distill)")
-    p.add_argument("--features", nargs="+", default=None, help="configurations for 'features' (default: a CPU subset)")
+    p.add_argument("--teacher", default=d.teacher, help="teacher of --method distill: a controller .zip or 'servo'")
+    p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds per run (--method distill)")
+    p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round,
+                   help="DAgger episodes per round (--method distill)")
+    p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps (--method distill)")
+    p.add_argument("--features", nargs="+", default=list(CPU_FEATURES), help="configurations for 'features'")
     p.add_argument("--rewards", nargs="+", default=list(FORMS), choices=FORMS, help="forms for 'rewards'")
     p.add_argument("--detector", default=None, help="detector for detector-based features")
-    p.add_argument("--seeds", type=int, default=2, help="training seeds per configuration")
-    p.add_argument("--preset", default="cpu", help="PPO preset of every run")
-    p.add_argument("--steps", type=int, default=150_000, help="environment steps per run")
+    p.add_argument("--seeds", type=int, default=d.seeds, help="training seeds per configuration")
+    p.add_argument("--preset", default=d.preset, help="PPO preset of every run")
+    p.add_argument("--steps", type=int, default=d.steps, help="environment steps per run")
     p.add_argument("--max-minutes", type=float, default=None, help="wall-time limit per run")
-    p.add_argument("--episodes", type=int, default=30, help="evaluation episodes per run")
+    p.add_argument("--episodes", type=int, default=d.episodes, help="evaluation episodes per run")
+    p.add_argument("--eval-seed", type=int, default=d.eval_seed, help="first evaluation episode seed")
     p.add_argument("--image-size", type=int, default=None, help="camera size for image-based features")
     p.add_argument("--out", default=None, help="experiment folder (default runs/exp-<which>)")
+    p.add_argument("--table-only", action="store_true",
+                   help="only rebuild the table, plots and report from the run folders in --out")
+    raykit.add_argument(p, "run every (configuration, seed) as a task")
+    p.add_argument("--ray-retries", type=int, default=2, help="retries of a failed Ray task")
+    p.add_argument("--cpus-per-run", type=int, default=None, help="CPUs Ray reserves per run (default: 1 for ppo, 2 "
+                   "for distill)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    args.detector = _shipped_detector("bbox" if args.which == "features" else None, args.detector)
-    if args.teacher != "servo":
-        args.teacher = _model_path(args.teacher)
-    result = run_experiment(args)
+    out = args.out or f"runs/exp-{args.which}"
+    if args.table_only:
+        result = summarize(out)
+    else:
+        detector = _shipped_detector("bbox" if args.which == "features" else None, args.detector)
+        teacher = args.teacher if args.teacher == "servo" else _model_path(args.teacher)
+        cfg = ExperimentConfig(which=args.which, method=args.method,
+                               configs=tuple(args.rewards if args.which == "rewards" else args.features),
+                               seeds=args.seeds, preset=args.preset, steps=args.steps, max_minutes=args.max_minutes,
+                               episodes=args.episodes, eval_seed=args.eval_seed, detector=detector,
+                               image_size=args.image_size, teacher=teacher, rounds=args.rounds,
+                               episodes_per_round=args.episodes_per_round, episode_steps=args.episode_steps)
+        result = run_experiment(cfg, out, progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries,
+                                cpus_per_run=args.cpus_per_run)
     print(result["table"])
     print(f"report: {result['report']}")
+    if result.get("failures"):
+        print(f"gatevision-nav: {len(result['failures'])} runs failed (see {out}/failures.json); rerun to resume them",
+              file=sys.stderr)
+        return 1
     return 0
 
 

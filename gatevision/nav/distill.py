@@ -276,15 +276,24 @@ def decode(frames: list[np.ndarray]) -> np.ndarray:
 # -- training ---------------------------------------------------------------------------
 
 
+CACHE_BYTES = 4 << 30
+"""RAM for the students' precomputed inputs (see ``_Featurizer``)."""
+DETECTOR_CHUNK = 64
+"""Frames per detector call when the student's inputs are recomputed for training."""
+
+
 class _Featurizer:
-    """Recorded episodes -> the student's inputs (batched detector call); box-only inputs are
-    cached, map and image inputs recomputed (their size would not stay bounded)."""
+    """Recorded episodes -> the student's inputs (batched detector calls). The inputs are
+    computed once per frame and kept in RAM (a ``basic`` student's 4096-float vector is 164 MB
+    per 10k frames) up to :data:`CACHE_BYTES`; beyond it, and for the image inputs of ``conv``
+    students, they are recomputed from the JPEG frames at every use."""
 
     def __init__(self, adapter: ObservationAdapter) -> None:
         self.adapter = adapter
         spec = adapter.spec
-        self.cacheable = not spec.keeps_image and spec.vision not in ("basic", "raw")
+        self.cacheable = not spec.keeps_image
         self.cache: dict[tuple[int, int], dict[str, np.ndarray]] = {}
+        self.cached_bytes = 0
 
     def __call__(self, data: DaggerData, keys: list[tuple[int, int]]) -> list[dict[str, np.ndarray]]:
         todo = [k for k in keys if k not in self.cache]
@@ -294,15 +303,21 @@ class _Featurizer:
             images = decode([f for e in eps for f in e["frames"]])
             obs = {"image": images, "imu": np.concatenate([e["imu"] for e in eps]),
                    "depth": np.concatenate([e["depth"] for e in eps])}
-            feats = self.adapter(obs)
+            # the detector in chunks: its activations for a whole minibatch of episodes (a
+            # thousand frames) would take gigabytes, and ONNX Runtime's arena keeps the peak
+            parts = [self.adapter({k: v[i:i + DETECTOR_CHUNK] for k, v in obs.items()})
+                     for i in range(0, len(images), DETECTOR_CHUNK)]
+            feats = {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
             start = 0
             for k, e in zip(todo, eps):
                 n = len(e["imu"])
                 out[k] = {name: v[start:start + n] for name, v in feats.items()}
                 out[k]["teacher_action"] = e["teacher_action"]
                 start += n
-                if self.cacheable:
+                size = sum(v.nbytes for v in out[k].values())
+                if self.cacheable and self.cached_bytes + size <= CACHE_BYTES:
                     self.cache[k] = out[k]
+                    self.cached_bytes += size
         return [self.cache.get(k) or out[k] for k in keys]
 
 

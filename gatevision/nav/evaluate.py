@@ -4,7 +4,7 @@ plus SPL and time to the gate, per-episode records for the plots."""
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,6 +38,34 @@ def servo_policy(n_envs: int, config: ServoConfig | None = None):
         return out
 
     return act
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A controller by name, so another process (a Ray actor) can build it: ``servo``, a
+    controller ``.zip`` (``model``) or an exported ``.onnx`` pilot (``pilot``)."""
+
+    kind: str = "servo"
+    path: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("servo", "model", "pilot"):
+            raise ValueError(f"policy kind must be servo, model or pilot, got {self.kind!r}")
+        if self.kind != "servo" and not self.path:
+            raise ValueError(f"a {self.kind} policy needs a path")
+
+    def build(self, n_envs: int):
+        """A fresh ``policy(obs, episode_start)`` for ``n_envs`` envs (fresh recurrent state)."""
+        if self.kind == "servo":
+            return servo_policy(n_envs)
+        if self.kind == "pilot":
+            from gatevision.pilot import PilotPolicy
+
+            return PilotPolicy(self.path).step
+        from gatevision.nav.sb3 import load_controller
+
+        model, _ = load_controller(self.path, device="cpu")
+        return model_policy(model)
 
 
 def summarize(episodes: list[dict], seconds: float) -> dict:
@@ -92,13 +120,20 @@ class _EvalRecorder:
 
 
 def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int = 2, start: str | None = None,
-                    detector: str | None = None, subprocess: bool | None = None) -> dict:
-    """Run ``episodes`` seeded episodes (seeds seed, seed+1, ...) of ``policy`` with the
-    features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by side, the detector once
-    per step on all their images. No detector-error noise. The envs go to subprocesses when
-    they render images (``subprocess=None``); results are the same either way."""
+                    detector: str | None = None, subprocess: bool | None = None,
+                    seeds: list[int] | None = None) -> dict:
+    """Run ``episodes`` seeded episodes (seeds seed, seed+1, ...; or exactly ``seeds``) of
+    ``policy`` with the features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by
+    side, the detector once per step on all their images. No detector-error noise. The envs
+    go to subprocesses when they render images (``subprocess=None``); results are the same
+    either way: each episode depends only on its seed."""
     if start is not None or detector is not None:
         cfg = replace(cfg, **({"start": start} if start else {}), **({"detector": detector} if detector else {}))
+    if seeds is None:
+        if episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {episodes}")
+        seeds = list(range(seed, seed + episodes))
+    episodes = len(seeds)
     env_cfg = cfg.env_config()
     n_envs = max(1, min(n_envs, episodes))
     if subprocess is None:
@@ -107,11 +142,53 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     t0 = time.perf_counter()
     with EnvPool(env_cfg, n_envs, subprocess=subprocess) as pool:
         adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(), seed=seed)
-        run_episodes(pool, list(range(seed, seed + episodes)), lambda obs, starts: policy(adapter(obs), starts),
-                     recorder)
+        run_episodes(pool, list(seeds), lambda obs, starts: policy(adapter(obs), starts), recorder)
     seconds = time.perf_counter() - t0
     records = sorted(recorder.records, key=lambda r: r["seed"])
     return {"summary": summarize(records, seconds), "episodes": records}
+
+
+class _EvalActor:
+    """One Ray actor: its own envs, detector session and policy."""
+
+    def __init__(self, spec: PolicySpec, cfg_dict: dict, n_envs: int) -> None:
+        from gatevision.nav.train import NavTrainConfig
+
+        self.spec, self.cfg, self.n_envs = spec, NavTrainConfig.from_dict(cfg_dict), n_envs
+
+    def run(self, seeds: list[int]) -> list[dict]:
+        policy = self.spec.build(self.n_envs)
+        return evaluate_policy(policy, self.cfg, seeds=seeds, n_envs=self.n_envs)["episodes"]
+
+
+def evaluate_ray(spec: PolicySpec, cfg, episodes: int = 100, seed: int = 0, actors: int = 2, n_envs: int = 1,
+                 address: str | None = "local", chunk: int = 5, progress: bool = False) -> dict:
+    """:func:`evaluate_policy` with the episodes spread over ``actors`` Ray actors (each with
+    ``n_envs`` envs, its own detector and policy), in chunks of ``chunk`` seeds. Same seeds,
+    same per-episode records and the same summary as a local run (but ``it_per_s``)."""
+    from gatevision import raykit
+
+    if episodes < 1 or actors < 1 or chunk < 1:
+        raise ValueError(f"episodes, actors and chunk must be >= 1, got {episodes}, {actors}, {chunk}")
+    seeds = list(range(seed, seed + episodes))
+    chunks = [seeds[i:i + chunk] for i in range(0, len(seeds), chunk)]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="ep", desc="eval (ray)", dynamic_ncols=True)
+    t0 = time.perf_counter()
+    with raykit.session(address) as ray:
+        Actor = ray.remote(num_cpus=1, max_restarts=1, max_task_retries=2)(_EvalActor)
+        pool = [Actor.remote(spec, cfg.to_dict(), n_envs) for _ in range(min(actors, len(chunks)))]
+        futures = [pool[k % len(pool)].run.remote(c) for k, c in enumerate(chunks)]
+        results, errors = raykit.wait_all(ray, futures, bar, {f: len(c) for f, c in zip(futures, chunks)})
+    if bar:
+        bar.close()
+    if errors:
+        raise raykit.RayTasksFailed(f"{len(errors)} of {len(chunks)} evaluation chunks failed: {errors[0][1]}")
+    records = sorted((r for part in results for r in part), key=lambda r: r["seed"])
+    return {"summary": summarize(records, time.perf_counter() - t0), "episodes": records}
 
 
 def format_table(rows: list[dict]) -> str:

@@ -4,7 +4,8 @@ Exp. 2 (feature configurations). One table (mean and spread over seeds) and plot
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+import time
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,75 @@ import numpy as np
 CPU_FEATURES = ("oracle-bb", "bbox", "basic-bb", "conv")
 """Default subset of Exp. 2 on a CPU (the 13 names of Table 6 are all accepted)."""
 METRICS = ("q_S", "q_E", "q_M", "q_C", "success_rate", "spl", "mean_reward", "mean_eval_reward", "mean_length")
+
+
+EXPERIMENTS = ("rewards", "features")
+METHODS = ("ppo", "distill")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One grid: every (configuration, seed) run of Exp. 1 (``rewards``: the reward forms,
+    Sec. 4.2) or Exp. 2 (``features``: the Table-6 configurations), trained by ``method``
+    and evaluated on the same seeded episodes. CPU-sized defaults (the paper: 24 GPU-hours
+    per run)."""
+
+    which: str = "features"
+    method: str = "ppo"
+    """ppo: RecurrentPPO per run; distill: a DAgger student of ``teacher`` (features only)."""
+    configs: tuple[str, ...] = CPU_FEATURES
+    """Reward forms (``rewards``) or feature configurations (``features``)."""
+    seeds: int = 2
+    preset: str = "cpu"
+    """PPO preset of every run (``nav.train.PPO_PRESETS``)."""
+    steps: int = 150_000
+    max_minutes: float | None = None
+    """Wall-time limit per run (a resumed run gets it afresh)."""
+    episodes: int = 30
+    """Evaluation episodes per run (seeds ``eval_seed`` ...)."""
+    eval_seed: int = 50_000
+    detector: str | None = None
+    image_size: int | None = None
+    teacher: str = "servo"
+    rounds: int = 8
+    episodes_per_round: int = 40
+    episode_steps: int = 4000
+
+    def __post_init__(self) -> None:
+        if self.which not in EXPERIMENTS:
+            raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {self.which!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.method == "distill" and self.which != "features":
+            raise ValueError("--method distill applies to 'features' (Exp. 2); the reward forms need RL")
+        if self.method == "distill" and self.detector is None:
+            raise ValueError("--method distill needs --detector (the students read the real detector)")
+        for name in ("seeds", "steps", "episodes", "rounds", "episodes_per_round", "episode_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.configs:
+            raise ValueError("an experiment needs at least one configuration")
+        from gatevision.nav.train import PPO_PRESETS
+
+        if self.preset not in PPO_PRESETS:
+            raise ValueError(f"unknown PPO preset {self.preset!r}; choose from {', '.join(PPO_PRESETS)}")
+        if self.which == "features":
+            from gatevision.features.registry import get_feature
+
+            for n in self.configs:
+                get_feature(n)
+        else:
+            from gatevision.nav.rewards import FORMS
+
+            for n in self.configs:
+                if n not in FORMS:
+                    raise ValueError(f"unknown reward form {n!r}; choose from {', '.join(FORMS)}")
+
+    def runs(self) -> list[tuple[str, int]]:
+        return [(name, seed) for name in self.configs for seed in range(self.seeds)]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
 
 
 def aggregate(rows: list[dict]) -> dict:
@@ -75,105 +145,145 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
     return [bars, curves]
 
 
-def run_experiment(args) -> dict:
-    from gatevision.features.registry import get_feature
+def run_dir(out: Path, name: str, seed: int) -> Path:
+    return Path(out) / name / f"seed{seed}"
+
+
+def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progress: bool = False,
+            threads: int | None = None) -> dict:
+    """Train and evaluate one run of the grid into its own folder; resumable: a finished run
+    (``final_eval.json``) is returned as it is, an interrupted one continues from its last
+    checkpoint (PPO) or its last finished DAgger round."""
     from gatevision.nav.evaluate import evaluate_policy, model_policy
     from gatevision.nav.sb3 import load_controller
-    from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, train_controller
 
-    out = Path(args.out or f"runs/exp-{args.which}")
-    out.mkdir(parents=True, exist_ok=True)
-    ppo = replace(PPO_PRESETS[args.preset], total_steps=args.steps, max_minutes=args.max_minutes,
-                  eval_every=max(args.steps // 3, 1))
-    if args.which == "rewards":
-        configs = {form: dict(features="oracle-bb" if args.detector is None else "bbox", reward_form=form)
-                   for form in args.rewards}
+    folder = run_dir(Path(out), name, seed)
+    done = folder / "final_eval.json"
+    if done.exists():
+        return json.loads(done.read_text())
+    if cfg.method == "distill":
+        from gatevision.nav.distill import DistillConfig, distill
+
+        dcfg = DistillConfig(features=name, teacher=cfg.teacher, detector=cfg.detector, rounds=cfg.rounds,
+                             episodes_per_round=cfg.episodes_per_round, seed=seed, minutes=cfg.max_minutes,
+                             image_size=cfg.image_size, episode_steps=cfg.episode_steps)
+        summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
+        model, scfg = load_controller(folder / "student.zip")
+        rate = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
     else:
-        names = args.features or list(CPU_FEATURES)
-        for n in names:
-            get_feature(n)
-        configs = {n: dict(features=n) for n in names}
-    (out / "experiment.json").write_text(json.dumps({"which": args.which, "configs": configs, "seeds": args.seeds,
-                                                     "ppo": ppo.__dict__, "episodes": args.episodes}, indent=2) + "\n")
-    method = getattr(args, "method", "ppo")
-    if method == "distill":
-        return _run_distill_experiment(args, out, configs)
-    results, histories = {}, {}
-    for name, kw in configs.items():
-        rows, hist, speeds = [], [], []
-        for seed in range(args.seeds):
-            cfg = NavTrainConfig(detector=args.detector, ppo=ppo, seed=seed,
-                                 image_size=args.image_size or 416, **kw)
-            run_dir = out / name / f"seed{seed}"
-            done = run_dir / "final_eval.json"
-            if done.exists():  # resumable: finished runs are kept
-                row = json.loads(done.read_text())
-            else:
-                summary = train_controller(cfg, run_dir, overwrite=True, progress=not args.no_progress)
-                model, _ = load_controller(run_dir / "best.zip")
-                row = evaluate_policy(model_policy(model), cfg, episodes=args.episodes, seed=50_000)["summary"]
-                row["train_steps_per_s"] = summary["steps_per_s"]
-                done.write_text(json.dumps(row, indent=2) + "\n")
-            rows.append(row)
-            speeds.append(row["train_steps_per_s"])
-            hist_path = run_dir / "eval_history.json"
-            hist.append(json.loads(hist_path.read_text()) if hist_path.exists() else [])
-        results[name] = {**aggregate(rows), "train_steps_per_s": float(np.mean(speeds))}
-        histories[name] = hist
-    text = table(results)
-    figures = _plot(results, histories, out, f"Exp. {'1: reward forms' if args.which == 'rewards' else '2: features'}")
-    report = out / "report.md"
-    report.write_text(f"# Experiment: {args.which}\n\n{args.seeds} seeds x {args.steps} steps ({args.preset} preset), "
-                      f"{args.episodes} evaluation episodes per run (mean ± std over seeds).\n\n{text}\n\n"
-                      + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    return {"table": text, "report": str(report), "results": results}
+        from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, train_controller
+
+        ppo = replace(PPO_PRESETS[cfg.preset], total_steps=cfg.steps, max_minutes=cfg.max_minutes,
+                      eval_every=max(cfg.steps // 5, 1))
+        kw = (dict(features="oracle-bb" if cfg.detector is None else "bbox", reward_form=name)
+              if cfg.which == "rewards" else dict(features=name))
+        tcfg = NavTrainConfig(detector=cfg.detector, ppo=ppo, seed=seed, image_size=cfg.image_size or 416, **kw)
+        summary = train_controller(tcfg, folder, resume=True, progress=progress, threads=threads)
+        model, scfg = load_controller(folder / "best.zip")
+        rate = summary["steps_per_s"]
+    row = evaluate_policy(model_policy(model), scfg, episodes=cfg.episodes, seed=cfg.eval_seed)["summary"]
+    row["train_steps_per_s"] = rate
+    done.write_text(json.dumps(row, indent=2) + "\n")
+    return row
 
 
-def _run_distill_experiment(args, out: Path, configs: dict) -> dict:
-    """Exp. 2 by distillation: every configuration x seed is a DAgger student of one shared
-    teacher, evaluated with the real detector in the loop on the same seeded episodes."""
-    from gatevision.nav.distill import DistillConfig, distill
-    from gatevision.nav.evaluate import evaluate_policy, model_policy
-    from gatevision.nav.sb3 import load_controller
+def _run_task(cfg_dict: dict, out: str, name: str, seed: int) -> dict:
+    """One run as a Ray task (one CPU: torch keeps one thread)."""
+    import torch
 
-    if args.which != "features":
-        raise ValueError("--method distill applies to 'features' (Exp. 2); the reward forms need RL")
-    if args.detector is None:
-        raise ValueError("--method distill needs --detector (the students read the real detector)")
-    (out / "experiment.json").write_text(json.dumps({"which": "features", "method": "distill",
-                                                     "configs": list(configs), "seeds": args.seeds,
-                                                     "teacher": args.teacher, "rounds": args.rounds,
-                                                     "episodes_per_round": args.episodes_per_round,
-                                                     "episodes": args.episodes}, indent=2) + "\n")
-    results, histories = {}, {}
-    for name in configs:
-        rows = []
-        for seed in range(args.seeds):
-            run_dir = out / name / f"seed{seed}"
-            done = run_dir / "final_eval.json"
-            if done.exists():  # resumable: finished runs are kept
-                rows.append(json.loads(done.read_text()))
+    torch.set_num_threads(1)
+    cfg = ExperimentConfig(**{**cfg_dict, "configs": tuple(cfg_dict["configs"])})
+    return {"name": name, "seed": seed, "row": run_one(cfg, out, name, seed, threads=1)}
+
+
+def run_experiment(cfg: ExperimentConfig, out: str | Path | None = None, *, progress: bool = True,
+                   ray: str | None = None, ray_retries: int = 2, cpus_per_run: int | None = None) -> dict:
+    """Run every (configuration, seed) of ``cfg`` that is not finished yet, in this process
+    or as Ray tasks (``ray``: an address or ``"local"``; each task retried ``ray_retries``
+    times), then write the table, plots and report (:func:`summarize`). Failed runs are
+    listed in ``failures.json`` and the report; rerunning the command resumes them."""
+    out = Path(out or f"runs/exp-{cfg.which}")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "experiment.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+    todo = [(n, s) for n, s in cfg.runs() if not (run_dir(out, n, s) / "final_eval.json").exists()]
+    failures: list[dict] = []
+    t0 = time.perf_counter()
+    if ray is not None and todo:
+        from gatevision import raykit
+
+        cpus = cpus_per_run or (2 if cfg.method == "distill" else 1)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(todo), unit="run", desc=f"experiment {cfg.which} (ray)", dynamic_ncols=True)
+        with raykit.session(ray) as rayx:
+            task = rayx.remote(num_cpus=cpus, max_retries=ray_retries, retry_exceptions=True)(_run_task)
+            futures = {task.remote(cfg.to_dict(), str(out), n, s): (n, s) for n, s in todo}
+            _, errors = raykit.wait_all(rayx, list(futures), bar)
+        if bar:
+            bar.close()
+        failures = [{"name": futures[f][0], "seed": futures[f][1], "error": str(e).splitlines()[-1][:500]}
+                    for f, e in errors]
+    else:
+        for n, s in todo:
+            try:
+                run_one(cfg, out, n, s, progress=progress)
+            except (KeyboardInterrupt, ValueError, FileNotFoundError):
+                raise
+            except Exception as exc:  # noqa: BLE001  (reported, and the other runs go on)
+                failures.append({"name": n, "seed": s, "error": f"{type(exc).__name__}: {exc}"[:500]})
+    (out / "failures.json").write_text(json.dumps(failures, indent=2) + "\n")
+    result = summarize(out)
+    result["wall_s"] = time.perf_counter() - t0
+    result["failures"] = failures
+    return result
+
+
+def summarize(out: str | Path) -> dict:
+    """(Re)build the table, plots and report of the experiment in ``out`` from its run
+    folders: any time, also while runs are going on or after some failed."""
+    out = Path(out)
+    meta = out / "experiment.json"
+    if not meta.is_file():
+        raise FileNotFoundError(f"{str(meta)!r} does not exist: {str(out)!r} is not an experiment folder")
+    d = json.loads(meta.read_text())
+    cfg = ExperimentConfig(**{**d, "configs": tuple(d["configs"])})
+    results, histories, missing = {}, {}, []
+    for name in cfg.configs:
+        rows, hist = [], []
+        for seed in range(cfg.seeds):
+            folder = run_dir(out, name, seed)
+            if not (folder / "final_eval.json").exists():
+                missing.append(f"{name}/seed{seed}")
                 continue
-            dcfg = DistillConfig(features=name, teacher=args.teacher, detector=args.detector, rounds=args.rounds,
-                                 episodes_per_round=args.episodes_per_round, seed=seed,
-                                 minutes=args.max_minutes, image_size=args.image_size,
-                                 episode_steps=getattr(args, "episode_steps", 4000))
-            summary = distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(),
-                              progress=not args.no_progress)
-            model, scfg = load_controller(run_dir / "student.zip")
-            row = evaluate_policy(model_policy(model), scfg, episodes=args.episodes, seed=50_000)["summary"]
-            row["train_steps_per_s"] = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
-            done.write_text(json.dumps(row, indent=2) + "\n")
-            rows.append(row)
-        results[name] = {**aggregate(rows), "train_steps_per_s": float(np.mean([r["train_steps_per_s"] for r in rows]))}
-        histories[name] = []
-    text = table(results).replace("train steps/s", "recorded decisions/s")
-    figures = _plot(results, histories, out, "Exp. 2: features (DAgger students, real detector)")
+            rows.append(json.loads((folder / "final_eval.json").read_text()))
+            h = folder / "eval_history.json"
+            hist.append(json.loads(h.read_text()) if h.exists() else [])
+        if rows:
+            results[name] = {**aggregate(rows), "train_steps_per_s": float(np.mean([r["train_steps_per_s"]
+                                                                                   for r in rows]))}
+            histories[name] = hist
+    text = table(results) if results else "(no finished runs yet)"
+    failures = json.loads((out / "failures.json").read_text()) if (out / "failures.json").exists() else []
+    if cfg.method == "distill":
+        text = text.replace("train steps/s", "recorded decisions/s")
+        title = "Exp. 2: features (DAgger students, real detector)"
+        intro = (f"# Experiment: features by distillation\n\nTeacher `{cfg.teacher}`, {cfg.seeds} seeds x "
+                 f"{cfg.rounds} DAgger rounds x {cfg.episodes_per_round} episodes; {cfg.episodes} evaluation "
+                 f"episodes per run (seeds {cfg.eval_seed}...) with the real detector (mean ± std over seeds).")
+    else:
+        title = f"Exp. {'1: reward forms' if cfg.which == 'rewards' else '2: features'}"
+        intro = (f"# Experiment: {cfg.which}\n\n{cfg.seeds} seeds x {cfg.steps} steps ({cfg.preset} preset), "
+                 f"{cfg.episodes} evaluation episodes per run (seeds {cfg.eval_seed}...; mean ± std over seeds).")
+    figures = _plot(results, histories, out, title) if results else []
+    notes = ""
+    if missing:
+        notes += f"\n\nNot finished ({len(missing)}): {', '.join(missing)}."
+    if failures:
+        notes += "\n\nFailed (rerun the command to resume them):\n" + "\n".join(
+            f"- {f['name']}/seed{f['seed']}: {f['error']}" for f in failures)
     report = out / "report.md"
-    report.write_text(f"# Experiment: features by distillation\n\nTeacher `{args.teacher}`, {args.seeds} seeds x "
-                      f"{args.rounds} DAgger rounds x {args.episodes_per_round} episodes; {args.episodes} evaluation "
-                      f"episodes per run with the real detector (mean ± std over seeds).\n\n{text}\n\n"
-                      + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
+    report.write_text(f"{intro}\n\n{text}{notes}\n\n" + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    return {"table": text, "report": str(report), "results": results}
+    return {"table": text, "report": str(report), "results": results, "missing": missing}

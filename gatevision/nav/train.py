@@ -159,9 +159,10 @@ def selection_metrics(model, cfg: NavTrainConfig) -> dict:
 
 
 def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,
-                     progress: bool = True, device: str = "auto") -> dict:
+                     progress: bool = True, device: str = "auto", threads: int | None = None) -> dict:
     """Train a controller; writes best.zip, last.zip (each carrying its config and reward
-    normalization statistics), eval_history.json, nav_config.json, tb/, summary.json."""
+    normalization statistics), eval_history.json, nav_config.json, tb/, summary.json.
+    ``threads``: torch threads for the update (default: see below; a Ray task asks for 1)."""
     from gatevision.nav import sb3
 
     out = Path(out)
@@ -183,8 +184,8 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
     # more than the step; measured 2x) and torch may use the cores for the update. With
     # images (rendering ~30 ms) the envs go to subprocesses and torch keeps one thread.
     subprocess = cfg.spec.needs_image
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1 if subprocess else max(1, os.cpu_count() or 1))
+    saved_threads = torch.get_num_threads()
+    torch.set_num_threads(threads or (1 if subprocess else max(1, os.cpu_count() or 1)))
     venv = sb3.make_vec_env(cfg, cfg.ppo.n_envs, seed=cfg.seed, subprocess=subprocess)
     if cfg.ppo.normalize_reward:
         venv = sb3.normalize_rewards(venv, cfg.ppo.gamma)
@@ -207,7 +208,7 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
         final = callback.evaluate()
     finally:
         venv.close()
-        torch.set_num_threads(threads)
+        torch.set_num_threads(saved_threads)
     summary = {"steps": int(model.num_timesteps), "minutes": elapsed / 60,
                "steps_per_s": (model.num_timesteps - start_steps) / elapsed, "stopped_by_time_limit": callback.timed_out,
                "final": final, "best_score": callback.best, "out": str(out)}

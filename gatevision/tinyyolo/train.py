@@ -119,18 +119,51 @@ def evaluate_model(model: TinyYolo, images: list[np.ndarray], boxes: list[np.nda
     return metrics, pred
 
 
-def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str | Path | None = None,
-          resume: bool = False, overwrite: bool = False, progress: bool = True) -> dict:
-    """Train on ``data``'s train split, evaluate on ``eval_data``'s (default: ``data``'s)
-    test split at every checkpoint. Writes best.pt, last.pt, logs and plots into ``out``."""
-    from gatevision.tinyyolo import plots
+@dataclass(frozen=True)
+class Dist:
+    """This process's place in a ``torchrun`` job (rank 0 of 1 without one)."""
 
-    out = Path(out)
-    last_path, best_path = out / "last.pt", out / "best.pt"
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+    @classmethod
+    def from_env(cls) -> "Dist":
+        import os
+
+        world = int(os.environ.get("WORLD_SIZE", "1"))
+        return cls(int(os.environ.get("RANK", "0")), world, int(os.environ.get("LOCAL_RANK", "0")))
+
+
+def _init_dist(dist: Dist, device: str) -> str:
+    """Join the process group (gloo on CPU, nccl on GPUs); returns this rank's device."""
+    if dist.world == 1:
+        return device
+    import torch.distributed as tdist
+
+    if device.startswith("cuda"):
+        torch.cuda.set_device(dist.local_rank)
+        device = f"cuda:{dist.local_rank}"
+    if not tdist.is_initialized():
+        tdist.init_process_group("nccl" if device.startswith("cuda") else "gloo")
+    return device
+
+
+def _aug_seed(seed: int, step: int, position: int) -> int:
+    """The augmentation seed of image ``position`` of the global batch at ``step``: the same
+    whichever rank draws it, and the same after a resume."""
+    return int(np.random.SeedSequence([seed, step, position]).generate_state(1)[0])
+
+
+def _open_run(cfg: TrainConfig, out: Path, resume: bool, overwrite: bool, dist: Dist) -> tuple[TrainConfig, dict | None]:
+    last_path = out / "last.pt"
     if last_path.exists() and not (resume or overwrite):
         raise RunFolderError(f"{str(out)!r} already holds a training run; pass --resume to continue it "
                              f"or --overwrite to start again")
-    out.mkdir(parents=True, exist_ok=True)
     state = None
     if resume and last_path.exists():
         state = load_checkpoint(last_path)
@@ -138,12 +171,39 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
         if saved.model != cfg.model:
             raise RunFolderError(f"--resume: {str(last_path)!r} holds a {saved.model}, not a {cfg.model}")
         cfg = replace(cfg, model=saved.model)
-    elif overwrite:
+    elif overwrite and dist.main:
         for name in ("last.pt", "best.pt", "train.csv", "eval.csv"):
             (out / name).unlink(missing_ok=True)
-    (out / "train_config.json").write_text(json.dumps({**cfg.to_dict(), "data": str(data),
-                                                       "eval_data": str(eval_data or data)}, indent=2) + "\n")
-    device = cfg.resolved_device()
+    return cfg, state
+
+
+def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str | Path | None = None,
+          resume: bool = False, overwrite: bool = False, progress: bool = True) -> dict:
+    """Train on ``data``'s train split, evaluate on ``eval_data``'s (default: ``data``'s)
+    test split at every checkpoint. Writes best.pt, last.pt, logs and plots into ``out``.
+
+    Under ``torchrun --nproc_per_node N`` (DDP; gloo on CPU, nccl on GPUs) each rank takes
+    every N-th image of the global batch of ``batch_size`` (which N must divide), gradients
+    are averaged, and rank 0 evaluates and writes every file. Batches, buffer draws and each
+    image's augmentation depend on (seed, step, position) only, so N ranks see exactly the
+    images 1 process sees; BatchNorm statistics are per rank (SyncBatchNorm on GPUs), which
+    is the one source of difference. A resumed run continues exactly (the buffer's indices
+    and the random states are in last.pt)."""
+    from gatevision.tinyyolo import plots
+
+    dist = Dist.from_env()
+    if cfg.batch_size % dist.world:
+        raise ValueError(f"batch_size {cfg.batch_size} must be divisible by the {dist.world} DDP processes")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg, state = _open_run(cfg, out, resume, overwrite, dist)
+    last_path, best_path = out / "last.pt", out / "best.pt"
+    main = dist.main
+    if main:
+        (out / "train_config.json").write_text(json.dumps({**cfg.to_dict(), "data": str(data),
+                                                           "eval_data": str(eval_data or data),
+                                                           "ddp_processes": dist.world}, indent=2) + "\n")
+    device = _init_dist(dist, cfg.resolved_device())
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
@@ -151,48 +211,60 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
     eval_set = YoloDataset.load(eval_data or data, "test")
     size = cfg.model.input_size
     store = int(math.ceil(size * 1.25 / 32) * 32)
-    eval_images = [eval_set.read(i, size) for i in range(len(eval_set))]
+    eval_images = [eval_set.read(i, size) for i in range(len(eval_set))] if main else []
     model = TinyYolo(cfg.model).to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     step, best_iou, history = 0, -1.0, []
     rng = np.random.default_rng(cfg.seed)
+    buffer_idx = None
     if state is not None:
         model.load_state_dict(state["state_dict"])
         optimizer.load_state_dict(state["optimizer"])
         step, best_iou, history = int(state["step"]), float(state["best_iou"]), list(state["history"])
         rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
-    transform = build_augmentation(size, seed=cfg.seed + step) if cfg.augment else None
-    writer = _tensorboard(out / "tb")
-    train_log = _csv(out / "train.csv", ["step", "loss", "pos", "size", "obj", "noobj", "images_per_s"])
-    eval_log = _csv(out / "eval.csv", ["step", "loss", "mean_iou", "recall_50", "precision_50", "ap_50",
-                                       "ap_50_95", "fpr_negatives", "threshold"])
+        buffer_idx = state.get("buffer_indices")
+    net = model
+    if dist.world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        if device.startswith("cuda"):
+            net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(model)
+        net = DistributedDataParallel(net, device_ids=[dist.local_rank] if device.startswith("cuda") else None)
+    transform = build_augmentation(size, seed=cfg.seed) if cfg.augment else None
+    writer = _tensorboard(out / "tb") if main else _NullWriter()
+    train_log = _csv(out / "train.csv", TRAIN_FIELDS) if main else None
+    eval_log = _csv(out / "eval.csv", EVAL_FIELDS) if main else None
     start_time = time.perf_counter()
     bar = None
-    if progress:
+    if progress and main:
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.steps, initial=step, unit="step", desc="train-yolo", dynamic_ncols=True)
     model.train()
     buffer_images, buffer_boxes = [], []
+    if buffer_idx is not None and step % cfg.checkpoint_every:  # resumed between two redraws
+        buffer_images = [train_set.read(int(i), store) for i in buffer_idx]
+        buffer_boxes = [train_set.boxes[int(i)] for i in buffer_idx]
     timed_out = False
     tick, tick_images = time.perf_counter(), 0
     while step < cfg.steps and not timed_out:
         if step % cfg.checkpoint_every == 0 or not buffer_images:
-            idx = rng.choice(len(train_set), size=min(cfg.buffer_size, len(train_set)), replace=False)
-            buffer_images = [train_set.read(int(i), store) for i in idx]
-            buffer_boxes = [train_set.boxes[int(i)] for i in idx]
+            buffer_idx = rng.choice(len(train_set), size=min(cfg.buffer_size, len(train_set)), replace=False).tolist()
+            buffer_images = [train_set.read(int(i), store) for i in buffer_idx]
+            buffer_boxes = [train_set.boxes[int(i)] for i in buffer_idx]
         batch = rng.integers(0, len(buffer_images), size=cfg.batch_size)
         imgs, boxes = [], []
-        for i in batch:
-            img, b = buffer_images[i], buffer_boxes[i]
+        for position in range(dist.rank, cfg.batch_size, dist.world):
+            img, b = buffer_images[batch[position]], buffer_boxes[batch[position]]
             if transform is not None:
+                transform.set_random_seed(_aug_seed(cfg.seed, step, position))
                 img, b = augment(transform, img, b)
             imgs.append(img)
             boxes.append(b)
         x = torch.from_numpy(preprocess(imgs, size)).to(device)
         obj, target = build_targets(boxes, cfg.model.grid)
-        terms = yolo_loss(model(x)["grid"], obj.to(device), target.to(device), cfg.loss)
+        terms = yolo_loss(net(x)["grid"], obj.to(device), target.to(device), cfg.loss)
         optimizer.zero_grad(set_to_none=True)
         terms["total"].backward()
         optimizer.step()
@@ -201,22 +273,24 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
         if bar:
             bar.update(1)
         if step % cfg.log_every == 0:
+            values = _mean_over_ranks({k: v.detach() for k, v in terms.items()}, dist)
             rate = tick_images / (time.perf_counter() - tick)
             tick, tick_images = time.perf_counter(), 0
-            row = {"step": step, **{k: round(float(v.detach()), 6) for k, v in terms.items() if k != "total"},
-                   "loss": round(float(terms["total"].detach()), 6), "images_per_s": round(rate, 2)}
-            train_log(row)
-            writer.add_scalar("train/loss", row["loss"], step)
-            writer.add_scalar("train/images_per_s", rate, step)
-            if bar:
-                bar.set_postfix(loss=f"{row['loss']:.3f}")
-        if cfg.max_minutes is not None and time.perf_counter() - start_time > cfg.max_minutes * 60:
-            timed_out = True
-        if step % cfg.checkpoint_every == 0 or step == cfg.steps or timed_out:
+            if main:
+                row = {"step": step, **{k: round(v, 6) for k, v in values.items() if k != "total"},
+                       "loss": round(values["total"], 6), "images_per_s": round(rate, 2)}
+                train_log(row)
+                writer.add_scalar("train/loss", row["loss"], step)
+                writer.add_scalar("train/images_per_s", rate, step)
+                if bar:
+                    bar.set_postfix(loss=f"{row['loss']:.3f}")
+        if cfg.max_minutes is not None:
+            timed_out = _any_rank(time.perf_counter() - start_time > cfg.max_minutes * 60, dist)
+        if main and (step % cfg.checkpoint_every == 0 or step == cfg.steps or timed_out):
             metrics, pred = evaluate_model(model, eval_images, eval_set.boxes, cfg, device, cfg.loss)
             metrics["step"] = step
             history.append(metrics)
-            eval_log({k: metrics[k] for k in eval_log.fields})
+            eval_log({k: metrics[k] for k in EVAL_FIELDS})
             for k in ("loss", "mean_iou", "recall_50", "ap_50", "fpr_negatives"):
                 writer.add_scalar(f"eval/{k}", metrics[k], step)
             common = dict(train_config=cfg.to_dict(), threshold=metrics["threshold"], metrics=metrics, step=step)
@@ -227,7 +301,8 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
                 plots.iou_histogram(counts, edges, out / "iou_hist.png", title=f"test IoU, step {step}")
                 plots.examples(eval_images, eval_set.boxes, pred, out / "examples.png", metrics["threshold"])
             save_checkpoint(last_path, model, **common, optimizer=optimizer.state_dict(), best_iou=best_iou,
-                            history=history, numpy_rng=rng.bit_generator.state, torch_rng=torch.get_rng_state())
+                            history=history, numpy_rng=rng.bit_generator.state, torch_rng=torch.get_rng_state(),
+                            buffer_indices=buffer_idx)
             plots.curves(out / "train.csv", history, out / "curves.png")
             if bar:
                 bar.write(f"step {step}: test loss {metrics['loss']:.3f} mean IoU {metrics['mean_iou']:.3f} "
@@ -235,11 +310,45 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
     if bar:
         bar.close()
     writer.close()
-    best = load_checkpoint(best_path)
     summary = {"steps": step, "stopped_by_time_limit": timed_out, "minutes": (time.perf_counter() - start_time) / 60,
-               "best_step": best["step"], "best_metrics": best["metrics"], "out": str(out)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+               "out": str(out), "ddp_processes": dist.world}
+    if dist.world > 1:
+        import torch.distributed as tdist
+
+        tdist.barrier()  # rank 0's last checkpoint is written before anyone returns
+        tdist.destroy_process_group()
+    best = load_checkpoint(best_path)
+    summary.update(best_step=best["step"], best_metrics=best["metrics"])
+    if main:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+TRAIN_FIELDS = ["step", "loss", "pos", "size", "obj", "noobj", "images_per_s"]
+EVAL_FIELDS = ["step", "loss", "mean_iou", "recall_50", "precision_50", "ap_50", "ap_50_95", "fpr_negatives",
+               "threshold"]
+
+
+def _mean_over_ranks(values: dict, dist: Dist) -> dict[str, float]:
+    names = sorted(values)
+    t = torch.stack([values[k].float().cpu() for k in names])
+    if dist.world > 1:
+        import torch.distributed as tdist
+
+        tdist.all_reduce(t)
+        t /= dist.world
+    return {k: float(v) for k, v in zip(names, t)}
+
+
+def _any_rank(flag: bool, dist: Dist) -> bool:
+    """``flag`` of any rank (every rank stops at the same step)."""
+    if dist.world == 1:
+        return flag
+    import torch.distributed as tdist
+
+    t = torch.tensor([1.0 if flag else 0.0])
+    tdist.all_reduce(t, op=tdist.ReduceOp.MAX)
+    return bool(t.item() > 0)
 
 
 class _NullWriter:
@@ -269,5 +378,4 @@ def _csv(path: Path, fields: list[str]):
         writer.writerow(row)
         fh.flush()
 
-    write.fields = fields
     return write
