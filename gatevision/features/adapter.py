@@ -67,10 +67,12 @@ class ObservationAdapter:
 
     def __init__(self, spec: FeatureSpec, env_space: spaces.Dict, detector: str | None = None,
                  box_noise: BoxNoise | None = None, seed: int = 0, threads: int | None = None,
-                 privileged: bool = False, spinning: bool = True) -> None:
+                 privileged: bool = False, spinning: bool = True, detector_faults: BoxNoise | None = None) -> None:
         self.spec = spec
         self.privileged = privileged
         self.box_noise = box_noise or BoxNoise()
+        self.detector_faults = detector_faults or BoxNoise()
+        """Misses and false boxes added to the real detector's box (robustness suite)."""
         self.rng = np.random.default_rng(seed)
         keys = set(env_space.spaces)
         if spec.needs_image and "image" not in keys:
@@ -103,6 +105,8 @@ class ObservationAdapter:
         out = {"imu": obs["imu"], "depth": obs["depth"]}
         if self.featurizer is not None:
             out.update(self.featurizer(obs["image"]))
+            if self.detector_faults.active and "bbox" in out:
+                out["bbox"] = self.detector_faults.apply(out["bbox"], self.rng)
         if self.spec.vision == "oracle":
             box = obs["oracle"]
             out["bbox"] = self.box_noise.apply(box, self.rng) if self.box_noise.active else box.astype(np.float32)

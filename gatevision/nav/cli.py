@@ -146,19 +146,29 @@ def eval_parser() -> argparse.ArgumentParser:
                    "shipped name: bbox, basic-bb, teacher")
     p.add_argument("--pilot", default=None, help="an exported pilot .onnx (gatevision-nav export) instead of --model")
     p.add_argument("--policy", choices=("model", "servo"), default="model")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=1000, help="first episode seed")
+    p.add_argument("--episodes", type=int, default=None, help="episodes (default 100; --suite: 30 per cell)")
+    p.add_argument("--seed", type=int, default=None, help="first episode seed (default 1000; --suite: 300000)")
     p.add_argument("--envs", type=int, default=2, help="envs stepped side by side (one detector call per step)")
     p.add_argument("--out", default=None, help="folder for metrics JSON and plots (default: beside the model)")
     p.add_argument("--name", default=None, help="label in tables and plots")
     p.add_argument("--video", default=None, help="also write the first episode's top view to this .gif/.mp4")
     raykit.add_argument(p, "spread the episodes over actors")
     p.add_argument("--ray-actors", type=int, default=2, help="Ray actors, each with --envs envs and its own detector")
+    p.add_argument("--suite", choices=("robust",), default=None,
+                   help="robust: every --controllers on every named condition of the robustness suite "
+                        "(currents, latency, murky water, detector faults, ...; see gatevision.nav.robust)")
+    p.add_argument("--controllers", nargs="+", default=None,
+                   help="--suite: controllers to compare: 'servo', shipped names (bbox, basic-bb, teacher), "
+                        "controller .zip files or pilot .onnx files (default: servo and the shipped students)")
+    p.add_argument("--conditions", nargs="+", default=None, help="--suite: a subset of the conditions (default: all)")
     return p
 
 
 def run_eval(args) -> dict:
     from gatevision.nav import plots
+
+    args.episodes = 100 if args.episodes is None else args.episodes
+    args.seed = 1000 if args.seed is None else args.seed
     from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray, model_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
@@ -241,8 +251,56 @@ def _video(cfg, policy, seed: int, path: str) -> None:
     write_video(frames, path)
 
 
+def _suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None) -> dict:
+    """name -> (make_policy, NavTrainConfig) for the robustness suite; every controller reads
+    the real detector (the servo its box)."""
+    from gatevision import weights
+    from gatevision.nav.evaluate import model_policy, servo_policy
+    from gatevision.nav.sb3 import load_controller
+    from gatevision.nav.train import NavTrainConfig
+
+    if names is None:
+        names = ["servo"] + [n for n in ("bbox", "basic-bb") if n in weights.available()]
+    out = {}
+    for name in names:
+        if name == "servo":
+            det = _shipped_detector("bbox", detector)
+            if det is None:
+                raise ValueError("the servo needs a detector: pass --detector (no shipped detector found)")
+            if image_size is None:
+                from gatevision.tinyyolo.runtime import GateDetector
+
+                image_size = GateDetector(det).input_size
+            out[name] = (servo_policy, NavTrainConfig(features="bbox", detector=det, image_size=image_size))
+        elif name.endswith(".onnx"):
+            from gatevision.pilot import PilotPolicy
+
+            pilot = PilotPolicy(name)
+            cfg = NavTrainConfig.from_dict(pilot.config)
+            out[f"pilot:{Path(name).stem}"] = (lambda n, p=pilot: (setattr(p, "state", None), p.step)[1],
+                                               replace(cfg, detector=detector or cfg.detector))
+        else:
+            model, cfg = load_controller(_model_path(name), device="cpu")
+            if not cfg.spec.needs_detector:
+                raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
+                                 f"controllers (the oracle box is not available on a robot)")
+            out[Path(name).stem if name.endswith(".zip") else name] = (
+                lambda n, m=model: model_policy(m), replace(cfg, detector=detector or cfg.detector))
+    return out
+
+
 def _eval(argv) -> int:
     args = eval_parser().parse_args(argv)
+    if args.suite:
+        from gatevision.nav.robust import run_suite
+
+        controllers = _suite_controllers(args.controllers, args.detector, args.image_size)
+        result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,
+                           episodes=args.episodes or 30, seed=300_000 if args.seed is None else args.seed,
+                           n_envs=args.envs, progress=True)
+        print(result["table"])
+        print(f"report: {result['report']}")
+        return 0
     summary = run_eval(args)
     print(format_table([summary]))
     print(json.dumps(summary["files"], indent=2))

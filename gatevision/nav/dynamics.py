@@ -80,13 +80,18 @@ def set_point_velocity(action: np.ndarray, state: VehicleState, params: VehicleP
     return params.max_speed * (forward * state.forward - right * state.left + np.array([0.0, 0.0, up]))
 
 
-def step(state: VehicleState, action: np.ndarray, params: VehicleParams) -> VehicleState:
-    """Advance one physics step. Above the surface (z > 0) thrust stops and gravity acts."""
+def step(state: VehicleState, action: np.ndarray, params: VehicleParams,
+         current: np.ndarray | None = None) -> VehicleState:
+    """Advance one physics step. Above the surface (z > 0) thrust stops and gravity acts.
+    ``current``: the water's world velocity (m/s); the drag acts on the velocity relative to
+    the water, so the vehicle's velocity tends to its set point plus the current."""
     dt = params.physics_dt
     decay = np.exp(-params.drag * dt)
     new = state.copy()
     if state.position[2] <= 0.0:
         target = set_point_velocity(action, state, params)
+        if current is not None:
+            target = target + current
         new.velocity = target + (state.velocity - target) * decay
     else:  # out of the water: no thrust, falls back under gravity with the same drag
         new.velocity = state.velocity * decay
@@ -120,7 +125,8 @@ class Trajectory:
                             float(self.yaw_rate[k]))
 
 
-def rollout(state: VehicleState, action: np.ndarray, params: VehicleParams, n: int) -> Trajectory:
+def rollout(state: VehicleState, action: np.ndarray, params: VehicleParams, n: int,
+            current: np.ndarray | None = None) -> Trajectory:
     """``n`` physics steps of ``step`` in closed form (vectorized), valid while the vehicle
     stays under water: thrust set points are constant over a decision, so velocity and yaw
     rate approach their targets exponentially. The thrust frame turns with the heading; it
@@ -140,6 +146,8 @@ def rollout(state: VehicleState, action: np.ndarray, params: VehicleParams, n: i
     targets = vmax * np.stack([forward * np.cos(start_yaws) + right * np.sin(start_yaws),
                                forward * np.sin(start_yaws) - right * np.cos(start_yaws),
                                np.full(n, up)], axis=1)
+    if current is not None:
+        targets = targets + np.asarray(current, dtype=float)
     decay = np.exp(-params.drag * dt)
     frac = (1.0 - decay) / params.drag
     velocity = np.empty((n, 3))

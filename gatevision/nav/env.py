@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import difflib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from gatevision.nav import dynamics, rewards
+from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
 from gatevision.nav.dynamics import VehicleParams, VehicleState
 from gatevision.nav.rewards import RewardConfig
 from gatevision.sim.camera import CameraConfig, camera_pose, project
@@ -20,7 +21,7 @@ from gatevision.sim.shapes import bounding_corners
 from gatevision.sim.water import WaterConfig, apply_water, sample_water
 from gatevision.sim.world import Light, PoolWorld
 
-STARTS = ("paper", "hard")
+STARTS = ("paper", "hard", "far")
 OUTCOMES = ("success", "missed", "emerged", "timeout")
 PRIVILEGED_DIM = 9
 """Size of the ``privileged`` observation: gate coordinates of the vehicle (X, Y, Z; m),
@@ -53,7 +54,8 @@ class NavEnvConfig:
     reward_form: str = "complex"
     """Training reward: position, velocity, noangvel or complex (Eq. 28-32)."""
     start: str = "paper"
-    """Start preset: 'paper' (5.9 m in front, headings 0/90 deg) or 'hard' (5-15 m, gate out of view)."""
+    """Start preset: 'paper' (5.9 m in front, headings 0/90 deg), 'hard' (5-15 m, gate out of
+    view) or 'far' (5-15 m, heading at the gate +-20 deg)."""
     episode_steps: int = 4000
     """L_episode in physics steps (Table 3: 4000 = 80 s)."""
     decision_interval: int = 10
@@ -74,6 +76,9 @@ class NavEnvConfig:
     """Gate preset (ignored with gate_mesh)."""
     gate_mesh: str | None = None
     """Mesh file of a custom gate."""
+    disturb: Disturbances = field(default_factory=Disturbances)
+    """Currents, actuation and sensor faults, gate pose, obstacle, light (``nav.disturb``); all
+    off by default (the paper's simulator)."""
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     reward: RewardConfig = field(default_factory=RewardConfig)
     water: WaterConfig = field(default_factory=WaterConfig)
@@ -139,6 +144,8 @@ class GateNavEnv(gym.Env):
     +-1 m per axis, 0.12-1 m deep, heading along the gate normal or turned 90 deg (coin flip),
     props +-1 m, +-5 deg. ``start='hard'``: 5-15 m in front, up to 5 m to the side, 0.12-2 m
     deep, and a heading from which the gate is NOT in the camera's view (checked, redrawn).
+    ``start='far'``: 5-15 m in front, up to 2 m to the side, 0.12-2 m deep, heading at the
+    gate's centre +-20 deg (the robustness suite's far gate, with ``disturb.gate_yaw_deg``).
     Water, light and camera effects are drawn per episode as in the dataset generator.
 
     ``reset(options={"start": (X, Y, Z, heading_deg)})`` starts at a chosen point in gate
@@ -166,8 +173,6 @@ class GateNavEnv(gym.Env):
         if config is None:
             config = NavEnvConfig(**overrides)
         elif overrides:
-            from dataclasses import replace
-
             config = replace(config, **overrides)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -217,6 +222,9 @@ class GateNavEnv(gym.Env):
         centre = pool.gate_centre(self.quarter) + rng.uniform(-1.0, 1.0, size=3)
         centre[2] = min(centre[2], -(self.opening[1] / 2 + 0.3))
         self.approach_yaw = float(approach + np.radians(rng.uniform(-5.0, 5.0)))
+        self.start_yaw_ref = self.approach_yaw  # the starts' approach line
+        if cfg.disturb.gate_yaw_deg != 5.0:  # the gate turned off the approach line
+            self.approach_yaw = float(approach + np.radians(rng.uniform(-1, 1) * cfg.disturb.gate_yaw_deg))
         self.gate_centre = centre
         flip = np.pi if rng.integers(2) else 0.0
         self.gate_pose = Pose.from_yaw(centre, self.approach_yaw + flip)
@@ -232,19 +240,26 @@ class GateNavEnv(gym.Env):
                 yaw = self.approach_yaw + np.radians(rng.uniform(-5.0, 5.0))
                 poses[name] = Pose.from_yaw(pos, yaw)
         self.world.set_props(poses)
+        self._prop_poses = poses
         self._cache_obstacles()
         self.target = centre + self.gate_frame[:, 0] * cfg.target_offset
 
     def _start_state(self) -> VehicleState:
         rng, cfg = self.np_random, self.config
-        along, left = self.gate_frame[:, 0], self.gate_frame[:, 1]
+        frame = rot_z(self.start_yaw_ref)
+        along, left = frame[:, 0], frame[:, 1]
         sx, sy = cfg.pool.quarter_signs(self.quarter)
         for _ in range(200):
             if cfg.start == "paper":
                 pos = self.gate_centre - along * cfg.pool.start_distance + rng.uniform(-1.0, 1.0, size=3)
                 pos[2] = -rng.uniform(0.12, 1.0)
                 turn = np.radians(90.0) * sy * sx if rng.integers(2) else 0.0
-                yaw = self.approach_yaw + turn
+                yaw = self.start_yaw_ref + turn
+            elif cfg.start == "far":
+                pos = self.gate_centre - along * rng.uniform(5.0, 15.0) + left * rng.uniform(-2.0, 2.0)
+                pos[2] = -rng.uniform(0.12, 2.0)
+                to_gate = self.gate_centre - pos
+                yaw = float(np.arctan2(to_gate[1], to_gate[0]) + np.radians(rng.uniform(-20.0, 20.0)))
             else:
                 pos = self.gate_centre - along * rng.uniform(5.0, 15.0) + left * rng.uniform(-5.0, 5.0)
                 pos[2] = -rng.uniform(0.12, 2.0)
@@ -282,8 +297,14 @@ class GateNavEnv(gym.Env):
             self.state = self._start_state()
         self.start_yaw = self.state.yaw
         self.water = sample_water(self.np_random, self.config.water, depth=2.0)
+        dist = self.config.disturb
+        if dist.light_scale != 1.0:
+            self.water = replace(self.water, light_intensity=self.water.light_intensity * dist.light_scale)
         self.light = Light(direction=self.water.light_direction, ambient=0.5 * self.water.light_intensity,
                            diffuse=0.4 * self.water.light_intensity)
+        if dist.obstacle_on_path:
+            self._obstacle_on_path()
+        self.disturbance = EpisodeDisturbance(dist, self.np_random)
         self.steps = 0
         self.path = [self.state.position.copy()]
         self.path_length = 0.0
@@ -295,6 +316,16 @@ class GateNavEnv(gym.Env):
         info = self._info(None, False, None, 0.0)
         info["target_distance"] = float(np.linalg.norm(self.target - self.state.position))  # for SPL
         return obs, info
+
+    def _obstacle_on_path(self) -> None:
+        """The buoy cluster half way along the straight line from the start to the gate."""
+        if "buoys" not in self._prop_poses:
+            raise ValueError("obstacle_on_path needs the props (props=True)")
+        mid = 0.5 * (self.state.position + self.gate_centre)
+        mid[:2] += self.np_random.uniform(-0.3, 0.3, 2)
+        self._prop_poses["buoys"] = Pose.from_yaw(mid, self.approach_yaw)
+        self.world.set_props(self._prop_poses)
+        self._cache_obstacles()
 
     # -- geometry -----------------------------------------------------------
 
@@ -365,8 +396,9 @@ class GateNavEnv(gym.Env):
             raise ValueError(f"action must have 4 values [v_z, v_x, v_y, w_y], got shape {np.shape(action)}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action contains NaN or inf: {a.tolist()}")
-        a = np.clip(a, -1.0, 1.0)
+        a = self.disturbance.executed(np.clip(a, -1.0, 1.0))
         cfg = self.config
+        self._current = self.disturbance.current(self.steps * self.vehicle.physics_dt)
         start_vel = self.state.to_body(self.state.velocity)
         start_rate = self.state.yaw_rate
         collided, outcome = self._advance(a, cfg.decision_interval)
@@ -400,14 +432,14 @@ class GateNavEnv(gym.Env):
         near a wall or at the surface it goes step by step with collide-and-slide."""
         traj = None
         if self.state.position[2] <= 0.0:
-            traj = dynamics.rollout(self.state, a, self.vehicle, n)
+            traj = dynamics.rollout(self.state, a, self.vehicle, n, current=self._current)
             top = traj.position[:, 2].max() + self.vehicle.size[2] / 2
             if top > 0.0 or self._near_obstacle(traj.position) or not all(self._in_pool(p) for p in traj.position):
                 traj = None
         if traj is None:
             collided, outcome = False, None
             for _ in range(n):
-                new, hit = self._resolve(self.state, dynamics.step(self.state, a, self.vehicle))
+                new, hit = self._resolve(self.state, dynamics.step(self.state, a, self.vehicle, current=self._current))
                 collided |= hit
                 self._move_to(new)
                 outcome = self._crossing(self.state.position)
@@ -497,9 +529,11 @@ class GateNavEnv(gym.Env):
             imu[3:6] += self.np_random.normal(0, sw, 3)
             imu[6:] += self.np_random.normal(0, sr, 3)
             depth = np.maximum(depth + self.np_random.normal(0, sd, 1), 0.0)
+        imu += self.disturbance.imu_bias
         obs = {"imu": imu.astype(np.float32), "depth": depth.astype(np.float32)}
         if cfg.image_size:
-            obs["image"] = self._render_camera()
+            dropped = self.last_image is not None and self.disturbance.drop_frame()
+            obs["image"] = self.last_image if dropped else self._render_camera()
         if cfg.oracle:
             obs["oracle"] = self._gate_box(s)
         if cfg.privileged:

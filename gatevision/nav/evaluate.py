@@ -121,12 +121,15 @@ class _EvalRecorder:
 
 def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int = 2, start: str | None = None,
                     detector: str | None = None, subprocess: bool | None = None,
-                    seeds: list[int] | None = None) -> dict:
+                    seeds: list[int] | None = None, env_overrides: dict | None = None,
+                    detector_faults: BoxNoise | None = None) -> dict:
     """Run ``episodes`` seeded episodes (seeds seed, seed+1, ...; or exactly ``seeds``) of
     ``policy`` with the features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by
     side, the detector once per step on all their images. No detector-error noise. The envs
     go to subprocesses when they render images (``subprocess=None``); results are the same
-    either way: each episode depends only on its seed."""
+    either way: each episode depends only on its seed. ``env_overrides`` replaces fields of
+    the env config (e.g. ``disturb``, ``water``: the robustness suite); ``detector_faults``
+    adds misses and false boxes to the detector's box."""
     if start is not None or detector is not None:
         cfg = replace(cfg, **({"start": start} if start else {}), **({"detector": detector} if detector else {}))
     if seeds is None:
@@ -135,13 +138,16 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
         seeds = list(range(seed, seed + episodes))
     episodes = len(seeds)
     env_cfg = cfg.env_config()
+    if env_overrides:
+        env_cfg = replace(env_cfg, **env_overrides)
     n_envs = max(1, min(n_envs, episodes))
     if subprocess is None:
         subprocess = env_cfg.image_size is not None
     recorder = _EvalRecorder(env_cfg.vehicle.physics_dt)
     t0 = time.perf_counter()
     with EnvPool(env_cfg, n_envs, subprocess=subprocess) as pool:
-        adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(), seed=seed)
+        adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(),
+                                     seed=seeds[0], detector_faults=detector_faults)
         run_episodes(pool, list(seeds), lambda obs, starts: policy(adapter(obs), starts), recorder)
     seconds = time.perf_counter() - t0
     records = sorted(recorder.records, key=lambda r: r["seed"])

@@ -1,0 +1,177 @@
+"""The robustness suite (``gatevision-nav eval --suite robust``): named conditions of a real
+pool and vehicle, each a reproducible set of seeded episodes, applied to any controller
+(learned ``.zip``, exported pilot, servo) with the real detector in the loop. One table
+(rows: conditions; columns: controllers; cells: success with its 95% Wilson interval, and
+SPL), a plot and the per-condition JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from gatevision.features.adapter import BoxNoise
+from gatevision.nav.disturb import Disturbances
+from gatevision.sim.water import WaterConfig
+
+SUITE_SEED = 300_000
+"""First episode seed of every condition (the same seeds for every controller: paired)."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One named condition: env disturbances, water, start preset, detector faults."""
+
+    name: str
+    description: str
+    disturb: Disturbances = field(default_factory=Disturbances)
+    water: WaterConfig | None = None
+    start: str | None = None
+    sensor_noise: bool = False
+    detector_faults: BoxNoise | None = None
+
+    def env_overrides(self) -> dict:
+        out = {"disturb": self.disturb, "sensor_noise": self.sensor_noise}
+        if self.water is not None:
+            out["water"] = self.water
+        if self.start is not None:
+            out["start"] = self.start
+        return out
+
+
+MURKY_TYPES = ("williamson2022:III", "williamson2022:1C", "williamson2022:3C", "williamson2022:5C")
+"""Jerlov's turbid end that the generator accepts: oceanic III and coastal 1C-5C."""
+
+CONDITIONS: dict[str, Condition] = {c.name: c for c in (
+    Condition("nominal", "the evaluation's own conditions (paper start, clear to moderate water)"),
+    Condition("murky", "turbid water: Jerlov III, 1C, 3C, 5C", water=WaterConfig(types=MURKY_TYPES)),
+    Condition("low-light", "light at 35% and a dark veil (dusk, a covered pool)",
+              disturb=Disturbances(light_scale=0.35), water=WaterConfig(veil_brightness=(0.04, 0.15))),
+    Condition("current", "a constant current of 0.1-0.3 m/s in any horizontal direction",
+              disturb=Disturbances(current_speed=(0.1, 0.3))),
+    Condition("current-varying", "a current of 0.1-0.3 m/s swinging +-0.5 rad and +-25% over 30 s",
+              disturb=Disturbances(current_speed=(0.1, 0.3), current_varying=True)),
+    Condition("thruster-gain", "each axis' thrust gain off by up to +-20%", disturb=Disturbances(thruster_gain=0.2)),
+    Condition("latency", "1-2 decisions (0.2-0.4 s) of added actuation latency", disturb=Disturbances(latency=(1, 2))),
+    Condition("actuator-noise", "gaussian noise of std 0.1 on every executed action component",
+              disturb=Disturbances(action_noise=0.1)),
+    Condition("imu", "IMU and depth noise plus a per-episode IMU bias (0.05 m/s^2, 0.01 rad/s, 2 deg)",
+              sensor_noise=True, disturb=Disturbances(imu_bias=(0.05, 0.01, 2.0))),
+    Condition("frame-drop", "20% of the camera frames repeat the previous one", disturb=Disturbances(frame_drop=0.2)),
+    Condition("detector-faults", "the detector misses a visible gate in 20% of frames and reports a false box "
+              "in 5% of the frames without one (between its synthetic test rates, 2%/1.5%, and the real-photo "
+              "rates, ~50%/16%)", detector_faults=BoxNoise(miss_prob=0.2, false_prob=0.05)),
+    Condition("far-gate", "5-15 m from the gate, which is turned up to +-30 deg off the approach",
+              start="far", disturb=Disturbances(gate_yaw_deg=30.0)),
+    Condition("obstacle", "the buoy cluster half way on the straight line to the gate",
+              disturb=Disturbances(obstacle_on_path=True)),
+)}
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion."""
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: list[str] | None = None,
+              episodes: int = 30, seed: int = SUITE_SEED, n_envs: int = 2, progress: bool = True) -> dict:
+    """Evaluate every controller on every condition. ``controllers``: name -> (make_policy,
+    NavTrainConfig) where ``make_policy(n_envs)`` gives a fresh policy. Results are kept per
+    (condition, controller) in ``out/cells/`` and reused when the suite is run again."""
+    from gatevision.nav.evaluate import evaluate_policy
+
+    names = conditions or list(CONDITIONS)
+    unknown = [c for c in names if c not in CONDITIONS]
+    if unknown:
+        raise ValueError(f"unknown condition(s) {unknown}; known: {', '.join(CONDITIONS)}")
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    out = Path(out)
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    cells: dict[str, dict[str, dict]] = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(names) * len(controllers), unit="cell", desc="robust suite", dynamic_ncols=True)
+    for cname in names:
+        cond = CONDITIONS[cname]
+        cells[cname] = {}
+        for ctrl, (make_policy, cfg) in controllers.items():
+            path = out / "cells" / f"{cname}__{ctrl.replace('/', '_').replace(':', '_')}.json"
+            key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed}
+            if path.exists() and json.loads(path.read_text()).get("key") == key:
+                cells[cname][ctrl] = json.loads(path.read_text())["summary"]
+            else:
+                run_cfg = replace(cfg, start=cond.start) if cond.start else cfg
+                result = evaluate_policy(make_policy(n_envs), run_cfg, episodes=episodes, seed=seed, n_envs=n_envs,
+                                         env_overrides=cond.env_overrides(), detector_faults=cond.detector_faults)
+                summary = result["summary"]
+                successes = sum(e["outcome"] == "success" for e in result["episodes"])
+                summary["successes"] = successes
+                summary["ci95"] = wilson(successes, len(result["episodes"]))
+                path.write_text(json.dumps({"key": key, "summary": summary, "episodes": [
+                    {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]},
+                    indent=2) + "\n")
+                cells[cname][ctrl] = summary
+            if bar:
+                bar.update(1)
+    if bar:
+        bar.close()
+    text = table(cells, list(controllers))
+    figure = plot(cells, list(controllers), out / "robust.png")
+    intro = (f"# Robustness suite\n\n{episodes} seeded episodes per cell (seeds {seed}..{seed + episodes - 1}, the "
+             f"same for every controller), real detector in the loop. Cells: success rate [95% Wilson interval] / "
+             f"SPL.\n\n")
+    legend = "\n".join(f"- **{c}**: {CONDITIONS[c].description}" for c in names)
+    (out / "robust.md").write_text(intro + text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
+    (out / "robust.json").write_text(json.dumps(cells, indent=2) + "\n")
+    return {"table": text, "cells": cells, "report": str(out / "robust.md"), "figure": str(figure)}
+
+
+def table(cells: dict[str, dict[str, dict]], controllers: list[str]) -> str:
+    lines = ["| condition | " + " | ".join(controllers) + " |", "|---|" + "---|" * len(controllers)]
+    for cname, row in cells.items():
+        parts = []
+        for c in controllers:
+            s = row[c]
+            lo, hi = s["ci95"]
+            parts.append(f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] / {s['spl']:.2f}")
+        lines.append(f"| {cname} | " + " | ".join(parts) + " |")
+    return "\n".join(lines)
+
+
+def plot(cells: dict[str, dict[str, dict]], controllers: list[str], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(cells)
+    x = np.arange(len(names))
+    width = 0.8 / max(len(controllers), 1)
+    fig, ax = plt.subplots(figsize=(max(7.0, 0.75 * len(names) * max(len(controllers), 1) + 2), 4.2))
+    for k, c in enumerate(controllers):
+        rates = np.array([cells[n][c]["success_rate"] for n in names])
+        lo = np.array([cells[n][c]["ci95"][0] for n in names])
+        hi = np.array([cells[n][c]["ci95"][1] for n in names])
+        ax.bar(x + (k - (len(controllers) - 1) / 2) * width, rates, width,
+               yerr=np.vstack([rates - lo, hi - rates]), capsize=2, label=c)
+    ax.axhline(0.9, color="k", lw=0.8, ls="--", alpha=0.6)
+    ax.set_xticks(x, names, rotation=30, ha="right")
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate (95% CI)")
+    ax.set_title("robustness suite (real detector in the loop)")
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,135 @@
+"""Disturbances and the robustness suite (issue 11): hand-computed checks of each
+disturbance, a default config that leaves every episode as it was, the suite's table."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from gatevision.features.adapter import BoxNoise
+from gatevision.nav import dynamics
+from gatevision.nav.cli import main as nav_main
+from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
+from gatevision.nav.env import GateNavEnv, NavEnvConfig
+from gatevision.nav.evaluate import servo_policy
+from gatevision.nav.robust import CONDITIONS, run_suite, wilson
+from gatevision.nav.train import NavTrainConfig
+from gatevision.tinyyolo.export import export_onnx
+from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
+
+
+@pytest.fixture(scope="module")
+def detector(tmp_path_factory):
+    torch.manual_seed(0)
+    return str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)),
+                           tmp_path_factory.mktemp("det") / "tiny.onnx"))
+
+
+def test_a_current_moves_an_idle_vehicle_at_its_speed():
+    env = GateNavEnv(NavEnvConfig(image_size=None, props=False, disturb=Disturbances(current_speed=(0.2, 0.2))))
+    env.reset(seed=3)
+    p0 = env.state.position.copy()
+    for _ in range(50):  # 10 s: the 0.5 s lag has long settled
+        env.step(np.zeros(4))
+    heading = env.disturbance.current_heading
+    np.testing.assert_allclose(env.state.velocity, 0.2 * np.array([np.cos(heading), np.sin(heading), 0.0]), atol=1e-6)
+    # displacement: v t - v tau (1 - e^{-t/tau}) with tau = 0.5 s, t = 10 s
+    t, tau = 10.0, 0.5
+    expected = 0.2 * (t - tau * (1 - np.exp(-t / tau)))
+    assert np.linalg.norm((env.state.position - p0)[:2]) == pytest.approx(expected, rel=1e-6)
+    # the closed-form rollout and the step-by-step integration agree with a current
+    s = dynamics.VehicleState(np.array([0.0, 0.0, -1.0]), 0.3, np.zeros(3), 0.0)
+    c = np.array([0.1, -0.2, 0.0])
+    traj = dynamics.rollout(s, np.array([0.5, 0.2, 0.0, 0.3]), env.vehicle, 10, current=c)
+    for _ in range(10):
+        s = dynamics.step(s, np.array([0.5, 0.2, 0.0, 0.3]), env.vehicle, current=c)
+    np.testing.assert_allclose(traj.position[-1], s.position, atol=1e-12)
+
+
+def test_latency_gain_and_noise_of_the_executed_action():
+    rng = np.random.default_rng(0)
+    d = EpisodeDisturbance(Disturbances(latency=(2, 2)), rng)
+    a1, a2, a3 = np.full(4, 0.1), np.full(4, 0.2), np.full(4, 0.3)
+    assert np.allclose(d.executed(a1), 0) and np.allclose(d.executed(a2), 0)
+    assert np.allclose(d.executed(a3), a1)  # executed 2 decisions late
+    g = EpisodeDisturbance(Disturbances(thruster_gain=0.2), np.random.default_rng(1))
+    assert np.all(np.abs(g.gain - 1) <= 0.2) and not np.allclose(g.gain, 1)
+    np.testing.assert_allclose(g.executed(np.full(4, 0.5)), 0.5 * g.gain)
+    n = EpisodeDisturbance(Disturbances(action_noise=0.1), np.random.default_rng(2))
+    noisy = np.array([n.executed(np.zeros(4)) for _ in range(2000)])
+    assert noisy.std() == pytest.approx(0.1, rel=0.05)
+    with pytest.raises(ValueError, match="latency"):
+        Disturbances(latency=(2, 1))
+    with pytest.raises(ValueError, match="current_speed"):
+        Disturbances(current_speed=(-0.1, 0.2))
+
+
+def test_defaults_leave_every_episode_unchanged_and_drops_repeat_frames():
+    plain = GateNavEnv(NavEnvConfig(image_size=None))
+    explicit = GateNavEnv(NavEnvConfig(image_size=None, disturb=Disturbances()))
+    for env in (plain, explicit):
+        env.reset(seed=11)
+    assert np.array_equal(plain.state.position, explicit.state.position)
+    for _ in range(20):
+        a = np.array([0.5, 0.1, -0.1, 0.2])
+        o1, *_ = plain.step(a)
+        o2, *_ = explicit.step(a)
+        assert np.array_equal(o1["imu"], o2["imu"])
+    env = GateNavEnv(NavEnvConfig(image_size=32, props=False, disturb=Disturbances(frame_drop=0.5)))
+    obs, _ = env.reset(seed=0)
+    frames = [obs["image"]]
+    for _ in range(20):
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0, 0.0]))
+        frames.append(obs["image"])
+    repeats = sum(np.array_equal(a, b) for a, b in zip(frames, frames[1:]))
+    assert 3 <= repeats <= 17  # about half of the frames are the previous one again
+
+
+def test_gate_turned_off_the_approach_and_obstacle_on_the_path():
+    env = GateNavEnv(NavEnvConfig(image_size=None, start="far", disturb=Disturbances(gate_yaw_deg=30.0)))
+    offs = []
+    for seed in range(12):
+        env.reset(seed=seed)
+        offs.append(np.degrees(env.approach_yaw - env.start_yaw_ref))
+        d = np.linalg.norm((env.gate_centre - env.state.position)[:2])
+        assert 4.0 <= d <= 15.5
+    assert max(np.abs(offs)) <= 30.0 and max(np.abs(offs)) > 10.0
+    env = GateNavEnv(NavEnvConfig(image_size=None, disturb=Disturbances(obstacle_on_path=True)))
+    env.reset(seed=4)
+    mid = 0.5 * (env.state.position + env.gate_centre)
+    assert np.linalg.norm(env._prop_poses["buoys"].position[:2] - mid[:2]) <= 0.3 * np.sqrt(2) + 1e-9
+
+
+def test_wilson_interval_hand_values():
+    lo, hi = wilson(9, 10)
+    assert lo == pytest.approx(0.5958, abs=1e-3) and hi == pytest.approx(0.9821, abs=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+
+
+def test_suite_table_cells_and_cache(tmp_path, detector):
+    cfg = NavTrainConfig(features="bbox", detector=detector, image_size=64)
+    controllers = {"servo": (servo_policy, cfg)}
+    result = run_suite(controllers, tmp_path, conditions=["nominal", "current", "detector-faults"], episodes=2,
+                       progress=False)
+    assert set(result["cells"]) == {"nominal", "current", "detector-faults"}
+    assert "| current |" in result["table"] and (tmp_path / "robust.png").is_file()
+    cell = json.loads((tmp_path / "cells" / "current__servo.json").read_text())
+    assert [e["seed"] for e in cell["episodes"]] == [300_000, 300_001]
+    mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
+    run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
+    assert (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns == mtime  # reused
+    with pytest.raises(ValueError, match="unknown condition"):
+        run_suite(controllers, tmp_path, conditions=["storm"], episodes=2, progress=False)
+    assert len(CONDITIONS) >= 12
+
+
+def test_detector_faults_change_the_box():
+    faults = BoxNoise(miss_prob=1.0)
+    boxes = np.array([[0.9, 0.5, 0.5, 0.2, 0.2]], dtype=np.float32)
+    assert faults.apply(boxes, np.random.default_rng(0))[0, 0] < 0.3
+
+
+def test_suite_cli_errors(tmp_path, capsys):
+    assert nav_main(["eval", "--suite", "robust", "--controllers", "teacher", "--out", str(tmp_path)]) == 2
+    assert "not the detector" in capsys.readouterr().err
