@@ -64,7 +64,7 @@ def _digest(folder: Path) -> dict:
 def _grid(steps: int) -> dict:
     from gatevision.nav.experiments import ExperimentConfig, run_experiment
 
-    cfg = ExperimentConfig(which="rewards", configs=("complex", "simple", "velocity", "proportional"), seeds=1,
+    cfg = ExperimentConfig(which="rewards", configs=("position", "velocity", "noangvel", "complex"), seeds=1,
                            preset="cpu", steps=steps, episodes=5)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
