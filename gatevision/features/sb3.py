@@ -47,6 +47,16 @@ class FeatureVecEnv(VecEnvWrapper):
         return self.adapter(obs), rewards, dones, infos
 
 
+def map_scale(dim: int) -> float:
+    """Scale of a flattened YOLO map (``basic``, ``raw``) at the policy's input: sqrt(5 /
+    dim), so its squared norm (~3200 for a 4096-value ``basic`` map whose values are O(1))
+    weighs about as much at the first layer as the 5-value box's. Unscaled, the box is 5 of
+    4111 inputs and a student of the servo does not learn to use it (the 12-round DAgger
+    loss stayed at 0.12 against the bbox student's 0.03, and its rollouts failed). A fixed
+    constant (not a statistic), so a controller needs nothing beyond its weights."""
+    return float(np.sqrt(5.0 / dim))
+
+
 class GateExtractor(BaseFeaturesExtractor):
     """Vision Module + Data-Processing Module (Fig. 3-5) as an SB3 features extractor: the
     vision input (CNN on the image, or a flattened YOLO map through optional Vision-FC
@@ -83,7 +93,10 @@ class GateExtractor(BaseFeaturesExtractor):
                 self.cnn = NatureCNN(int(shape[1] if shape[0] == 3 else shape[0]))
                 self.vision_fc, vision_dim = mlp(vision_fc, self.cnn.out_dim)
             elif self.map_key:
-                self.vision_fc, vision_dim = mlp(vision_fc, int(observation_space[self.map_key].shape[0]))
+                map_dim = int(observation_space[self.map_key].shape[0])
+                self.vision_fc, vision_dim = mlp(vision_fc, map_dim)
+                # the flattened map's total input energy matched to the box's (see MAP_SCALE)
+                self.register_buffer("map_scale", torch.tensor(map_scale(map_dim)), persistent=False)
             else:
                 self.vision_fc = nn.Identity()
             self.has_bbox = "bbox" in spaces
@@ -100,7 +113,7 @@ class GateExtractor(BaseFeaturesExtractor):
             image = obs["image"].permute(0, 3, 1, 2) if obs["image"].shape[-1] == 3 else obs["image"]
             parts.append(self.vision_fc(self.cnn(image)))
         elif self.map_key:
-            parts.append(self.vision_fc(obs[self.map_key]))
+            parts.append(self.vision_fc(obs[self.map_key] * self.map_scale))
         if self.has_bbox:
             parts.append(obs["bbox"])
         parts.append(torch.cat([obs["imu"], obs["depth"]], dim=1) * self.sensor_scale)
