@@ -230,3 +230,26 @@ def test_cli_train_resume_eval_export(tmp_path, tiny_data, capsys):
         assert "mean IoU" in table and "FPR on negatives" in table
     assert json.loads((tmp_path / "m.json").read_text())["images"] == 8
     assert yolo_main(["eval", "--weights", str(tmp_path / "missing.onnx"), "--data", str(tiny_data)]) == 2
+
+
+def test_eval_on_real_photo_layout_any_size_png_jpeg_and_declared_negatives(tmp_path, capsys):
+    """A folder of 'real' photos: non-square PNG and JPEG of several sizes, labels only for
+    the gates; --unlabelled-negative declares the others negatives, otherwise it is an error."""
+    import cv2
+
+    rng = np.random.default_rng(0)
+    root = tmp_path / "real"
+    (root / "images" / "test").mkdir(parents=True)
+    (root / "labels" / "test").mkdir(parents=True)
+    for name, (h, w) in {"gate1.jpg": (480, 640), "gate2.png": (720, 1280), "buoy.JPEG": (300, 400),
+                         "wall.png": (333, 517)}.items():
+        cv2.imwrite(str(root / "images" / "test" / name), rng.integers(0, 255, (h, w, 3), dtype=np.uint8))
+    (root / "labels" / "test" / "gate1.txt").write_text("0 0.5 0.5 0.4 0.3\n")
+    (root / "labels" / "test" / "gate2.txt").write_text("0 0.3 0.6 0.2 0.2\n")
+    torch.manual_seed(0)
+    weights = export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "d.onnx")
+    args = ["eval", "--weights", str(weights), "--data", str(root), "--json", str(tmp_path / "m.json")]
+    assert yolo_main(args) == 2 and "label file" in capsys.readouterr().err
+    assert yolo_main(args + ["--unlabelled-negative"]) == 0
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["images"] == 4 and m["positives"] == 2 and m["negatives"] == 2

@@ -70,6 +70,9 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="confidence threshold (default: the one saved with the model)")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--json", default=None, help="also write the metrics as JSON here")
+    p.add_argument("--unlabelled-negative", action="store_true",
+                   help="an image without a label file is a negative (e.g. real photos of other pool objects); "
+                        "default: a missing label file is an error")
     return p
 
 
@@ -82,7 +85,8 @@ def run_eval(argv) -> int:
 
     args = eval_parser().parse_args(argv)
     detector = GateDetector(args.weights)
-    dataset = YoloDataset.load(args.data, args.split)
+    dataset = YoloDataset.load(args.data, args.split,
+                               missing_labels="negative" if args.unlabelled_negative else "error")
     preds = []
     for start in range(0, len(dataset), args.batch_size):
         images = [dataset.read(i) for i in range(start, min(start + args.batch_size, len(dataset)))]

@@ -101,7 +101,12 @@ class YoloDataset:
     boxes: list[np.ndarray]
 
     @classmethod
-    def load(cls, root: str | Path, split: str = "train") -> "YoloDataset":
+    def load(cls, root: str | Path, split: str = "train", missing_labels: str = "error") -> "YoloDataset":
+        """``missing_labels``: ``error`` (default: a mistyped folder never turns into
+        negatives) or ``negative`` (an image without a label file is a declared negative, as
+        in a folder of real photos where only the gates were annotated)."""
+        if missing_labels not in ("error", "negative"):
+            raise ValueError(f"missing_labels must be 'error' or 'negative', got {missing_labels!r}")
         root = Path(root)
         if not root.is_dir():
             raise DatasetError(f"dataset folder {str(root)!r} does not exist")
@@ -116,7 +121,9 @@ class YoloDataset:
             raise DatasetError(f"{str(image_dir)!r}: YOLO layout keeps images under an 'images' folder")
         k = len(parts) - 1 - parts[::-1].index("images")
         label_dir = Path(*parts[:k], "labels", *parts[k + 1:])
-        boxes = [parse_label(label_dir / f"{p.stem}.txt") for p in images]
+        boxes = [parse_label(label_dir / f"{p.stem}.txt")
+                 if missing_labels == "error" or (label_dir / f"{p.stem}.txt").is_file()
+                 else np.zeros((0, 4), np.float32) for p in images]
         return cls(root=root, split=split, images=images, boxes=boxes)
 
     def __len__(self) -> int:
