@@ -183,3 +183,31 @@ def test_console_script_help():
     result = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True)
     for flag in ("--n", "--test-n", "--shard", "--workers", "--preview", "--overwrite", "--gate-mesh"):
         assert flag in result.stdout
+
+
+def test_camera_randomization_keeps_the_scene_and_labels_and_is_repeatable(tmp_path, tiny_cfg):
+    from gatevision.sim.camera_fx import CameraEffects, vignette
+
+    cam = replace(tiny_cfg, randomization="camera")
+    generate(tiny_cfg, tmp_path / "paper", progress=False)
+    generate(cam, tmp_path / "cam", progress=False)
+    generate(cam, tmp_path / "cam2", progress=False)
+    assert digest(tmp_path / "cam") == digest(tmp_path / "cam2")  # repeatable
+    for split, n in (("train", 8), ("test", 4)):
+        for i in range(n):
+            a = (tmp_path / "paper" / "labels" / split / f"{i:06d}.txt").read_text()
+            b = (tmp_path / "cam" / "labels" / split / f"{i:06d}.txt").read_text()
+            assert a == b  # drawn after the scene: same gate, same box
+    changed = [not np.array_equal(cv2.imread(str(tmp_path / "paper" / "images" / "train" / f"{i:06d}.jpg")),
+                                  cv2.imread(str(tmp_path / "cam" / "images" / "train" / f"{i:06d}.jpg")))
+               for i in range(8)]
+    assert sum(changed) >= 6
+    # the paper look's dataset.json is what it was before the option existed (old datasets resume)
+    assert "randomization" not in json.loads((tmp_path / "paper" / "dataset.json").read_text())["config"]
+    img = np.full((41, 61, 3), 200.0, np.float32)
+    v = vignette(img, 0.5)
+    assert v[20, 30, 0] == pytest.approx(200.0) and v[0, 0, 0] == pytest.approx(100.0)
+    with pytest.raises(ValueError, match="probability"):
+        CameraEffects(p_snow=1.5)
+    with pytest.raises(ValueError, match="randomization"):
+        replace(tiny_cfg, randomization="photoreal")

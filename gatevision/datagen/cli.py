@@ -8,7 +8,7 @@ import sys
 from dataclasses import replace
 
 from gatevision import raykit
-from gatevision.datagen.config import IMAGE_FORMATS, DatagenConfig
+from gatevision.datagen.config import IMAGE_FORMATS, RANDOMIZATIONS, DatagenConfig
 from gatevision.datagen.runner import Shard, generate
 from gatevision.datagen.layout import DatasetMismatchError
 from gatevision.datagen.preview import write_preview
@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="positives whose visible gate box is smaller (either side, output px) are redrawn")
     p.add_argument("--image-format", choices=IMAGE_FORMATS, default=d.image_format, help="image file format")
     p.add_argument("--jpeg-quality", type=int, default=d.jpeg_quality, help="JPEG quality 1-100")
+    p.add_argument("--randomization", choices=RANDOMIZATIONS, default=d.randomization,
+                   help="paper: the paper's look; camera: plus real-camera effects (exposure, white balance, "
+                        "vignetting, chromatic aberration, motion blur, marine snow, caustics, shot+read noise, "
+                        "low resolution, JPEG artefacts)")
     raykit.add_argument(p, "render the images")
     p.add_argument("--ray-retries", type=int, default=3, help="retries of a failed Ray task")
     p.add_argument("--preview", action="store_true", help="also write preview.png: 16 images with their boxes")
@@ -74,7 +78,8 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
     return DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, gate=args.gate, gate_mesh=args.gate_mesh,
                          gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),
                          min_box_px=args.min_box_px, image_format=args.image_format,
-                         jpeg_quality=args.jpeg_quality, camera=camera, water=water)
+                         jpeg_quality=args.jpeg_quality, camera=camera, water=water,
+                         randomization=args.randomization)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,6 +10,7 @@ from gatevision.sim.gate import GateSpec, gate_preset
 from gatevision.sim.pool import PoolSpec
 from gatevision.sim.water import WaterConfig
 
+RANDOMIZATIONS = ("paper", "camera")
 IMAGE_FORMATS = ("jpg", "png")
 
 
@@ -65,6 +66,12 @@ class DatagenConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     water: WaterConfig = field(default_factory=WaterConfig)
     pool: PoolSpec = field(default_factory=PoolSpec)
+    randomization: str = "paper"
+    """``paper``: today's look (the paper's experiments); ``camera``: plus the real-camera
+    effects of ``sim.camera_fx`` (exposure and white balance errors, vignetting, chromatic
+    aberration, motion blur, marine snow, caustics, shot + read noise, low resolution, JPEG
+    artefacts). The default stays ``paper`` until the transfer to real photos is measured
+    (issue 9)."""
 
     def __post_init__(self) -> None:
         for name in ("n", "test_n"):
@@ -91,6 +98,8 @@ class DatagenConfig:
             raise ValueError(f"image_format must be one of {IMAGE_FORMATS}, got {self.image_format!r}")
         if not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must lie in 1..100, got {self.jpeg_quality}")
+        if self.randomization not in RANDOMIZATIONS:
+            raise ValueError(f"randomization must be one of {RANDOMIZATIONS}, got {self.randomization!r}")
         self.gate_spec()  # unknown preset / unreadable mesh fail here, naming the input
 
     def gate_spec(self) -> GateSpec:
@@ -100,8 +109,17 @@ class DatagenConfig:
             return spec
         return gate_preset(self.gate)
 
+    def camera_effects(self):
+        """The camera effects of this randomization (None for ``paper``)."""
+        from gatevision.sim.camera_fx import CameraEffects
+
+        return CameraEffects() if self.randomization == "camera" else None
+
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if d["randomization"] == "paper":  # added later: left out at its default, so older datasets resume
+            del d["randomization"]
+        return d
 
     @classmethod
     def from_dict(cls, data: dict) -> "DatagenConfig":

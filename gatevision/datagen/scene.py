@@ -15,6 +15,7 @@ import numpy as np
 
 from gatevision.datagen.config import DatagenConfig
 from gatevision.sim.camera import project
+from gatevision.sim.camera_fx import apply_camera_effects
 from gatevision.sim.geometry import Pose, look_rotation, rot_z, rpy_matrix
 from gatevision.sim.pool import QUARTERS
 from gatevision.sim.water import apply_water, sample_water
@@ -155,6 +156,9 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
     image = apply_water(frame.rgb, frame.range, water, rng, scale=scale)
     if (image.shape[1], image.shape[0]) != (out_w, out_h):
         image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
+    fx = cfg.camera_effects()
+    if fx is not None:  # drawn after everything else: the scene of a seed does not change
+        image = apply_camera_effects(image, fx, rng)
     positive = kind == "positive"
     record = {
         "split": split, "index": index, "seed": cfg.seed, "kind": kind, "positive": positive, "noised": noised,
