@@ -253,3 +253,23 @@ def test_eval_on_real_photo_layout_any_size_png_jpeg_and_declared_negatives(tmp_
     assert yolo_main(args + ["--unlabelled-negative"]) == 0
     m = json.loads((tmp_path / "m.json").read_text())
     assert m["images"] == 4 and m["positives"] == 2 and m["negatives"] == 2
+
+
+def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ablation", Path(__file__).parents[1] / "scripts" /
+                                                  "sim2real_ablation.py")
+    ablation = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ablation)
+    out = tmp_path / "abl"
+    args = ["--out", str(out), "--preset", "tiny", "--steps", "4", "--n", "8", "--test-n", "4", "--image-size", "64",
+            "--variants", "no-snow", "--workers", "1", "--eval-data", str(out / "test_all_on")]
+    assert ablation.main(args) == 0
+    result = json.loads((out / "ablation.json").read_text())
+    assert set(result["no-snow"]) == {"preset", "n", "all_on", "real"}
+    assert "| no-snow |" in (out / "ablation.md").read_text()
+    assert ablation.main(args) == 0  # finished variants are kept
+    assert json.loads((out / "ablation.json").read_text()) == result
+    with pytest.raises(ValueError, match="unknown variant"):
+        ablation.variant_config("no-fog", DatagenConfig())

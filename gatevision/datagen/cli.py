@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="paper: the paper's look; camera: plus real-camera effects (exposure, white balance, "
                         "vignetting, chromatic aberration, motion blur, marine snow, caustics, shot+read noise, "
                         "low resolution, JPEG artefacts)")
+    p.add_argument("--camera-fx-off", nargs="+", default=[], metavar="EFFECT",
+                   help="with --randomization camera: effects switched off (exposure, white_balance, vignetting, "
+                        "chromatic, motion_blur, snow, caustics, noise, low_res, jpeg)")
     raykit.add_argument(p, "render the images")
     p.add_argument("--ray-retries", type=int, default=3, help="retries of a failed Ray task")
     p.add_argument("--preview", action="store_true", help="also write preview.png: 16 images with their boxes")
@@ -79,7 +82,7 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
                          gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),
                          min_box_px=args.min_box_px, image_format=args.image_format,
                          jpeg_quality=args.jpeg_quality, camera=camera, water=water,
-                         randomization=args.randomization)
+                         randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -73,6 +73,10 @@ class DatagenConfig:
     artefacts). The default stays ``paper`` until the transfer to real photos is measured
     (issue 9)."""
 
+    camera_fx_off: tuple[str, ...] = ()
+    """With ``randomization='camera'``: effects switched off (names of ``CAMERA_EFFECTS``),
+    e.g. for the ablation of ``scripts/sim2real_ablation.py``."""
+
     def __post_init__(self) -> None:
         for name in ("n", "test_n"):
             value = getattr(self, name)
@@ -100,6 +104,11 @@ class DatagenConfig:
             raise ValueError(f"jpeg_quality must lie in 1..100, got {self.jpeg_quality}")
         if self.randomization not in RANDOMIZATIONS:
             raise ValueError(f"randomization must be one of {RANDOMIZATIONS}, got {self.randomization!r}")
+        from gatevision.sim.camera_fx import CAMERA_EFFECTS
+
+        unknown = [e for e in self.camera_fx_off if e not in CAMERA_EFFECTS]
+        if unknown:
+            raise ValueError(f"unknown camera effect(s) {unknown}; known: {', '.join(CAMERA_EFFECTS)}")
         self.gate_spec()  # unknown preset / unreadable mesh fail here, naming the input
 
     def gate_spec(self) -> GateSpec:
@@ -113,12 +122,15 @@ class DatagenConfig:
         """The camera effects of this randomization (None for ``paper``)."""
         from gatevision.sim.camera_fx import CameraEffects
 
-        return CameraEffects() if self.randomization == "camera" else None
+        if self.randomization != "camera":
+            return None
+        return dataclasses.replace(CameraEffects(), **{f"p_{e}": 0.0 for e in self.camera_fx_off})
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        if d["randomization"] == "paper":  # added later: left out at its default, so older datasets resume
-            del d["randomization"]
+        for key, default in (("randomization", "paper"), ("camera_fx_off", ())):
+            if d[key] == default:  # added later: left out at its default, so older datasets resume
+                del d[key]
         return d
 
     @classmethod

@@ -17,6 +17,11 @@ import cv2
 import numpy as np
 
 
+CAMERA_EFFECTS = ("exposure", "white_balance", "vignetting", "chromatic", "motion_blur", "snow", "caustics", "noise",
+                  "low_res", "jpeg")
+"""The effects by name (each has a probability ``p_<name>``)."""
+
+
 @dataclass(frozen=True)
 class CameraEffects:
     """Probabilities (``p_*``) and ranges of each effect; sizes in pixels at 416 px."""

@@ -1,0 +1,110 @@
+"""Sim-to-real ablation (issue 9): which randomization helps the detector transfer?
+
+    python scripts/sim2real_ablation.py --out runs/ablation --preset cpu --n 4000 \\
+        [--eval-data real/ --unlabelled-negative] [--variants paper camera no-snow ...]
+
+Trains the detector (``--preset``) on datasets generated with each variant: ``paper`` (the
+paper's look), ``camera`` (every camera effect on) and ``no-<effect>`` (all on but one),
+and evaluates each on one held-out test split rendered with everything on (seed
+``--seed + 1``) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
+size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
+negatives). Each variant's own test split picks its checkpoint. Resumable: finished
+datasets, trainings and evaluations are kept. Writes ``ablation.json`` and ``ablation.md``.
+
+At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (12 variants: ~5 h): run it in
+the background, or on a cluster with the datagen's ``--ray``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from gatevision.datagen import DatagenConfig, generate
+from gatevision.sim.camera_fx import CAMERA_EFFECTS
+from gatevision.tinyyolo.data import YoloDataset
+from gatevision.tinyyolo.evaluate import predict_split
+from gatevision.tinyyolo.metrics import detection_metrics
+from gatevision.tinyyolo.runtime import GateDetector
+from gatevision.tinyyolo.train import PRESETS, train
+
+VARIANTS = ("paper", "camera", *(f"no-{e}" for e in CAMERA_EFFECTS))
+KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
+
+
+def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
+    if name == "paper":
+        return replace(base, randomization="paper")
+    if name == "camera":
+        return replace(base, randomization="camera")
+    if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:
+        return replace(base, randomization="camera", camera_fx_off=(name[3:],))
+    raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}")
+
+
+def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> dict:
+    det = GateDetector(weights)
+    ds = YoloDataset.load(data, "test", missing_labels=missing_labels)
+    m = detection_metrics(predict_split(det, ds, 32), ds.boxes, threshold=det.threshold)
+    return {k: m[k] for k in KEYS}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="runs/ablation")
+    p.add_argument("--variants", nargs="+", default=list(VARIANTS), help=f"subset of: {', '.join(VARIANTS)}")
+    p.add_argument("--preset", default="cpu", choices=sorted(PRESETS))
+    p.add_argument("--steps", type=int, default=None, help="override the preset's steps")
+    p.add_argument("--n", type=int, default=4000, help="training images per variant")
+    p.add_argument("--test-n", type=int, default=200, help="test images (each variant's, and the all-on split)")
+    p.add_argument("--image-size", type=int, default=None, help="render size (default: the preset's input)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--eval-data", default=None, help="a real YOLO-layout folder (test split) to evaluate on")
+    p.add_argument("--unlabelled-negative", action="store_true")
+    args = p.parse_args(argv)
+    for v in args.variants:
+        variant_config(v, DatagenConfig())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tcfg = PRESETS[args.preset]
+    if args.steps:
+        tcfg = replace(tcfg, steps=args.steps, checkpoint_every=min(tcfg.checkpoint_every, args.steps))
+    size = args.image_size or tcfg.model.input_size
+    from gatevision.sim.camera import CameraConfig
+
+    base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
+    held_out = out / "test_all_on"
+    generate(replace(variant_config("camera", base), seed=args.seed + 1, n=1), held_out, workers=args.workers,
+             progress=True)
+    results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
+    for v in args.variants:
+        if v in results and results[v].get("preset") == args.preset and results[v].get("n") == args.n:
+            continue
+        data = out / "data" / v
+        generate(variant_config(v, base), data, workers=args.workers, progress=True)
+        run = out / "runs" / v
+        train(tcfg, data, run, resume=(run / "last.pt").exists(), progress=True)
+        row = {"preset": args.preset, "n": args.n, "all_on": _metrics(run / "best.pt", held_out)}
+        if args.eval_data:
+            row["real"] = _metrics(run / "best.pt", args.eval_data,
+                                   "negative" if args.unlabelled_negative else "error")
+        results[v] = row
+        (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
+    cols = ["all_on"] + (["real"] if args.eval_data else [])
+    lines = ["| variant | " + " | ".join(f"{c}: IoU / recall / precision / AP50 / FPR" for c in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    for v, row in results.items():
+        cells = [" / ".join(f"{row[c][k]:.3f}" for k in KEYS) for c in cols]
+        lines.append(f"| {v} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines)
+    (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset, {args.n} images per variant)\n\n"
+                                     f"{table}\n")
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
