@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from gatevision.datagen import DatagenConfig, generate, write_preview
+from gatevision.sim.camera import CameraConfig, camera_aspect
 
 EVAL_SEED = 100_000
 """First episode seed of the final evaluation (disjoint from model selection's 10 000.. and
@@ -78,12 +79,19 @@ class PipelineConfig:
     """Safety cap per student."""
     eval_episodes: int = 100
     """Seeded episodes per evaluated controller (the same seeds for every row)."""
-    start: str = "paper"
+    start: str = "unity"
     """Start preset of training and evaluation."""
+    camera: str = "square"
+    """Camera of the dataset, the detector and the controllers ('square' or 'paper',
+    ``sim.camera.CAMERAS``)."""
     episode_steps: int = 4000
     """L_episode in physics steps (Table 3); smaller only for tests."""
 
     def __post_init__(self) -> None:
+        from gatevision.nav.env import canonical_start
+
+        object.__setattr__(self, "start", canonical_start(self.start))
+        camera_aspect(self.camera)
         if self.distill_teacher not in ("ppo", "servo"):
             raise ValueError(f"distill_teacher must be 'ppo' or 'servo', got {self.distill_teacher!r}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
@@ -98,9 +106,11 @@ def _stage(name: str) -> None:
 
 def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
     data_dir, eval_dir = out / "dataset", out / "dataset_eval"
-    summary = generate(DatagenConfig(n=cfg.train_n, test_n=cfg.test_n, seed=cfg.seed), data_dir, workers=cfg.workers,
+    camera = CameraConfig(sensor_aspect=camera_aspect(cfg.camera))
+    summary = generate(DatagenConfig(n=cfg.train_n, test_n=cfg.test_n, seed=cfg.seed, camera=camera), data_dir,
+                       workers=cfg.workers,
                        progress=progress)
-    generate(DatagenConfig(n=1, test_n=cfg.test_n, seed=cfg.eval_seed), eval_dir, workers=cfg.workers,
+    generate(DatagenConfig(n=1, test_n=cfg.test_n, seed=cfg.eval_seed, camera=camera), eval_dir, workers=cfg.workers,
              progress=progress)
     write_preview(data_dir, out / "dataset_preview.png")
     return summary
@@ -130,7 +140,7 @@ def teacher_config(cfg: PipelineConfig):
     ppo = replace(PPO_PRESETS["cpu"], total_steps=cfg.teacher_steps, max_minutes=cfg.teacher_minutes,
                   eval_episodes=cfg.selection_episodes)
     return NavTrainConfig(features="oracle-bb", box_noise=BoxNoise.measured(), ppo=ppo, seed=cfg.seed, start=cfg.start,
-                          episode_steps=cfg.episode_steps)
+                          episode_steps=cfg.episode_steps, camera=cfg.camera)
 
 
 def stage_teacher(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
@@ -155,7 +165,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,
                                  beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,
                                  epochs=cfg.distill_epochs, minutes=cfg.distill_minutes, n_envs=cfg.workers,
-                                 seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps)
+                                 seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera)
             distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(), progress=progress)
         results[features] = json.loads((run_dir / "summary.json").read_text())
     return results
@@ -251,6 +261,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--distill-epochs", type=int, default=d.distill_epochs, help="passes over the data per round")
     p.add_argument("--distill-minutes", type=float, default=d.distill_minutes, help="safety cap per student")
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help="episodes per evaluated controller")
+    p.add_argument("--start", choices=("unity", "paper-text", "hard", "far"), default=d.start,
+                   help="start preset of training and evaluation")
+    p.add_argument("--camera", choices=("square", "paper"), default=d.camera,
+                   help="camera of the dataset, detector and controllers (paper: 16:9 squeezed to square)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     try:
@@ -266,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
                              distill_batch=args.distill_batch,
                              distill_rounds=args.distill_rounds, distill_episodes=args.distill_episodes,
                              distill_epochs=args.distill_epochs, distill_minutes=args.distill_minutes,
-                             eval_episodes=args.eval_episodes)
+                             eval_episodes=args.eval_episodes, start=args.start, camera=args.camera)
         report = run(cfg, Path(args.out), progress=not args.no_progress)
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"gatevision-pipeline: error: {exc}", file=sys.stderr)

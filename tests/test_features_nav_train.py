@@ -105,7 +105,9 @@ def test_metrics_on_scripted_episodes():
                 "path_length": path, "shortest": shortest, "time_s": steps * 0.2}
     s = summarize([ep("success"), ep("success", collisions=2, path=5.0), ep("missed"), ep("emerged"), ep("timeout")], 1.0)
     assert s["q_S"] == pytest.approx(2 / 4) and s["q_M"] == pytest.approx(1 / 4) and s["q_E"] == pytest.approx(1 / 4)
-    assert s["success_rate"] == pytest.approx(2 / 5) and s["q_C"] == pytest.approx(1 / 5)
+    assert s["success_rate"] == pytest.approx(2 / 5) and s["q_C"] == pytest.approx(1 / 4)
+    assert s["collision_share"] == pytest.approx(1 / 5)
+    assert s["mean_eval_return"] == pytest.approx(50.0) and s["mean_eval_reward_per_step"] == pytest.approx(0.5)
     assert s["spl"] == pytest.approx((0.5 + 1.0) / 5)
     assert s["it_per_s"] == pytest.approx(500)
 

@@ -78,13 +78,19 @@ def test_reward_terms_at_known_values():
     assert rewards.success_reward(t, cfg) == pytest.approx(50 * (0.2 + 0.1))
     assert rewards.eval_reward(t) == pytest.approx(1.0)
     t = rewards.RewardTerms(r_px=0.5, r_py=0.3, r_pz=0.2, r_r=0.8, r_v=0.6, r_av=0.4, d_exp=0.5, d_lin=0.9)
-    # Eq. 32 by hand: (0.6 + 0.2) / 1.2 * (0.8 + 0.2*0.4 + 0.1*0.2*0.8 + 0.2*0.8) / 1.3, then * D_exp
-    by_hand = 0.8 / 1.2 * (0.8 + 0.08 + 0.016 + 0.16) / 1.3 * 0.5
+    # Eq. 32 by hand: (0.6 + 0.2) / 1.2 * (0.8 + 0.2*0.4 + 0.1*0.2*0.8 + 0.2*0.8) / 1.3, scaled
+    # from its bounds [-2/3 * 1.4/1.3, 1.4/1.3] to [-1, 1], then * D_exp
+    raw = 0.8 / 1.2 * (0.8 + 0.08 + 0.016 + 0.16) / 1.3
+    hi = 1.4 / 1.3
+    lo = -2 / 3 * hi
+    by_hand = (2 * (raw - lo) / (hi - lo) - 1) * 0.5
     assert rewards.form_reward("complex", t, cfg) == pytest.approx(by_hand)
     assert rewards.form_reward("position", t, cfg) == pytest.approx(0.25 * (0.5 + 0.3 + 0.2 + 0.8) * 0.5)
     assert rewards.form_reward("velocity", t, cfg) == pytest.approx(0.5 * (0.6 + 0.4) * 0.5)
-    by_hand = 0.8 / 1.2 * (0.8 + 0.016 + 0.16) / 1.1 * 0.5
-    assert rewards.form_reward("noangvel", t, cfg) == pytest.approx(by_hand)
+    raw = 0.8 / 1.2 * (0.8 + 0.016 + 0.16) / 1.1
+    hi = 1.2 / 1.1
+    lo = -2 / 3 * hi
+    assert rewards.form_reward("noangvel", t, cfg) == pytest.approx((2 * (raw - lo) / (hi - lo) - 1) * 0.5)
     neg = rewards.RewardTerms(r_px=0, r_py=0, r_pz=0, r_r=0, r_v=-1, r_av=0, d_exp=0.5, d_lin=1)
     assert rewards.form_reward("velocity", neg, cfg) == pytest.approx(-0.5)  # no discount on negatives
     with pytest.raises(ValueError, match="complex"):
@@ -178,7 +184,7 @@ def test_seeding_repeats_episodes_and_starts_match_presets():
         obs, info = env.reset(seed=seed)
         assert obs["oracle"][0] == 0.0  # the gate is not in view at t = 0
         assert 5.0 - 1e-6 <= -info["gate_coords"][2] <= 15.0 + 1e-6
-    env = fast_env(start="paper")
+    env = fast_env(start="unity")
     for seed in range(15):
         _, info = env.reset(seed=seed)
         assert 4.9 - 1e-6 <= -info["gate_coords"][2] <= 6.9 + 1e-6 + 1.0
@@ -223,7 +229,7 @@ def test_two_envs_in_one_process_and_in_subprocesses():
 
 
 def test_servo_baseline_passes_with_the_oracle():
-    for start in ("paper", "hard"):
+    for start in ("unity", "hard"):
         env = fast_env(start=start)
         servo = VisualServo()
         outcomes = [run_servo_episode(env, servo, seed=s)["outcome"] for s in range(10)]

@@ -13,7 +13,7 @@ from gatevision.datagen.runner import Shard, generate
 from gatevision.datagen.layout import DatasetMismatchError
 from gatevision.datagen.preview import write_preview
 from gatevision.datagen.scene import LabelRuleError
-from gatevision.sim.camera import CameraConfig
+from gatevision.sim.camera import CAMERAS, CameraConfig
 from gatevision.sim.gate import GATE_PRESETS
 from gatevision.sim.water import WaterConfig
 
@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render-size", type=_size, default=None,
                    help="render at WIDTHxHEIGHT (the paper: 1280x720) and rescale to --image-size")
     p.add_argument("--vfov", type=float, default=d.camera.vfov_deg, help="vertical field of view, degrees")
+    p.add_argument("--camera", choices=tuple(CAMERAS), default="square",
+                   help="square: a square view; paper: the paper's 16:9 sensor (93.8 deg horizontal at 62 vertical) "
+                        "squeezed into the square image, as its 1280x720 frames rescaled to 416x416")
     p.add_argument("--distance", type=float, nargs=2, default=d.distance, metavar=("MIN", "MAX"),
                    help="camera distance from the gate, m")
     p.add_argument("--water-types", nargs="+", default=list(d.water.types), metavar="SOURCE:TYPE",
@@ -76,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
 def config_from_args(args: argparse.Namespace) -> DatagenConfig:
     render_w, render_h = args.render_size if args.render_size else (None, None)
     camera = CameraConfig(width=args.image_size, height=args.image_size, vfov_deg=args.vfov,
-                          render_width=render_w, render_height=render_h)
+                          render_width=render_w, render_height=render_h, sensor_aspect=CAMERAS[args.camera])
     water = replace(WaterConfig(), types=tuple(args.water_types))
     return DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, gate=args.gate, gate_mesh=args.gate_mesh,
                          gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),

@@ -131,6 +131,8 @@ class DatagenConfig:
         for key, default in (("randomization", "paper"), ("camera_fx_off", ())):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
+        if d["camera"].get("sensor_aspect") is None:
+            del d["camera"]["sensor_aspect"]
         return d
 
     @classmethod

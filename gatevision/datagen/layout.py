@@ -86,7 +86,11 @@ def prepare(out: Path, config: dict, overwrite: bool) -> None:
     out = Path(out)
     config = json.loads(json.dumps(config))  # tuples -> lists, as they come back from disk
     marker = out / "dataset.json"
-    wanted = {"format": FORMAT, "config": config}
+    from gatevision.sim.camera import CameraConfig
+
+    # the named camera of the images: detector training reads it and records it in the model
+    camera = CameraConfig(**config["camera"]).name if "camera" in config else "square"
+    wanted = {"format": FORMAT, "config": config, "camera": camera}
     if out.exists() and not out.is_dir():
         raise DatasetMismatchError(f"output {str(out)!r} exists and is not a folder")
     if marker.is_file():

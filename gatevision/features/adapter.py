@@ -67,7 +67,8 @@ class ObservationAdapter:
 
     def __init__(self, spec: FeatureSpec, env_space: spaces.Dict, detector: str | None = None,
                  box_noise: BoxNoise | None = None, seed: int = 0, threads: int | None = None,
-                 privileged: bool = False, spinning: bool = True, detector_faults: BoxNoise | None = None) -> None:
+                 privileged: bool = False, spinning: bool = True, detector_faults: BoxNoise | None = None,
+                 camera: str | None = None) -> None:
         self.spec = spec
         self.privileged = privileged
         self.box_noise = box_noise or BoxNoise()
@@ -85,6 +86,12 @@ class ObservationAdapter:
                 raise ValueError(f"feature configuration {spec.name!r} needs a detector (.onnx or .pt): pass --detector")
             self.featurizer = DetectorFeaturizer(spec, detector, int(env_space["image"].shape[0]), threads=threads,
                                                  spinning=spinning)
+            trained = self.featurizer.detector.camera
+            if camera is not None and trained != camera:
+                raise ValueError(f"camera mismatch: the detector {str(detector)!r} was trained on {trained!r}-camera "
+                                 f"images but the env renders through the {camera!r} camera; a detector and a "
+                                 f"controller must be trained and evaluated with the same camera (pass --camera "
+                                 f"{trained} or a detector trained with --camera {camera})")
         out = {"imu": env_space["imu"], "depth": env_space["depth"]}
         if spec.with_bbox or spec.vision == "bbox":
             out["bbox"] = spaces.Box(0.0, 1.0, shape=(5,), dtype=np.float32)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from gatevision import raykit
 from gatevision.features.registry import FEATURES, get_feature
-from gatevision.nav.env import STARTS
+from gatevision.nav.env import START_CHOICES
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
 
@@ -63,8 +63,11 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--features", default=None, help=f"feature configuration: {', '.join(FEATURES)}")
     p.add_argument("--detector", default=None, help="detector file (.onnx or .pt) for detector-based features "
                    "(default: the shipped weights/detector.onnx)")
-    p.add_argument("--start", choices=STARTS, default=None, help="start preset")
+    p.add_argument("--start", choices=START_CHOICES, default=None, help="start preset")
     p.add_argument("--image-size", type=int, default=None, help="camera image size when images are needed")
+    p.add_argument("--camera", choices=("square", "paper"), default=None,
+                   help="square: a square 62-deg view (default); paper: the paper's 16:9 sensor squeezed into the "
+                        "square image (93.8 deg horizontal); the detector must have been trained on the same camera")
 
 
 def train_parser() -> argparse.ArgumentParser:
@@ -97,6 +100,10 @@ def train_parser() -> argparse.ArgumentParser:
                         "gate-frame state, the actor only its configuration's input")
     p.add_argument("--init-from", default=None,
                    help="controller .zip whose matching parameters start the model (e.g. a distilled student)")
+    p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",
+                   help="model selection: seeded = --eval-episodes seeded episodes, best success rate; paper = "
+                        "Sec. 4.2: 200 test decisions in each of 12 envs, best summed reward R_bar (Eq. 25), and "
+                        "the best model run 5 times with forced resets at the end (final_paper.json)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
@@ -118,10 +125,10 @@ def config_from_args(args):
     features = args.features or "bbox"
     get_feature(features)
     return NavTrainConfig(features=features, detector=args.detector, reward_form=args.reward,
-                          start=args.start or "paper", image_size=args.image_size or 416,
+                          start=args.start or "unity", image_size=args.image_size or 416,
                           box_noise=BoxNoise.measured() if args.box_noise == "measured" else BoxNoise(),
                           ppo=ppo, seed=args.seed, episode_steps=args.episode_steps, critic=args.critic,
-                          init_from=args.init_from)
+                          init_from=args.init_from, protocol=args.protocol, camera=args.camera or "square")
 
 
 def _train(argv) -> int:
@@ -161,6 +168,11 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="--suite: controllers to compare: 'servo', shipped names (bbox, basic-bb, teacher), "
                         "controller .zip files or pilot .onnx files (default: servo and the shipped students)")
     p.add_argument("--conditions", nargs="+", default=None, help="--suite: a subset of the conditions (default: all)")
+    p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",
+                   help="seeded: --episodes seeded episodes; paper: the paper's final evaluation (Sec. 4.2), 5 runs "
+                        "of 200 decisions in each of 12 envs from forced resets, R_bar (Eq. 25) with its spread")
+    p.add_argument("--success-region", choices=("strict", "paper"), default="strict",
+                   help="strict: the opening shrunk by 0.10 m; paper: the Unity project's 4.0 x 2.5 m target")
     return p
 
 
@@ -195,8 +207,11 @@ def run_eval(args) -> dict:
             cfg = replace(cfg, features=args.features)
     else:
         cfg = NavTrainConfig(features=args.features or "oracle-bb", detector=args.detector)
+    if args.camera and (pilot is not None or args.policy == "model") and args.camera != cfg.camera:
+        raise ValueError(f"camera mismatch: the controller was trained with the {cfg.camera!r} camera, not "
+                         f"--camera {args.camera}")
     cfg = replace(cfg, **{k: v for k, v in (("detector", args.detector), ("start", args.start),
-                                            ("image_size", args.image_size)) if v is not None})
+                                            ("image_size", args.image_size), ("camera", args.camera)) if v is not None})
     if pilot is not None:
         def make_policy(n):
             pilot.state = None
@@ -206,18 +221,31 @@ def run_eval(args) -> dict:
     else:
         make_policy = servo_policy
     name = args.name or (f"pilot:{cfg.features}" if pilot else f"{args.policy}:{cfg.features}")
-    if args.ray is not None:
+    overrides = {"success_region": args.success_region} if args.success_region != "strict" else None
+    if args.protocol == "paper":
+        if args.ray is not None:
+            raise ValueError("--protocol paper runs its 12 envs in one process; leave out --ray")
+        from gatevision.nav.evaluate import evaluate_paper_protocol
+
+        result = evaluate_paper_protocol(make_policy, cfg, seed=args.seed, env_overrides=overrides)
+        name += " (paper protocol)"
+    elif args.ray is not None:
+        if overrides:
+            raise ValueError("--success-region paper is not available with --ray")
         spec = PolicySpec("pilot", args.pilot) if pilot else PolicySpec(args.policy, args.model)
         result = evaluate_ray(spec, cfg, episodes=args.episodes, seed=args.seed, actors=args.ray_actors,
                               n_envs=args.envs, address=args.ray, progress=True)
     else:
         result = evaluate_policy(make_policy(args.envs), cfg, episodes=args.episodes, seed=args.seed,
-                                 n_envs=args.envs)
+                                 n_envs=args.envs, env_overrides=overrides)
     source = args.pilot or args.model
     out = Path(args.out or (Path(source).parent if source else f"runs/eval-{args.policy}-{cfg.features}"))
     out.mkdir(parents=True, exist_ok=True)
-    tag = name.replace(":", "_").replace("/", "_")
-    summary = {"name": name, "features": cfg.features, "start": cfg.start, **result["summary"]}
+    tag = name.replace(":", "_").replace("/", "_").replace(" (paper protocol)", "_paper-protocol")
+    if args.success_region != "strict":
+        tag += "_paper-region"
+    summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": args.success_region,
+               **result["summary"]}
     (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
         {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
     plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")
@@ -237,7 +265,7 @@ def _video(cfg, policy, seed: int, path: str) -> None:
     from gatevision.nav.render import write_video
 
     env = GateNavEnv(cfg.env_config(), render_mode="rgb_array")
-    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector)
+    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector, camera=cfg.camera)
     obs, _ = env.reset(seed=seed)
     frames, start, done = [env.render()], np.array([True]), False
     while not done:
@@ -417,8 +445,10 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--lstm", type=int, default=d.lstm_hidden, help="student LSTM size")
     p.add_argument("--envs", type=int, default=d.n_envs, help="envs rolled out side by side (subprocesses)")
     p.add_argument("--minutes", type=float, default=None, help="safety cap on wall time")
-    p.add_argument("--start", choices=STARTS, default=d.start, help="start preset of the rollouts")
+    p.add_argument("--start", choices=START_CHOICES, default=d.start, help="start preset of the rollouts")
     p.add_argument("--image-size", type=int, default=None, help="camera size (default: the detector's input size)")
+    p.add_argument("--camera", choices=("square", "paper"), default=d.camera,
+                   help="the env's camera; the detector must have been trained on the same camera")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--resume", action="store_true", help="continue the run in --out (finished rounds are kept)")
@@ -439,7 +469,7 @@ def _distill(argv) -> int:
                         beta_last=args.beta_last, beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
                         tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
                         minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
-                        episode_steps=args.episode_steps)
+                        episode_steps=args.episode_steps, camera=args.camera)
     summary = distill(cfg, args.out or f"runs/distill-{cfg.features}", resume=args.resume, overwrite=args.overwrite,
                       progress=not args.no_progress)
     print(json.dumps(summary, indent=2, default=float))

@@ -22,6 +22,7 @@ minibatch), so memory stays at the size of the JPEGs; only box-only inputs are c
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import asdict, dataclass, replace
@@ -34,7 +35,7 @@ import torch
 
 from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import get_feature
-from gatevision.nav.env import GateNavEnv, NavEnvConfig
+from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
@@ -86,17 +87,21 @@ class DistillConfig:
     minutes: float | None = None
     """Safety cap on wall time: no new round or epoch starts after it."""
     seed: int = 0
-    start: str = "paper"
+    start: str = "unity"
     """Start preset of the rollouts."""
     reward_form: str = "complex"
     image_size: int | None = None
     """Camera size; None: the detector's input size (no downscaling, cheapest render)."""
+    camera: str = "square"
+    """The env's camera (``NavEnvConfig.camera``); the detector must have been trained with it."""
     episode_steps: int = 4000
     """L_episode (physics steps)."""
     jpeg_quality: int = 95
 
     def __post_init__(self) -> None:
         spec = get_feature(self.features)
+        object.__setattr__(self, "start", canonical_start(self.start))
+        NavEnvConfig(camera=self.camera, image_size=None)  # validates the camera's name
         if spec.vision == "oracle":
             raise ValueError("the student must read its own sensors: 'oracle-bb' is the teacher's configuration")
         for name in ("rounds", "episodes_per_round", "epochs", "batch_episodes", "tbptt", "lstm_hidden", "n_envs"):
@@ -150,7 +155,7 @@ class Teacher:
 
             model, tcfg = load_controller(spec)
             self.adapter = ObservationAdapter(tcfg.spec, space, tcfg.detector or detector, box_noise=BoxNoise(),
-                                              privileged=tcfg.critic == "privileged")
+                                              privileged=tcfg.critic == "privileged", camera=tcfg.camera)
             policy = model_policy(model)
             self.act = lambda obs, starts: policy(self.adapter(obs), starts)
 
@@ -397,7 +402,7 @@ def student_train_config(cfg: DistillConfig, image_size: int):
 
     return NavTrainConfig(features=cfg.features, detector=cfg.detector, reward_form=cfg.reward_form, start=cfg.start,
                           image_size=image_size, ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden),
-                          seed=cfg.seed, episode_steps=cfg.episode_steps)
+                          seed=cfg.seed, episode_steps=cfg.episode_steps, camera=cfg.camera)
 
 
 def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,
@@ -416,7 +421,8 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     if resume and cfg_path.exists():
         saved = json.loads(cfg_path.read_text())
         free = {"rounds", "minutes", "beta_last"}
-        diffs = [k for k, v in cfg.to_dict().items() if k not in free and saved.get(k) != v]
+        defaults = {f.name: f.default for f in dataclasses.fields(DistillConfig)}  # keys added since: defaults
+        diffs = [k for k, v in cfg.to_dict().items() if k not in free and saved.get(k, defaults.get(k)) != v]
         if diffs:
             raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
                              f"its own settings (see distill_config.json) or start a new run")
@@ -432,10 +438,10 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
     env_cfg = NavEnvConfig(image_size=image_size, oracle=True, privileged=True, reward_form=cfg.reward_form,
-                           start=cfg.start, episode_steps=cfg.episode_steps)
+                           start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera)
     space = GateNavEnv.observation_space_for(env_cfg)
     spec = get_feature(cfg.features)
-    adapter = ObservationAdapter(spec, space, cfg.detector, spinning=False)
+    adapter = ObservationAdapter(spec, space, cfg.detector, spinning=False, camera=cfg.camera)
     train_cfg = student_train_config(cfg, image_size)
     student = sb3.build_model(train_cfg, _SpaceEnv(adapter.observation_space, _action_space()), device="cpu")
     data = DaggerData(out / "data")

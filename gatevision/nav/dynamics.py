@@ -29,8 +29,10 @@ class VehicleParams:
     """rad/s reached at a held full yaw set point (about 1 rad/s in the paper's simulator)."""
     yaw_drag: float = 2.0
     """Yaw-rate drag, 1/s (0.5 s time constant, as the linear axes)."""
-    size: tuple[float, float, float] = (0.30, 0.24, 0.12)
-    """Body box length (x), width (y), height (z), m."""
+    size: tuple[float, float, float] = (0.24, 0.30, 0.12)
+    """Body box length (x, forward), width (y, left), height (z, up), m. The Unity project's
+    box is 0.30 x 0.12 x 0.24 m in ITS frame (x right, y up, z forward), i.e. 0.24 m long,
+    0.30 m wide and 0.12 m tall."""
     gravity: float = 9.81
     """m/s^2, acts only above the surface (below it the vehicle is neutrally buoyant)."""
     physics_dt: float = 0.02

@@ -13,7 +13,7 @@ from gatevision.nav import dynamics, rewards
 from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
 from gatevision.nav.dynamics import VehicleParams, VehicleState
 from gatevision.nav.rewards import RewardConfig
-from gatevision.sim.camera import CameraConfig, camera_pose, project
+from gatevision.sim.camera import CAMERAS, CameraConfig, camera_aspect, camera_pose, project
 from gatevision.sim.gate import GateSpec, gate_preset
 from gatevision.sim.geometry import Pose, rot_z
 from gatevision.sim.pool import QUARTERS, PoolSpec
@@ -21,7 +21,27 @@ from gatevision.sim.shapes import bounding_corners
 from gatevision.sim.water import WaterConfig, apply_water, sample_water
 from gatevision.sim.world import Light, PoolWorld
 
-STARTS = ("paper", "hard", "far")
+STARTS = ("unity", "paper-text", "hard", "far")
+START_ALIASES = {"paper": "unity"}
+"""Legacy names of start presets: ``paper`` was the name of ``unity`` before both of the
+paper's readings had a preset (its Unity code's coin flip vs its text's gate out of view)."""
+SUCCESS_REGIONS = {"strict": None, "paper": (4.0, 2.5)}
+"""Success tests: ``strict`` = the opening shrunk by ``success_margin`` (default, the honest
+one); ``paper`` = the Unity project's target rectangle, 4.0 m wide x 2.5 m tall in the gate
+plane, centred on the opening (larger than the 3.2 x 1.6 m opening)."""
+IMU_ACCELS = ("world", "body-difference")
+START_CHOICES = STARTS + tuple(START_ALIASES)
+"""What ``--start`` accepts (the presets and their legacy names)."""
+
+
+def canonical_start(name: str) -> str:
+    """The preset a start name means (legacy names mapped); unknown names raise ValueError."""
+    name = START_ALIASES.get(name, name)
+    if name not in STARTS:
+        close = difflib.get_close_matches(name, STARTS, n=1)
+        raise ValueError(f"unknown start preset {name!r}; known: {', '.join(STARTS)}"
+                         + (f". Did you mean {close[0]}?" if close else ""))
+    return name
 OUTCOMES = ("success", "missed", "emerged", "timeout")
 PRIVILEGED_DIM = 9
 """Size of the ``privileged`` observation: gate coordinates of the vehicle (X, Y, Z; m),
@@ -44,6 +64,11 @@ class NavEnvConfig:
     """Camera image side (square, as the paper's 416x416 input); None: no image (fast)."""
     vfov_deg: float = 62.0
     """Camera vertical field of view, deg."""
+    camera: str = "square"
+    """'square' (a square view at vfov_deg) or 'paper' (the paper's 16:9 sensor at vfov_deg
+    vertical, 93.8 deg horizontal, squeezed into the square image: its 1280x720 frames
+    rescaled to 416x416, Sec. 3.2); see ``sim.camera.CAMERAS``. A detector trained on the
+    other camera's images is refused."""
     oracle: bool = False
     """Add the privileged ``oracle`` key: the true [C, x, y, w, h] of the gate in the image."""
     privileged: bool = False
@@ -53,19 +78,31 @@ class NavEnvConfig:
     """The oracle reports C = 0 beyond this distance to the gate centre, m (murky water hides it)."""
     reward_form: str = "complex"
     """Training reward: position, velocity, noangvel or complex (Eq. 28-32)."""
-    start: str = "paper"
-    """Start preset: 'paper' (5.9 m in front, headings 0/90 deg), 'hard' (5-15 m, gate out of
-    view) or 'far' (5-15 m, heading at the gate +-20 deg)."""
+    start: str = "unity"
+    """Start preset: 'unity' (the paper's Unity code: 5.9 m in front, heading along the gate
+    normal or turned 90 deg by a coin flip), 'paper-text' (the same place, but a heading from
+    which the gate is NOT in view, as the paper's text says), 'hard' (5-15 m, gate out of
+    view) or 'far' (5-15 m, heading at the gate +-20 deg). 'paper' is accepted as the legacy
+    name of 'unity'."""
     episode_steps: int = 4000
     """L_episode in physics steps (Table 3: 4000 = 80 s)."""
     decision_interval: int = 10
     """Physics steps per decision (Table 3: 10 = 0.2 s)."""
     success_margin: float = 0.10
     """The vehicle's centre must pass the gate plane this far inside the gate's opening, m."""
+    success_region: str = "strict"
+    """'strict' (the opening shrunk by success_margin) or 'paper' (the Unity project's 4.0 x
+    2.5 m target rectangle over the opening): see ``SUCCESS_REGIONS``."""
     miss_half_size: float = 25.0
     """Crossing the gate plane within this half-size (50 x 50 m plane) outside the opening = missed."""
     target_offset: float = 0.0
     """Target point P* along the gate normal from the opening's centre (negative = in front), m."""
+    imu_accel: str = "world"
+    """How the IMU's linear acceleration is measured: 'world' (the change of the world-frame
+    velocity over the decision, in the body frame at its end: what an accelerometer senses,
+    including the rotating-frame term v x w when turning) or 'body-difference' (the change of
+    the body-frame velocity components: misses that term; the behaviour before this option,
+    for controllers trained with it)."""
     sensor_noise: bool = False
     """Gaussian noise on the IMU and depth readings (stds below)."""
     noise_std: tuple[float, float, float, float] = (0.05, 0.01, 0.5, 0.02)
@@ -88,10 +125,12 @@ class NavEnvConfig:
         if self.image_size is not None and (not isinstance(self.image_size, int) or self.image_size < 16):
             raise ValueError(f"image_size must be None or an integer >= 16, got {self.image_size!r}")
         rewards.check_form(self.reward_form)
-        if self.start not in STARTS:
-            close = difflib.get_close_matches(self.start, STARTS, n=1)
-            raise ValueError(f"unknown start preset {self.start!r}; known: {', '.join(STARTS)}"
-                             + (f". Did you mean {close[0]}?" if close else ""))
+        camera_aspect(self.camera)
+        object.__setattr__(self, "start", canonical_start(self.start))
+        for name, value, known in (("success_region", self.success_region, tuple(SUCCESS_REGIONS)),
+                                   ("imu_accel", self.imu_accel, IMU_ACCELS)):
+            if value not in known:
+                raise ValueError(f"unknown {name} {value!r}; known: {', '.join(known)}")
         if self.episode_steps < self.decision_interval or self.decision_interval < 1:
             raise ValueError(f"need episode_steps >= decision_interval >= 1, got {self.episode_steps}, "
                              f"{self.decision_interval}")
@@ -127,8 +166,15 @@ class GateNavEnv(gym.Env):
     | `privileged` | (9,) f32  | (privileged=True) gate coordinates (m), gate-frame velocity    |
     |          |               | (m/s), sin/cos of the heading error, yaw rate: for a privileged|
     |          |               | critic or teacher, never for a deployable policy               |
-    Linear acceleration is the finite difference of the body velocity over a decision; the
-    angular acceleration (what the paper's simulator emitted) is in ``info``.
+    Linear acceleration (``imu_accel='world'``) is the change of the world-frame velocity over
+    the last decision expressed in the body frame at its end, so a steady turn at speed v and
+    yaw rate w reads the centripetal v*w towards the turn's centre; the angular acceleration
+    (what the paper's simulator emitted) is in ``info``.
+    Sign conventions: all IMU axes are the body's (x forward, y left, z up), right-handed, so
+    the yaw rate ``imu[5]`` is counter-clockwise positive (seen from above) and the yaw angle
+    ``imu[8]`` grows when turning left; the action's w_y is clockwise positive (Eq. 8). A held
+    positive w_y therefore reads a NEGATIVE ``imu[5]`` (tends to -w_y rad/s) and a falling
+    ``imu[8]``. The privileged key's yaw rate uses the same counter-clockwise sense.
 
     ## Rewards
     Every decision: the ``reward_form`` (Eq. 28-32; default ``complex``) of the terms of
@@ -139,10 +185,12 @@ class GateNavEnv(gym.Env):
     ``outcome`` and the ``collision`` flag.
 
     ## Starting State
-    ``start='paper'``: quarter A-D at random (mirrored pool), gate jittered +-1 m per axis and
+    ``start='unity'``: quarter A-D at random (mirrored pool), gate jittered +-1 m per axis and
     +-5 deg (its look flipped 180 deg by a coin), the dock 5.9 m in front of the gate plane with
     +-1 m per axis, 0.12-1 m deep, heading along the gate normal or turned 90 deg (coin flip),
-    props +-1 m, +-5 deg. ``start='hard'``: 5-15 m in front, up to 5 m to the side, 0.12-2 m
+    props +-1 m, +-5 deg. ``start='paper-text'``: the same place and depth, but a heading drawn
+    uniformly from which the gate is NOT in the camera's view (checked, redrawn): the paper's
+    text (Sec. 4.1) says the gate is out of view at the start. ``start='hard'``: 5-15 m in front, up to 5 m to the side, 0.12-2 m
     deep, and a heading from which the gate is NOT in the camera's view (checked, redrawn).
     ``start='far'``: 5-15 m in front, up to 2 m to the side, 0.12-2 m deep, heading at the
     gate's centre +-20 deg (the robustness suite's far gate, with ``disturb.gate_yaw_deg``).
@@ -153,7 +201,8 @@ class GateNavEnv(gym.Env):
 
     ## Episode End
     Terminated: ``success`` when the vehicle's centre crosses the gate plane inside the opening
-    shrunk by ``success_margin``; ``missed`` when it crosses the plane elsewhere (within the
+    shrunk by ``success_margin`` (``success_region='paper'``: inside the Unity project's 4.0 x
+    2.5 m target rectangle instead); ``missed`` when it crosses the plane elsewhere (within the
     50 x 50 m plane); ``emerged`` when the top of the vehicle breaks the surface. Truncated
     (``timeout``) after ``episode_steps`` physics steps (4000 = 400 decisions).
 
@@ -180,7 +229,7 @@ class GateNavEnv(gym.Env):
         self.render_mode = render_mode
         self.vehicle = config.vehicle
         self.camera = CameraConfig(width=config.image_size or 128, height=config.image_size or 128,
-                                   vfov_deg=config.vfov_deg)
+                                   vfov_deg=config.vfov_deg, sensor_aspect=CAMERAS[config.camera])
         self.world = PoolWorld(pool=config.pool, gate=config.gate_spec(), props=tuple(PROP_LAYOUT) if config.props
                                else (), collisions=True)
         self._gate_local = bounding_corners(self.world.gate_parts)
@@ -250,11 +299,14 @@ class GateNavEnv(gym.Env):
         along, left = frame[:, 0], frame[:, 1]
         sx, sy = cfg.pool.quarter_signs(self.quarter)
         for _ in range(200):
-            if cfg.start == "paper":
+            if cfg.start in ("unity", "paper-text"):
                 pos = self.gate_centre - along * cfg.pool.start_distance + rng.uniform(-1.0, 1.0, size=3)
                 pos[2] = -rng.uniform(0.12, 1.0)
-                turn = np.radians(90.0) * sy * sx if rng.integers(2) else 0.0
-                yaw = self.start_yaw_ref + turn
+                if cfg.start == "unity":
+                    turn = np.radians(90.0) * sy * sx if rng.integers(2) else 0.0
+                    yaw = self.start_yaw_ref + turn
+                else:
+                    yaw = rng.uniform(-np.pi, np.pi)
             elif cfg.start == "far":
                 pos = self.gate_centre - along * rng.uniform(5.0, 15.0) + left * rng.uniform(-2.0, 2.0)
                 pos[2] = -rng.uniform(0.12, 2.0)
@@ -267,7 +319,7 @@ class GateNavEnv(gym.Env):
             state = VehicleState(np.asarray(pos, dtype=float), float(yaw), np.zeros(3), 0.0)
             if self._contact(state.position, state.yaw) or not self._in_pool(state.position):
                 continue
-            if cfg.start == "hard" and self._gate_box(state)[0] > 0:
+            if cfg.start in ("hard", "paper-text") and self._gate_box(state)[0] > 0:
                 continue
             return state
         raise RuntimeError("could not draw a start state that meets the start preset's conditions in 200 tries")
@@ -399,13 +451,17 @@ class GateNavEnv(gym.Env):
         a = self.disturbance.executed(np.clip(a, -1.0, 1.0))
         cfg = self.config
         self._current = self.disturbance.current(self.steps * self.vehicle.physics_dt)
-        start_vel = self.state.to_body(self.state.velocity)
+        start_world_vel = self.state.velocity.copy()
+        start_vel = self.state.to_body(start_world_vel)
         start_rate = self.state.yaw_rate
         collided, outcome = self._advance(a, cfg.decision_interval)
         self.path.append(self.state.position.copy())
         dt = cfg.decision_interval * self.vehicle.physics_dt
         body_vel = self.state.to_body(self.state.velocity)
-        accel = (body_vel - start_vel) / dt
+        if cfg.imu_accel == "world":
+            accel = self.state.to_body(self.state.velocity - start_world_vel) / dt
+        else:
+            accel = (body_vel - start_vel) / dt
         ang_accel = (self.state.yaw_rate - start_rate) / dt
         terms = self._terms()
         reward = rewards.form_reward(cfg.reward_form, terms, cfg.reward)
@@ -499,9 +555,13 @@ class GateNavEnv(gym.Env):
         self.along_prev = z
         if not crossed:
             return None
-        w, h = self.opening
-        m = self.config.success_margin
-        if abs(x) <= w / 2 - m and abs(y) <= h / 2 - m:
+        region = SUCCESS_REGIONS[self.config.success_region]
+        if region is None:
+            w, h = self.opening
+            w, h = w - 2 * self.config.success_margin, h - 2 * self.config.success_margin
+        else:
+            w, h = region
+        if abs(x) <= w / 2 and abs(y) <= h / 2:
             return "success"
         if abs(x) <= self.config.miss_half_size and abs(y) <= self.config.miss_half_size:
             return "missed"

@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gatevision.features.adapter import BoxNoise, ObservationAdapter
-from gatevision.nav.rollout import EnvPool, run_episodes
+from gatevision.nav.rollout import EnvPool, run_episodes, run_window
 from gatevision.nav.servo import ServoConfig, VisualServo
 
 
@@ -69,8 +69,13 @@ class PolicySpec:
 
 
 def summarize(episodes: list[dict], seconds: float) -> dict:
-    """Eq. 25-27: mean reward, mean length, it/s, q_S, q_E, q_M (over |T| = |S|+|E|+|M|), q_C;
-    plus the success rate over all episodes, SPL and the mean time to the gate."""
+    """Eq. 25-27: mean reward (Eq. 25: the reward summed over an episode, averaged over the
+    episodes), mean length, it/s, q_S, q_E, q_M and q_C, all over |T| = |S|+|E|+|M| (timeouts
+    left out; q_C counts the episodes of T with a collision); plus, separately named: the
+    Eq. 33 evaluation reward summed per episode (``mean_eval_return``, Eq. 25 applied to
+    Eq. 33) and per step (``mean_eval_reward_per_step``), the share of ALL episodes with a
+    collision (``collision_share``), the success rate over all episodes, SPL and the mean time
+    to the gate."""
     n = len(episodes)
     outcomes = [e["outcome"] for e in episodes]
     s, em, m = outcomes.count("success"), outcomes.count("emerged"), outcomes.count("missed")
@@ -82,10 +87,12 @@ def summarize(episodes: list[dict], seconds: float) -> dict:
     returns = np.array([e["return"] for e in episodes])
     return {
         "episodes": n, "mean_reward": float(returns.mean()), "std_reward": float(returns.std()),
-        "mean_eval_reward": float(np.mean([e["eval_reward_mean"] for e in episodes])),
+        "mean_eval_return": float(np.mean([e["eval_reward_mean"] * e["length"] for e in episodes])),
+        "mean_eval_reward_per_step": float(np.mean([e["eval_reward_mean"] for e in episodes])),
         "mean_length": float(np.mean([e["length"] for e in episodes])), "it_per_s": decisions / max(seconds, 1e-9),
         "q_S": s / t if t else 0.0, "q_E": em / t if t else 0.0, "q_M": m / t if t else 0.0,
-        "q_C": float(np.mean([e["collisions"] > 0 for e in episodes])),
+        "q_C": sum(e["collisions"] > 0 and e["outcome"] != "timeout" for e in episodes) / t if t else 0.0,
+        "collision_share": float(np.mean([e["collisions"] > 0 for e in episodes])),
         "success_rate": s / n, "timeouts": outcomes.count("timeout"), "spl": float(np.mean(spl)),
         "time_to_gate_s": float(np.mean(ttg)) if ttg else None,
     }
@@ -147,11 +154,59 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     t0 = time.perf_counter()
     with EnvPool(env_cfg, n_envs, subprocess=subprocess) as pool:
         adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(),
-                                     seed=seeds[0], detector_faults=detector_faults)
+                                     seed=seeds[0], detector_faults=detector_faults, camera=env_cfg.camera)
         run_episodes(pool, list(seeds), lambda obs, starts: policy(adapter(obs), starts), recorder)
     seconds = time.perf_counter() - t0
     records = sorted(recorder.records, key=lambda r: r["seed"])
     return {"summary": summarize(records, seconds), "episodes": records}
+
+
+PAPER_PROTOCOL = {"runs": 5, "envs": 12, "steps": 200}
+"""The paper's evaluation (Sec. 4.2, Table 3): 200 test steps (decisions) in each of 12 envs;
+the final evaluation runs the best model 5 times with forced resets."""
+
+
+def evaluate_paper_protocol(make_policy, cfg, runs: int = 5, envs: int = 12, steps: int = 200, seed: int = 0,
+                            env_overrides: dict | None = None, detector_faults: BoxNoise | None = None,
+                            subprocess: bool | None = None) -> dict:
+    """The paper's protocol: ``runs`` times, ``envs`` envs each run exactly ``steps`` decisions
+    from a forced reset (a new episode whenever one ends; env i's k-th episode of run r has
+    seed ``seed + 100000 r + 1000 i + k``). ``make_policy(n_envs)`` builds a fresh policy per
+    run. R_bar (Eq. 25) = the reward summed over the window and the envs, divided by the
+    number of envs, once with the training form (``R_bar``) and once with Eq. 33
+    (``R_bar_eval``); mean and spread over the runs. The episode statistics (Eq. 27) are over
+    the episodes that ended inside a window (those cut by its end are outside |T|)."""
+    if min(runs, envs, steps) < 1:
+        raise ValueError(f"runs, envs and steps must be >= 1, got {runs}, {envs}, {steps}")
+    env_cfg = cfg.env_config()
+    if env_overrides:
+        env_cfg = replace(env_cfg, **env_overrides)
+    if subprocess is None:
+        subprocess = env_cfg.image_size is not None
+    per_run, records = [], []
+    t0 = time.perf_counter()
+    with EnvPool(env_cfg, envs, subprocess=subprocess) as pool:
+        adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(),
+                                     seed=seed, detector_faults=detector_faults, camera=env_cfg.camera)
+        for r in range(runs):
+            recorder = _EvalRecorder(env_cfg.vehicle.physics_dt)
+            policy = make_policy(envs)
+            streams = [list(range(seed + 100_000 * r + 1_000 * i, seed + 100_000 * r + 1_000 * (i + 1)))
+                       for i in range(envs)]
+            totals = run_window(pool, streams, lambda obs, starts: policy(adapter(obs), starts), recorder, steps)
+            eval_total = sum(e["eval_sum"] for e in recorder.records)
+            per_run.append({"R_bar": float(totals.mean()), "R_bar_eval": eval_total / envs,
+                            "episodes": len(recorder.records)})
+            records.extend(dict(e, run=r) for e in recorder.records)
+    seconds = time.perf_counter() - t0
+    finished = [e for e in records if e["outcome"] != "cut"]
+    summary = summarize(records, seconds)
+    for key in ("R_bar", "R_bar_eval"):
+        vals = np.array([p[key] for p in per_run])
+        summary[key], summary[f"{key}_std"] = float(vals.mean()), float(vals.std())
+    summary.update(protocol="paper", runs=runs, envs=envs, window_steps=steps, finished_episodes=len(finished),
+                   cut_episodes=len(records) - len(finished), per_run=per_run)
+    return {"summary": summary, "episodes": records}
 
 
 class _EvalActor:
@@ -199,7 +254,7 @@ def evaluate_ray(spec: PolicySpec, cfg, episodes: int = 100, seed: int = 0, acto
 
 def format_table(rows: list[dict]) -> str:
     cols = [("name", "{}"), ("success_rate", "{:.2f}"), ("q_S", "{:.2f}"), ("q_E", "{:.2f}"), ("q_M", "{:.2f}"),
-            ("q_C", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_reward", "{:.3f}"),
+            ("q_C", "{:.2f}"), ("spl", "{:.2f}"), ("mean_reward", "{:.2f}"), ("mean_eval_return", "{:.1f}"),
             ("mean_length", "{:.0f}"), ("it_per_s", "{:.0f}")]
     head = " | ".join(c for c, _ in cols)
     lines = [f"| {head} |", "|" + "|".join("---" for _ in cols) + "|"]

@@ -12,7 +12,8 @@ import numpy as np
 
 CPU_FEATURES = ("oracle-bb", "bbox", "basic-bb", "conv")
 """Default subset of Exp. 2 on a CPU (the 13 names of Table 6 are all accepted)."""
-METRICS = ("q_S", "q_E", "q_M", "q_C", "success_rate", "spl", "mean_reward", "mean_eval_reward", "mean_length")
+METRICS = ("q_S", "q_E", "q_M", "q_C", "success_rate", "spl", "mean_reward", "mean_eval_return", "mean_eval_reward_per_step",
+           "mean_length")
 
 
 EXPERIMENTS = ("rewards", "features")
@@ -96,13 +97,15 @@ def aggregate(rows: list[dict]) -> dict:
 
 def table(results: dict[str, dict]) -> str:
     lines = ["| configuration | seeds | success (all episodes) | q_S | q_E | q_M | q_C | SPL | mean reward | "
-             "eval reward (Eq. 33) | train steps/s |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "eval return (Eq. 25 of Eq. 33, per episode) | eval reward per step (Eq. 33) | train steps/s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         lines.append(f"| {name} | {r['seeds']} | {r['success_rate']:.2f} ± {r['success_rate_std']:.2f} | "
                      f"{r['q_S']:.2f} ± {r['q_S_std']:.2f} | {r['q_E']:.2f} ± {r['q_E_std']:.2f}"
                      f" | {r['q_M']:.2f} ± {r['q_M_std']:.2f} | {r['q_C']:.2f} ± {r['q_C_std']:.2f} | "
                      f"{r['spl']:.2f} ± {r['spl_std']:.2f} | {r['mean_reward']:.1f} ± {r['mean_reward_std']:.1f} | "
-                     f"{r['mean_eval_reward']:.3f} ± {r['mean_eval_reward_std']:.3f} | {r.get('train_steps_per_s', 0):.0f} |")
+                     f"{r['mean_eval_return']:.1f} ± {r['mean_eval_return_std']:.1f} | "
+                     f"{r['mean_eval_reward_per_step']:.3f} ± {r['mean_eval_reward_per_step_std']:.3f} | {r.get('train_steps_per_s', 0):.0f} |")
     return "\n".join(lines)
 
 

@@ -22,7 +22,7 @@ def check_parity(model_path: str | Path, pilot_path: str | Path, seed: int = 100
         cfg = replace(cfg, detector=detector)
     pilot = PilotPolicy(pilot_path)
     env = GateNavEnv(cfg.env_config())
-    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector)
+    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector, camera=cfg.camera)
     obs, _ = env.reset(seed=seed)
     state, start, worst, n, done = None, np.array([True]), 0.0, 0, False
     try:

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 COLOURS = {"success": "tab:green", "missed": "tab:red", "emerged": "tab:purple", "timeout": "tab:gray"}
+"""Episode outcomes; the paper protocol's episodes cut by the end of a test window are drawn black."""
 
 
 def paths(episodes: list[dict], out: Path, title: str, gate_width: float = 3.2, max_paths: int = 60) -> Path:

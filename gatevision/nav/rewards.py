@@ -136,20 +136,41 @@ def _discounted(value: float, d_exp: float) -> float:
     return value * d_exp if value > 0 else value
 
 
+def form_bounds(name: str, cfg: RewardConfig) -> tuple[float, float]:
+    """The exact range of the unscaled Eq. 30 (``noangvel``) or Eq. 32 (``complex``) value
+    over the ranges of its terms: R_v, R_av, R_r in [-1, 1] and R_p,agg = R_p,Z (R_p,X + R_p,Y)
+    in [0, 2]. The velocity factor (R_v + b)/(1 + b) spans [(b - 1)/(1 + b), 1]; the weighted
+    factor is positive (w_v > w_av + w_r) and spans [lo, hi]; so the product spans
+    [(b - 1)/(1 + b) * hi, hi]. Paper weights: complex [-0.718, 1.077], noangvel [-0.727, 1.091]."""
+    w_av = cfg.w_av if name == "complex" else 0.0
+    total = cfg.w_v + w_av + cfg.w_p + cfg.w_r
+    lo = (cfg.w_v - w_av - cfg.w_r) / total
+    hi = (cfg.w_v + w_av + 2.0 * cfg.w_p + cfg.w_r) / total
+    if lo <= 0:
+        raise ValueError(f"the weighted factor of {name!r} must stay positive: need w_v > w_av + w_r, got {cfg}")
+    return (cfg.b - 1.0) / (1.0 + cfg.b) * hi, hi
+
+
+def _scaled(value: float, name: str, cfg: RewardConfig) -> float:
+    """Eq. 32's "scaled to [-1, 1]": the affine map of form_bounds onto [-1, 1] (not a clip)."""
+    lo, hi = form_bounds(name, cfg)
+    return 2.0 * (value - lo) / (hi - lo) - 1.0
+
+
 def form_reward(name: str, t: RewardTerms, cfg: RewardConfig) -> float:
     """The per-step reward of form ``name`` (Eq. 28-32), or ``eval`` (Eq. 33, undiscounted)."""
     if name == "position":  # Eq. 28
         return _discounted(0.25 * (t.r_px + t.r_py + t.r_pz + t.r_r), t.d_exp)
     if name == "velocity":  # Eq. 29
         return _discounted(0.5 * (t.r_v + t.r_av), t.d_exp)
-    if name == "noangvel":  # Eq. 30-31
+    if name == "noangvel":  # Eq. 30-31, scaled to [-1, 1] like Eq. 32 (it is Eq. 32 without R_av)
         value = (t.r_v + cfg.b) / (1 + cfg.b) * (cfg.w_v + cfg.w_p * t.r_p_agg + cfg.w_r * t.r_r) / (
             cfg.w_v + cfg.w_p + cfg.w_r)
-        return _discounted(float(np.clip(value, -1.0, 1.0)), t.d_exp)
+        return _discounted(_scaled(value, name, cfg), t.d_exp)
     if name == "complex":  # Eq. 32, scaled to [-1, 1]
         value = (t.r_v + cfg.b) / (1 + cfg.b) * (cfg.w_v + cfg.w_av * t.r_av + cfg.w_p * t.r_p_agg + cfg.w_r * t.r_r) / (
             cfg.w_v + cfg.w_av + cfg.w_p + cfg.w_r)
-        return _discounted(float(np.clip(value, -1.0, 1.0)), t.d_exp)
+        return _discounted(_scaled(value, name, cfg), t.d_exp)
     if name == "eval":  # Eq. 33
         return eval_reward(t)
     check_form(name)

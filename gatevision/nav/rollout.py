@@ -133,3 +133,50 @@ def run_episodes(pool: EnvPool, seeds: list[int], policy: Policy, recorder: Epis
                     slots[i] = _Slot(new[i], True)
                     starts[i] = True
                     recorder.begin(int(i), new[i], {k: v[i] for k, v in obs.items()}, env_info(finfo, i))
+
+
+def run_window(pool: EnvPool, seed_streams: list[list[int]], policy: Policy, recorder: EpisodeRecorder,
+               steps: int) -> np.ndarray:
+    """The paper's test window (Sec. 4.2): every env runs exactly ``steps`` decisions from a
+    forced reset, starting a new episode (the next seed of its own stream) whenever one ends.
+    Returns each env's reward summed over the window (Eq. 25's inner sum). Episodes still
+    running when the window closes are passed to ``recorder.step`` with ``done=True`` and
+    ``info["outcome"] = "cut"``."""
+    n = pool.n_envs
+    if len(seed_streams) != n or steps < 1:
+        raise ValueError(f"need one seed stream per env ({n}) and steps >= 1, got {len(seed_streams)}, {steps}")
+    cursor = [0] * n
+
+    def next_seed(i: int) -> int:
+        if cursor[i] >= len(seed_streams[i]):
+            raise ValueError(f"env {i}'s seed stream ran out after {cursor[i]} episodes")
+        cursor[i] += 1
+        return seed_streams[i][cursor[i] - 1]
+
+    first = [next_seed(i) for i in range(n)]
+    obs, info = pool.reset(first)
+    for i, s in enumerate(first):
+        recorder.begin(i, s, {k: v[i] for k, v in obs.items()}, env_info(info, i))
+    starts = np.ones(n, dtype=bool)
+    totals = np.zeros(n)
+    for t in range(steps):
+        actions = np.asarray(policy(obs, starts.copy()), dtype=np.float32)
+        obs, reward, terminated, truncated, info = pool.step(actions)
+        starts[:] = False
+        totals += reward
+        done = terminated | truncated
+        last = t == steps - 1
+        for i in range(n):
+            inf = env_info(info, i)
+            if last and not done[i]:
+                inf["outcome"] = "cut"
+            recorder.step(i, {k: v[i] for k, v in obs.items()}, float(reward[i]), inf, bool(done[i] or last))
+        if done.any() and not last:
+            new = [next_seed(int(i)) if done[i] else None for i in range(n)]
+            fresh, finfo = pool.reset(new, done)
+            for i in np.flatnonzero(done):
+                for k in obs:
+                    obs[k][i] = fresh[k][i]
+                starts[i] = True
+                recorder.begin(int(i), new[i], {k: v[i] for k, v in obs.items()}, env_info(finfo, i))
+    return totals

@@ -66,7 +66,7 @@ def make_vec_env(cfg, n_envs: int, seed: int, subprocess: bool = True) -> Featur
     venv = SubprocVecEnv(factories) if subprocess and n_envs > 1 else DummyVecEnv(factories)
     space = GateNavEnv.observation_space_for(env_cfg)
     adapter = ObservationAdapter(cfg.spec, space, cfg.detector, box_noise=cfg.box_noise, seed=seed,
-                                 privileged=cfg.critic == "privileged")
+                                 privileged=cfg.critic == "privileged", camera=env_cfg.camera)
     return FeatureVecEnv(venv, adapter)
 
 
@@ -252,7 +252,7 @@ class TrainingCallback(BaseCallback):
         if metrics["score"] > self.best:
             self.best = metrics["score"]
             save_controller(self.model, self.out / "best.zip", self.cfg)
-        for key in ("q_S", "success_rate", "mean_reward", "mean_eval_reward"):
+        for key in ("q_S", "success_rate", "mean_reward", "mean_eval_return", "mean_eval_reward_per_step"):
             self.logger.record(f"eval/{key}", metrics[key])
         if self.bar:
             self.bar.write(f"step {self.num_timesteps}: success {metrics['success_rate']:.2f} (q_S {metrics['q_S']:.2f} "

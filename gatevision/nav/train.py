@@ -13,12 +13,17 @@ import torch
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.features.registry import FeatureSpec, get_feature
-from gatevision.nav.env import NavEnvConfig
+from gatevision.nav.env import NavEnvConfig, canonical_start
 
 SELECTION_SEED = 10_000
 """First episode seed of the evaluations during training (model selection); the final
 evaluations of the CLI and the pipeline use other ranges (1000, 100 000), so a model is never
 judged on the episodes it was selected on."""
+FINAL_PAPER_SEED = 5_000_000
+"""First seed of the paper protocol's final evaluation (apart from the selection seeds; its
+windows use seeds up to FINAL_PAPER_SEED + 412 000, and the selection windows SELECTION_SEED
+to SELECTION_SEED + 12 000)."""
+PROTOCOLS = ("seeded", "paper")
 SELECTION_REWARD_WEIGHT = 1e-3
 """Model-selection score = success rate (all episodes) + this x the mean Eq. 33 reward: the
 reward only breaks ties between equal success rates (it is < 1 per step)."""
@@ -93,9 +98,12 @@ class NavTrainConfig:
     detector: str | None = None
     """Detector file (.onnx or .pt) for detector-based features."""
     reward_form: str = "complex"
-    start: str = "paper"
+    start: str = "unity"
     image_size: int = 416
     """Camera image size when the features need images."""
+    camera: str = "square"
+    """The env's camera ('square' or 'paper', ``NavEnvConfig.camera``); must be the camera the
+    detector was trained with."""
     box_noise: BoxNoise = field(default_factory=BoxNoise)
     """Detector-error model applied to the oracle box (oracle-bb training)."""
     dp_fc: tuple[int, ...] | None = None
@@ -110,14 +118,22 @@ class NavTrainConfig:
     init_from: str | None = None
     """Controller .zip whose matching parameters initialise the model (e.g. a distilled
     student's actor), before RL continues."""
+    protocol: str = "seeded"
+    """Model selection during training: 'seeded' (``ppo.eval_episodes`` seeded episodes, best
+    success rate) or 'paper' (Sec. 4.2: 200 test decisions in each of 12 envs, best average
+    summed test reward R_bar of Eq. 25; at the end the best model is run 5 times with forced
+    resets, ``final_paper.json``)."""
 
     def __post_init__(self) -> None:
         from gatevision.nav.sb3 import CRITICS
 
         get_feature(self.features)
-        NavEnvConfig(reward_form=self.reward_form, start=self.start, image_size=self.image_size)
+        object.__setattr__(self, "start", canonical_start(self.start))
+        NavEnvConfig(reward_form=self.reward_form, start=self.start, image_size=self.image_size, camera=self.camera)
         if self.critic not in CRITICS:
             raise ValueError(f"unknown critic {self.critic!r}; known: {', '.join(CRITICS)}")
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {self.protocol!r}; known: {', '.join(PROTOCOLS)}")
 
     @property
     def spec(self) -> FeatureSpec:
@@ -129,7 +145,8 @@ class NavTrainConfig:
         privileged = self.critic == "privileged"
         return NavEnvConfig(image_size=self.image_size if spec.needs_image else None,
                             oracle=spec.vision == "oracle" or privileged, privileged=privileged,
-                            reward_form=self.reward_form, start=self.start, episode_steps=self.episode_steps)
+                            reward_form=self.reward_form, start=self.start, episode_steps=self.episode_steps,
+                            camera=self.camera)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -150,11 +167,17 @@ def selection_metrics(model, cfg: NavTrainConfig) -> dict:
     from SELECTION_SEED, scored for model selection (success over ALL episodes: q_S of Eq. 27
     leaves timeouts out of |T|, so a policy that stalls in 9 of 10 episodes and passes once
     has q_S = 1)."""
-    from gatevision.nav.evaluate import evaluate_policy, model_policy
+    from gatevision.nav.evaluate import PAPER_PROTOCOL, evaluate_paper_protocol, evaluate_policy, model_policy
 
+    if cfg.protocol == "paper":  # one 12 x 200 window; score = R_bar of the training reward
+        metrics = evaluate_paper_protocol(lambda n: model_policy(model), cfg, runs=1, envs=PAPER_PROTOCOL["envs"],
+                                          steps=PAPER_PROTOCOL["steps"], seed=SELECTION_SEED)["summary"]
+        metrics.pop("per_run")
+        metrics["score"] = metrics["R_bar"]
+        return metrics
     metrics = evaluate_policy(model_policy(model), cfg, episodes=cfg.ppo.eval_episodes, seed=SELECTION_SEED,
                               n_envs=2)["summary"]
-    metrics["score"] = metrics["success_rate"] + SELECTION_REWARD_WEIGHT * metrics["mean_eval_reward"]
+    metrics["score"] = metrics["success_rate"] + SELECTION_REWARD_WEIGHT * metrics["mean_eval_reward_per_step"]
     return metrics
 
 
@@ -212,9 +235,25 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
     summary = {"steps": int(model.num_timesteps), "minutes": elapsed / 60,
                "steps_per_s": (model.num_timesteps - start_steps) / elapsed, "stopped_by_time_limit": callback.timed_out,
                "final": final, "best_score": callback.best, "out": str(out)}
+    if cfg.protocol == "paper":
+        summary["paper_final"] = paper_final(out, cfg)
     if init is not None:
         summary["init_from"] = {"path": cfg.init_from, "copied": len(init["copied"]), "skipped": init["skipped"]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    return summary
+
+
+def paper_final(out: Path, cfg: NavTrainConfig) -> dict:
+    """The paper's final evaluation: the best model (highest R_bar) run 5 times, 12 envs x 200
+    decisions each from forced resets; written to ``final_paper.json``."""
+    from gatevision.nav import sb3
+    from gatevision.nav.evaluate import PAPER_PROTOCOL, evaluate_paper_protocol, model_policy
+
+    best = out / "best.zip" if (out / "best.zip").exists() else out / "last.zip"
+    model, _ = sb3.load_controller(best, device="cpu")
+    result = evaluate_paper_protocol(lambda n: model_policy(model), cfg, seed=FINAL_PAPER_SEED, **PAPER_PROTOCOL)
+    summary = {"model": str(best), **result["summary"]}
+    (out / "final_paper.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return summary
 
 

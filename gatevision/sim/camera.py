@@ -14,6 +14,28 @@ import numpy as np
 from gatevision.sim.geometry import Pose
 
 
+CAMERAS = {"square": None, "paper": 16.0 / 9.0}
+"""Named cameras (their ``sensor_aspect``): ``square`` renders a square 62-degree view (this
+project's images until the option existed); ``paper`` the paper's: a 16:9 sensor at 62 degrees
+vertical (93.8 horizontal) squeezed into the square network input, as its 1280x720 frames
+rescaled to 416x416 (Sec. 3.2)."""
+
+
+def camera_aspect(name: str) -> float | None:
+    """``sensor_aspect`` of a named camera; unknown names raise ValueError."""
+    if name not in CAMERAS:
+        raise ValueError(f"unknown camera {name!r}; known: {', '.join(CAMERAS)}")
+    return CAMERAS[name]
+
+
+def check_same_camera(what: str, camera: str, other_what: str, other: str) -> None:
+    """Refuse to pair a detector and a controller (or env) that see through different cameras."""
+    if camera != other:
+        raise ValueError(f"camera mismatch: {what} uses the {camera!r} camera but {other_what} the {other!r} camera; "
+                         f"a detector and a controller must be trained and evaluated with the same camera "
+                         f"(--camera {camera} or a detector trained on {other!r} images)")
+
+
 @dataclass(frozen=True)
 class CameraConfig:
     """Front camera. Defaults: the paper's controller input (Sec. 3, Eq. 2) and its Unity
@@ -35,6 +57,11 @@ class CameraConfig:
     """Far clip plane, m (beyond a few tens of metres of water nothing but backscatter is left)."""
     offset_forward: float = 0.12
     """Camera position ahead of the vehicle centre along body x, m."""
+    sensor_aspect: float | None = None
+    """Width / height of the SENSOR's view when it differs from the rendered image's: the
+    view is squeezed into the image, as a 1280x720 frame rescaled (not cropped) to 416x416
+    (the paper: ``sensor_aspect=16/9``, 93.8 deg horizontal at 62 deg vertical). None: the
+    image's own aspect (square pixels)."""
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -47,6 +74,8 @@ class CameraConfig:
             raise ValueError(f"render size must be >= 8 px, got {self.render_width}x{self.render_height}")
         if not 1.0 < self.vfov_deg < 179.0:
             raise ValueError(f"CameraConfig.vfov_deg must lie in (1, 179), got {self.vfov_deg}")
+        if self.sensor_aspect is not None and not 0.1 <= self.sensor_aspect <= 10.0:
+            raise ValueError(f"CameraConfig.sensor_aspect must be None or in [0.1, 10], got {self.sensor_aspect}")
         if not 0.0 < self.near < self.far:
             raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
 
@@ -59,8 +88,28 @@ class CameraConfig:
 
     @property
     def aspect(self) -> float:
+        """Width / height of the view (the sensor's; a squeezed camera's differs from the image's)."""
+        if self.sensor_aspect is not None:
+            return float(self.sensor_aspect)
         w, h = self.render_size
         return w / h
+
+    @property
+    def hfov_deg(self) -> float:
+        """Horizontal field of view, degrees."""
+        return float(np.degrees(2.0 * np.arctan(self.aspect * np.tan(np.radians(self.vfov_deg) / 2.0))))
+
+    @property
+    def name(self) -> str:
+        """The preset this camera's view matches (``CAMERAS``), or 'custom': 'square' when the
+        view has the image's aspect, 'paper' when a 16:9 view lands in a square image (by
+        ``sensor_aspect`` or by rendering 16:9 and rescaling, e.g. ``--render-size 1280x720``)."""
+        image_aspect = self.width / self.height
+        if abs(self.aspect - image_aspect) < 1e-6:
+            return "square"
+        if abs(self.aspect - CAMERAS["paper"]) < 1e-6 and self.width == self.height:
+            return "paper"
+        return "custom"
 
     @cached_property
     def projection_matrix(self) -> np.ndarray:

@@ -7,6 +7,7 @@ and ``labels/<split>/<stem>.txt`` with ``class cx cy w h`` lines (normalized), o
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,6 +69,18 @@ def parse_label(path: Path) -> np.ndarray:
             raise DatasetError(f"{path}:{lineno}: box {values.tolist()} must lie in [0, 1] with w, h > 0")
         boxes.append(values)
     return np.array(boxes, dtype=np.float32).reshape(-1, 4)
+
+
+def dataset_camera(root: str | Path) -> str | None:
+    """The named camera of a gatevision-datagen dataset (its ``dataset.json``; datasets from
+    before the camera option: 'square'); None for other YOLO folders (real photos)."""
+    marker = Path(root) / "dataset.json"
+    if not marker.is_file():
+        return None
+    try:
+        return str(json.loads(marker.read_text()).get("camera", "square"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{str(marker)!r} is unreadable: {exc}") from exc
 
 
 def _split_dir(root: Path, split: str) -> Path:

@@ -40,12 +40,18 @@ class TinyYoloConfig:
     """Channel multiplier for CPU-sized presets (0.25 gives 4, 8, ..., 256 channels)."""
     activation: str = "relu"
     """'relu' as in the paper, or 'leaky' (slope 0.1, as in Tiny-YOLOv2)."""
+    camera: str = "square"
+    """The camera its training images came through (a name of ``sim.camera.CAMERAS``:
+    'square' or 'paper'; recorded from the dataset by training, not a shape). Controllers
+    and envs with another camera refuse the detector."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.input_size, int) or self.input_size < 64 or self.input_size % 32:
             raise ValueError(f"input_size must be a multiple of 32 and >= 64, got {self.input_size!r}")
         if not 0.05 <= self.width <= 4.0:
             raise ValueError(f"width must lie in [0.05, 4], got {self.width}")
+        if not isinstance(self.camera, str) or not self.camera:
+            raise ValueError(f"camera must be a camera name, got {self.camera!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {ACTIVATIONS}, got {self.activation!r}")
 

@@ -6,6 +6,7 @@ RGB, [0, 1]), so a torch checkpoint and its ONNX export give the same numbers.
 
 from __future__ import annotations
 
+import ast
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,7 @@ class GateDetector:
             self.model, payload = load_model(self.path)
             self.model.to(device)
             self.input_size = self.model.config.input_size
+            self.camera = self.model.config.camera
             self.threshold = float(payload.get("threshold", 0.5))
             self.tap_shapes = self.model.tap_shapes
         else:
@@ -74,6 +76,10 @@ class GateDetector:
         dims = proto.graph.input[0].type.tensor_type.shape.dim
         self.input_size = int(dims[2].dim_value)
         self.threshold = float(meta.get("threshold", 0.5))
+        try:  # written by export_onnx as str(dict); files from before the camera option: square
+            self.camera = str(ast.literal_eval(meta.get("model_config", "{}")).get("camera", "square"))
+        except (ValueError, SyntaxError) as exc:
+            raise CheckpointError(f"{str(self.path)!r}: unreadable model_config metadata: {exc}") from exc
         options = ort.SessionOptions()
         if threads:
             options.intra_op_num_threads = threads

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from gatevision.tinyyolo.checkpoint import load_checkpoint, save_checkpoint
-from gatevision.tinyyolo.data import YoloDataset, augment, build_augmentation, preprocess
+from gatevision.tinyyolo.data import YoloDataset, augment, build_augmentation, dataset_camera, preprocess
 from gatevision.tinyyolo.loss import LossWeights, build_targets, yolo_loss
 from gatevision.tinyyolo.metrics import detection_metrics, iou_histogram
 from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
@@ -195,6 +195,12 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
     if cfg.batch_size % dist.world:
         raise ValueError(f"batch_size {cfg.batch_size} must be divisible by the {dist.world} DDP processes")
     out = Path(out)
+    camera, eval_camera = dataset_camera(data), dataset_camera(eval_data or data)
+    if camera is not None and eval_camera is not None and camera != eval_camera:
+        raise ValueError(f"the training images ({str(data)!r}) come through the {camera!r} camera but the evaluation "
+                         f"images ({str(eval_data)!r}) through the {eval_camera!r} camera")
+    if camera is not None:  # the model records what it was trained to see
+        cfg = replace(cfg, model=replace(cfg.model, camera=camera))
     out.mkdir(parents=True, exist_ok=True)
     cfg, state = _open_run(cfg, out, resume, overwrite, dist)
     last_path, best_path = out / "last.pt", out / "best.pt"
