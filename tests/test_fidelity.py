@@ -70,8 +70,10 @@ def test_vehicle_box_axes_match_the_unity_box():
     # Unity (x right, y up, z forward) 0.30 x 0.12 x 0.24 m -> ours (x forward, y left, z up)
     assert VehicleParams().size == (0.24, 0.30, 0.12)
     env = fast_env()
-    pb, client = env._pb, env.world.client
-    body = pb.createMultiBody(baseCollisionShapeIndex=env._vehicle_shape, basePosition=[0, 0, -5],
+    import pybullet as pb
+
+    client = env.world.client
+    body = pb.createMultiBody(baseCollisionShapeIndex=env._vehicle_probe, basePosition=[0, 0, -5],
                               physicsClientId=client)  # at yaw 0: body x forward = world x
     lo, hi = pb.getAABB(body, physicsClientId=client)
     np.testing.assert_allclose(np.subtract(hi, lo), (0.24, 0.30, 0.12), atol=0.05)
@@ -228,3 +230,12 @@ def test_the_dataset_camera_travels_into_the_detector(tmp_path, capsys):
     assert yolo_main(["export", "--weights", str(out / "best.pt"), "--out", str(tmp_path / "d.onnx")]) == 0
     capsys.readouterr()
     assert GateDetector(out / "best.pt").camera == "paper" and GateDetector(tmp_path / "d.onnx").camera == "paper"
+
+
+def test_controllers_saved_before_the_accelerometer_option_keep_their_inputs():
+    from gatevision.nav.train import NavTrainConfig
+
+    old = NavTrainConfig().to_dict()
+    del old["imu_accel"]
+    assert NavTrainConfig.from_dict(old).env_config().imu_accel == "body-difference"
+    assert NavTrainConfig.from_dict(NavTrainConfig().to_dict()).env_config().imu_accel == "world"

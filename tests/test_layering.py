@@ -43,3 +43,10 @@ def test_sb3_only_in_its_two_modules_and_no_cli_imports():
         if f not in doors:
             assert not sb3.search(text), f"{f} imports SB3 directly"
         assert not cli.search(text), f"{f} imports a CLI module"
+
+
+def test_nav_never_calls_pybullet():
+    """The env is a gymnasium shell: collisions and positions are PoolWorld's queries."""
+    pattern = re.compile(r"^\s*(from|import)\s+pybullet\b", re.M)
+    for f in (PKG / "nav").rglob("*.py"):
+        assert not pattern.search(f.read_text()), f"{f} imports pybullet"

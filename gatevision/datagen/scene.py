@@ -16,14 +16,13 @@ import numpy as np
 from gatevision.datagen.config import DatagenConfig
 from gatevision.sim.camera import project
 from gatevision.sim.camera_fx import apply_camera_effects
-from gatevision.sim.geometry import Pose, look_rotation, rot_z, rpy_matrix
-from gatevision.sim.pool import QUARTERS
+from gatevision.sim.geometry import Pose, look_rotation, rpy_matrix
+from gatevision.sim.scene import GateSiteRanges, draw_gate_site, scatter_props
 from gatevision.sim.water import apply_water, sample_water
 from gatevision.sim.world import Light, PoolWorld
 
 SPLITS = {"train": 0, "test": 1}
 KINDS = ("positive", "negative_removed", "negative_away")
-FLAT_PROPS = ("path_marker_1", "path_marker_2")
 
 
 class LabelRuleError(RuntimeError):
@@ -57,13 +56,8 @@ class Draw:
 def draw_scene(rng: np.random.Generator, cfg: DatagenConfig, kind: str, noised: bool,
                prop_names: tuple[str, ...]) -> Draw:
     pool = cfg.pool
-    quarter = QUARTERS[int(rng.integers(4))]
-    site_yaw = pool.gate_yaw(quarter)
-    centre = pool.gate_centre(quarter) + rng.uniform(-cfg.gate_jitter, cfg.gate_jitter, size=3)
-    flipped = bool(rng.integers(2))
-    gate_yaw = site_yaw + np.radians(rng.uniform(-cfg.gate_yaw_jitter_deg, cfg.gate_yaw_jitter_deg))
-    gate_yaw += np.pi if flipped else 0.0
-    gate = Pose.from_yaw(centre, gate_yaw)
+    site = draw_gate_site(rng, pool, GateSiteRanges(jitter=cfg.gate_jitter, yaw_jitter_deg=cfg.gate_yaw_jitter_deg))
+    quarter, site_yaw, centre, flipped, gate = site.quarter, site.site_yaw, site.centre, site.flipped, site.pose
 
     distance = rng.uniform(*cfg.distance)
     bearing = site_yaw + np.radians(rng.uniform(-cfg.bearing_deg, cfg.bearing_deg))
@@ -79,21 +73,8 @@ def draw_scene(rng: np.random.Generator, cfg: DatagenConfig, kind: str, noised: 
     roll = rng.uniform(-jitter, jitter)
     camera = Pose.from_matrix(eye, rpy_matrix(roll, -elevation, yaw))
 
-    props: dict[str, Pose] = {}
-    if noised:
-        for name in prop_names:
-            for _ in range(10):
-                r, theta = rng.uniform(0.0, cfg.prop_radius), rng.uniform(0.0, 2 * np.pi)
-                z = np.clip(centre[2] + rng.uniform(-2.0, 2.0), -pool.deep_depth + 0.5, -0.5)
-                pos = np.array([centre[0] + r * np.cos(theta), centre[1] + r * np.sin(theta), z])
-                if name in FLAT_PROPS:
-                    rot = rot_z(rng.uniform(0, 2 * np.pi))
-                else:
-                    tilt = np.radians(15.0)
-                    rot = rpy_matrix(rng.uniform(-tilt, tilt), rng.uniform(-tilt, tilt), rng.uniform(0, 2 * np.pi))
-                if np.linalg.norm(pos - eye) >= cfg.prop_clearance:
-                    props[name] = Pose.from_matrix(pos, rot)
-                    break
+    props = scatter_props(rng, centre, eye, prop_names, pool, radius=cfg.prop_radius,
+                          clearance=cfg.prop_clearance) if noised else {}
     rpy = (float(np.degrees(roll)), float(np.degrees(elevation)), float(np.degrees(yaw)))
     return Draw(quarter, gate, flipped, camera, rpy, props)
 

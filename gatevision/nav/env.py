@@ -16,12 +16,14 @@ from gatevision.nav.rewards import RewardConfig
 from gatevision.sim.camera import CAMERAS, CameraConfig, camera_aspect, camera_pose, project
 from gatevision.sim.gate import GateSpec, gate_preset
 from gatevision.sim.geometry import Pose, rot_z
-from gatevision.sim.pool import QUARTERS, PoolSpec
+from gatevision.sim.pool import PoolSpec
+from gatevision.sim.scene import (PROP_LAYOUT, START_PRESETS, SceneConfig, draw_gate_site, place_props, sample_start,
+                                  start_preset)
 from gatevision.sim.shapes import bounding_corners
 from gatevision.sim.water import WaterConfig, apply_water, sample_water
 from gatevision.sim.world import Light, PoolWorld
 
-STARTS = ("unity", "paper-text", "hard", "far")
+STARTS = tuple(START_PRESETS)
 START_ALIASES = {"paper": "unity"}
 """Legacy names of start presets: ``paper`` was the name of ``unity`` before both of the
 paper's readings had a preset (its Unity code's coin flip vs its text's gate out of view)."""
@@ -48,12 +50,7 @@ PRIVILEGED_DIM = 9
 its velocity in the gate frame (m/s), sin and cos of the heading error to the gate normal,
 and the yaw rate (rad/s)."""
 
-# Props around the gate, in the gate's approach frame (x along the approach, y left, z up), m.
-PROP_LAYOUT = {
-    "path_marker_1": (-3.0, 0.0, -2.0), "path_marker_2": (3.0, 0.0, -2.0), "buoys": (5.0, -3.5, 0.0),
-    "dice": (6.0, 3.0, -1.0), "slot_machine": (-2.0, -5.0, 0.0), "roulette": (-3.5, 5.0, -1.5),
-    "coin_dispenser": (8.0, 0.0, -2.0), "board": (-7.0, -6.0, 0.0),
-}
+__all__ = ["GateNavEnv", "NavEnvConfig", "STARTS", "START_CHOICES", "OUTCOMES", "PROP_LAYOUT", "canonical_start"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +110,9 @@ class NavEnvConfig:
     """Gate preset (ignored with gate_mesh)."""
     gate_mesh: str | None = None
     """Mesh file of a custom gate."""
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    """Gate, prop and start-sampling ranges (``sim.scene``; the start presets' ranges are
+    ``sim.scene.START_PRESETS``)."""
     disturb: Disturbances = field(default_factory=Disturbances)
     """Currents, actuation and sensor faults, gate pose, obstacle, light (``nav.disturb``); all
     off by default (the paper's simulator)."""
@@ -230,18 +230,14 @@ class GateNavEnv(gym.Env):
         self.vehicle = config.vehicle
         self.camera = CameraConfig(width=config.image_size or 128, height=config.image_size or 128,
                                    vfov_deg=config.vfov_deg, sensor_aspect=CAMERAS[config.camera])
-        self.world = PoolWorld(pool=config.pool, gate=config.gate_spec(), props=tuple(PROP_LAYOUT) if config.props
-                               else (), collisions=True)
+        self.world = PoolWorld(pool=config.pool, gate=config.gate_spec(),
+                               props=config.scene.props.names if config.props else (), collisions=True)
+        self.start_preset = start_preset(config.start)
         self._gate_local = bounding_corners(self.world.gate_parts)
         width, height = config.gate_spec().opening
         self.opening = (width, height)
-        import pybullet as pb
-
-        half = [s / 2 for s in config.vehicle.size]
-        self._pb = pb
-        self._vehicle_shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half,
-                                                      physicsClientId=self.world.client)
-        self._obstacles = [self.world.gate_id, *self.world.prop_ids.values()]
+        self._vehicle_probe = self.world.box_probe(config.vehicle.size)
+        self._obstacles = np.asarray(self.world.obstacles())
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.observation_space = self.observation_space_for(config)
         self.state: VehicleState | None = None
@@ -265,64 +261,38 @@ class GateNavEnv(gym.Env):
 
     def _place_scene(self) -> None:
         rng, cfg = self.np_random, self.config
-        pool = cfg.pool
-        self.quarter = QUARTERS[int(rng.integers(4))]
-        approach = pool.gate_yaw(self.quarter)
-        centre = pool.gate_centre(self.quarter) + rng.uniform(-1.0, 1.0, size=3)
-        centre[2] = min(centre[2], -(self.opening[1] / 2 + 0.3))
-        self.approach_yaw = float(approach + np.radians(rng.uniform(-5.0, 5.0)))
+        site = draw_gate_site(rng, cfg.pool, cfg.scene.gate)
+        self.quarter = site.quarter
+        centre = site.centre.copy()
+        centre[2] = min(centre[2], -(self.opening[1] / 2 + cfg.scene.gate_top_clearance))
+        self.approach_yaw = site.yaw
         self.start_yaw_ref = self.approach_yaw  # the starts' approach line
         if cfg.disturb.gate_yaw_deg != 5.0:  # the gate turned off the approach line
-            self.approach_yaw = float(approach + np.radians(rng.uniform(-1, 1) * cfg.disturb.gate_yaw_deg))
+            self.approach_yaw = float(site.site_yaw + np.radians(rng.uniform(-1, 1) * cfg.disturb.gate_yaw_deg))
         self.gate_centre = centre
-        flip = np.pi if rng.integers(2) else 0.0
-        self.gate_pose = Pose.from_yaw(centre, self.approach_yaw + flip)
+        self.gate_pose = Pose.from_yaw(centre, self.approach_yaw + (np.pi if site.flipped else 0.0))
         self.world.set_gate(self.gate_pose)
         self.gate_frame = rot_z(self.approach_yaw)  # columns: along (normal), left, up
         self.gate_corners = self.gate_pose.transform(self._gate_local)
-        poses = {}
-        if cfg.props:
-            for name, offset in PROP_LAYOUT.items():
-                local = np.asarray(offset) + rng.uniform(-1.0, 1.0, size=3)
-                pos = centre + self.gate_frame @ local
-                pos[2] = float(np.clip(pos[2], -pool.deep_depth + 0.5, -0.6))
-                yaw = self.approach_yaw + np.radians(rng.uniform(-5.0, 5.0))
-                poses[name] = Pose.from_yaw(pos, yaw)
+        poses = place_props(rng, centre, self.approach_yaw, cfg.pool, cfg.scene.props) if cfg.props else {}
         self.world.set_props(poses)
         self._prop_poses = poses
         self._cache_obstacles()
         self.target = centre + self.gate_frame[:, 0] * cfg.target_offset
 
     def _start_state(self) -> VehicleState:
-        rng, cfg = self.np_random, self.config
-        frame = rot_z(self.start_yaw_ref)
-        along, left = frame[:, 0], frame[:, 1]
-        sx, sy = cfg.pool.quarter_signs(self.quarter)
-        for _ in range(200):
-            if cfg.start in ("unity", "paper-text"):
-                pos = self.gate_centre - along * cfg.pool.start_distance + rng.uniform(-1.0, 1.0, size=3)
-                pos[2] = -rng.uniform(0.12, 1.0)
-                if cfg.start == "unity":
-                    turn = np.radians(90.0) * sy * sx if rng.integers(2) else 0.0
-                    yaw = self.start_yaw_ref + turn
-                else:
-                    yaw = rng.uniform(-np.pi, np.pi)
-            elif cfg.start == "far":
-                pos = self.gate_centre - along * rng.uniform(5.0, 15.0) + left * rng.uniform(-2.0, 2.0)
-                pos[2] = -rng.uniform(0.12, 2.0)
-                to_gate = self.gate_centre - pos
-                yaw = float(np.arctan2(to_gate[1], to_gate[0]) + np.radians(rng.uniform(-20.0, 20.0)))
-            else:
-                pos = self.gate_centre - along * rng.uniform(5.0, 15.0) + left * rng.uniform(-5.0, 5.0)
-                pos[2] = -rng.uniform(0.12, 2.0)
-                yaw = rng.uniform(-np.pi, np.pi)
-            state = VehicleState(np.asarray(pos, dtype=float), float(yaw), np.zeros(3), 0.0)
-            if self._contact(state.position, state.yaw) or not self._in_pool(state.position):
-                continue
-            if cfg.start in ("hard", "paper-text") and self._gate_box(state)[0] > 0:
-                continue
-            return state
-        raise RuntimeError("could not draw a start state that meets the start preset's conditions in 200 tries")
+        preset = self.start_preset
+        sx, sy = self.config.pool.quarter_signs(self.quarter)
+
+        def accept(pos: np.ndarray, yaw: float) -> bool:
+            if self._contact(pos, yaw) or not self._in_pool(pos):
+                return False
+            state = VehicleState(pos, yaw, np.zeros(3), 0.0)
+            return not (preset.gate_out_of_view and self._gate_box(state)[0] > 0)
+
+        pos, yaw = sample_start(self.np_random, self.gate_centre, self.start_yaw_ref, preset, turn_sign=sx * sy,
+                                accept=accept, max_tries=self.config.scene.start_tries)
+        return VehicleState(pos, yaw, np.zeros(3), 0.0)
 
     def _state_from_gate_coords(self, start) -> VehicleState:
         """``options={"start": (X, Y, Z, heading_deg)}``: a start in gate coordinates (X right,
@@ -398,28 +368,11 @@ class GateNavEnv(gym.Env):
 
     def _cache_obstacles(self) -> None:
         """Centres and bounding radii of the (static) gate and props, for a cheap prefilter."""
-        centres, radii = [], []
-        for body in self._obstacles:
-            lo, hi = self._pb.getAABB(body, physicsClientId=self.world.client)
-            for link in range(self._pb.getNumJoints(body, physicsClientId=self.world.client)):
-                llo, lhi = self._pb.getAABB(body, link, physicsClientId=self.world.client)
-                lo, hi = np.minimum(lo, llo), np.maximum(hi, lhi)
-            centres.append((np.asarray(lo) + np.asarray(hi)) / 2)
-            radii.append(np.linalg.norm(np.asarray(hi) - np.asarray(lo)) / 2)
-        self._obstacle_centres = np.array(centres)
-        self._obstacle_radii = np.array(radii)
+        self._obstacle_centres, self._obstacle_radii = self.world.obstacle_spheres()
 
     def _contact(self, p: np.ndarray, yaw: float) -> bool:
-        quat = Pose.from_yaw(p, yaw).quaternion
         near = np.linalg.norm(self._obstacle_centres - p, axis=1) <= self._obstacle_radii + max(self.vehicle.size)
-        for body in np.asarray(self._obstacles)[near]:
-            body = int(body)
-            hits = self._pb.getClosestPoints(bodyA=-1, bodyB=body, distance=0.0, collisionShapeA=self._vehicle_shape,
-                                             collisionShapePositionA=list(p), collisionShapeOrientationA=quat,
-                                             physicsClientId=self.world.client)
-            if hits:
-                return True
-        return False
+        return self.world.touches(self._vehicle_probe, Pose.from_yaw(p, yaw), self._obstacles[near])
 
     def _camera(self, state: VehicleState) -> Pose:
         return camera_pose(Pose.from_yaw(state.position, state.yaw), self.camera)

@@ -24,7 +24,7 @@ def _to_px(p: np.ndarray, centre: np.ndarray, frame: np.ndarray) -> tuple[int, i
 def top_view(env, inset: np.ndarray | None) -> np.ndarray:
     canvas = np.full((SIZE, SIZE, 3), (18, 70, 95), dtype=np.uint8)
     frame = env.gate_frame
-    centre = env.gate_centre - frame[:, 0] * env.config.pool.start_distance / 2
+    centre = env.gate_centre - frame[:, 0] * env.start_preset.distance[0] / 2
     for k in range(-12, 13, 2):  # 2 m grid
         for axis in (0, 1):
             a = centre + frame[:, axis] * k + frame[:, 1 - axis] * -HALF_SPAN
@@ -36,8 +36,7 @@ def top_view(env, inset: np.ndarray | None) -> np.ndarray:
     cv2.line(canvas, _to_px(g0, centre, frame), _to_px(g1, centre, frame), (255, 120, 20), 4)
     cv2.circle(canvas, _to_px(env.target, centre, frame), 4, (255, 255, 0), -1)
     for name, body in env.world.prop_ids.items():
-        pos, _ = env._pb.getBasePositionAndOrientation(body, physicsClientId=env.world.client)
-        cv2.circle(canvas, _to_px(np.asarray(pos), centre, frame), 5, (200, 200, 200), 1)
+        cv2.circle(canvas, _to_px(env.world.body_position(body), centre, frame), 5, (200, 200, 200), 1)
     pts = [(_to_px(p, centre, frame)) for p in env.path]
     for a, b in zip(pts[:-1], pts[1:]):
         cv2.line(canvas, a, b, (120, 255, 120), 2)

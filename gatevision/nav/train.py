@@ -104,6 +104,10 @@ class NavTrainConfig:
     camera: str = "square"
     """The env's camera ('square' or 'paper', ``NavEnvConfig.camera``); must be the camera the
     detector was trained with."""
+    imu_accel: str = "world"
+    """How the env measures linear acceleration (``NavEnvConfig.imu_accel``). Controllers saved
+    before this option read 'body-difference' (``from_dict`` fills that in), so they keep
+    seeing the inputs they were trained on."""
     box_noise: BoxNoise = field(default_factory=BoxNoise)
     """Detector-error model applied to the oracle box (oracle-bb training)."""
     dp_fc: tuple[int, ...] | None = None
@@ -129,7 +133,8 @@ class NavTrainConfig:
 
         get_feature(self.features)
         object.__setattr__(self, "start", canonical_start(self.start))
-        NavEnvConfig(reward_form=self.reward_form, start=self.start, image_size=self.image_size, camera=self.camera)
+        NavEnvConfig(reward_form=self.reward_form, start=self.start, image_size=self.image_size, camera=self.camera,
+                     imu_accel=self.imu_accel)
         if self.critic not in CRITICS:
             raise ValueError(f"unknown critic {self.critic!r}; known: {', '.join(CRITICS)}")
         if self.protocol not in PROTOCOLS:
@@ -146,7 +151,7 @@ class NavTrainConfig:
         return NavEnvConfig(image_size=self.image_size if spec.needs_image else None,
                             oracle=spec.vision == "oracle" or privileged, privileged=privileged,
                             reward_form=self.reward_form, start=self.start, episode_steps=self.episode_steps,
-                            camera=self.camera)
+                            camera=self.camera, imu_accel=self.imu_accel)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -155,6 +160,7 @@ class NavTrainConfig:
     def from_dict(cls, d: dict) -> "NavTrainConfig":
         d = dict(d)
         d.pop("vecnormalize", None)
+        d.setdefault("imu_accel", "body-difference")  # saved before the option: the old measurement
         d["ppo"] = PPOConfig(**d["ppo"])
         d["box_noise"] = BoxNoise(**d["box_noise"])
         if d.get("dp_fc") is not None:

@@ -150,6 +150,44 @@ class PoolWorld:
         for name, body in self.prop_ids.items():
             self._place(body, poses.get(name, HIDDEN))
 
+    # -- queries (collisions and positions; the env never calls PyBullet itself) --
+
+    def box_probe(self, size: tuple[float, float, float]) -> int:
+        """A collision box of full extents ``size`` (x, y, z; m) to test poses with ``touches``."""
+        return pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in size], physicsClientId=self.client)
+
+    def obstacles(self) -> list[int]:
+        """Body ids of the gate and the props."""
+        return [self.gate_id, *self.prop_ids.values()]
+
+    def obstacle_spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (N, 3) and radii (N,) of spheres around each obstacle's placed AABB (over all
+        its links), in ``obstacles()`` order: a cheap prefilter for ``touches``."""
+        centres, radii = [], []
+        for body in self.obstacles():
+            lo, hi = pb.getAABB(body, physicsClientId=self.client)
+            for link in range(pb.getNumJoints(body, physicsClientId=self.client)):
+                llo, lhi = pb.getAABB(body, link, physicsClientId=self.client)
+                lo, hi = np.minimum(lo, llo), np.maximum(hi, lhi)
+            centres.append((np.asarray(lo) + np.asarray(hi)) / 2)
+            radii.append(np.linalg.norm(np.asarray(hi) - np.asarray(lo)) / 2)
+        return np.array(centres), np.array(radii)
+
+    def touches(self, probe: int, pose: Pose, bodies) -> bool:
+        """Whether the ``probe`` shape at ``pose`` touches (or overlaps) any of ``bodies``."""
+        for body in bodies:
+            hits = pb.getClosestPoints(bodyA=-1, bodyB=int(body), distance=0.0, collisionShapeA=probe,
+                                       collisionShapePositionA=list(pose.position),
+                                       collisionShapeOrientationA=pose.quaternion, physicsClientId=self.client)
+            if hits:
+                return True
+        return False
+
+    def body_position(self, body: int) -> np.ndarray:
+        """World position of a body's base."""
+        pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
+        return np.asarray(pos)
+
     def gate_corners(self) -> np.ndarray:
         """World corners (8, 3) of the placed gate's 3-D bounding box."""
         if self.gate_pose is None:
