@@ -188,13 +188,40 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
     image's augmentation depend on (seed, step, position) only, so N ranks see exactly the
     images 1 process sees; BatchNorm statistics are per rank (SyncBatchNorm on GPUs), which
     is the one source of difference. A resumed run continues exactly (the buffer's indices
-    and the random states are in last.pt)."""
-    from gatevision.tinyyolo import plots
-
+    and the random states are in last.pt). ``cfg.threads`` applies for the run only."""
     dist = Dist.from_env()
     if cfg.batch_size % dist.world:
         raise ValueError(f"batch_size {cfg.batch_size} must be divisible by the {dist.world} DDP processes")
     out = Path(out)
+    cfg, state = _prepare_run(cfg, data, eval_data, out, resume, overwrite, dist)
+    device = _init_dist(dist, cfg.resolved_device())
+    saved_threads = torch.get_num_threads()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    try:
+        run = _Run.start(cfg, data, eval_data, device, dist, state)
+        with _RunLogs(out, dist.main) as logs, _Progress(progress and dist.main, cfg.steps, run.step) as bar:
+            timed_out = _train_loop(run, cfg, out, dist, logs, bar)
+    finally:
+        torch.set_num_threads(saved_threads)
+    summary = {"steps": run.step, "stopped_by_time_limit": timed_out,
+               "minutes": (time.perf_counter() - run.start_time) / 60, "out": str(out), "ddp_processes": dist.world}
+    if dist.world > 1:
+        import torch.distributed as tdist
+
+        tdist.barrier()  # rank 0's last checkpoint is written before anyone returns
+        tdist.destroy_process_group()
+    best = load_checkpoint(out / "best.pt")
+    summary.update(best_step=best["step"], best_metrics=best["metrics"])
+    if dist.main:
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _prepare_run(cfg: TrainConfig, data, eval_data, out: Path, resume: bool, overwrite: bool,
+                 dist: Dist) -> tuple[TrainConfig, dict | None]:
+    """The camera the data came through (recorded in the model), the run folder (new, resumed
+    or overwritten) and ``train_config.json``."""
     camera, eval_camera = dataset_camera(data), dataset_camera(eval_data or data)
     if camera is not None and eval_camera is not None and camera != eval_camera:
         raise ValueError(f"the training images ({str(data)!r}) come through the {camera!r} camera but the evaluation "
@@ -203,131 +230,147 @@ def train(cfg: TrainConfig, data: str | Path, out: str | Path, *, eval_data: str
         cfg = replace(cfg, model=replace(cfg.model, camera=camera))
     out.mkdir(parents=True, exist_ok=True)
     cfg, state = _open_run(cfg, out, resume, overwrite, dist)
-    last_path, best_path = out / "last.pt", out / "best.pt"
-    main = dist.main
-    if main:
+    if dist.main:
         (out / "train_config.json").write_text(json.dumps({**cfg.to_dict(), "data": str(data),
                                                            "eval_data": str(eval_data or data),
                                                            "ddp_processes": dist.world}, indent=2) + "\n")
-    device = _init_dist(dist, cfg.resolved_device())
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
-    train_set = YoloDataset.load(data, "train")
-    eval_set = YoloDataset.load(eval_data or data, "test")
-    size = cfg.model.input_size
-    store = int(math.ceil(size * 1.25 / 32) * 32)
-    eval_images = [eval_set.read(i, size) for i in range(len(eval_set))] if main else []
-    model = TinyYolo(cfg.model).to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    step, best_iou, history = 0, -1.0, []
-    rng = np.random.default_rng(cfg.seed)
-    buffer_idx = None
-    if state is not None:
-        model.load_state_dict(state["state_dict"])
-        optimizer.load_state_dict(state["optimizer"])
-        step, best_iou, history = int(state["step"]), float(state["best_iou"]), list(state["history"])
-        rng.bit_generator.state = state["numpy_rng"]
+    return cfg, state
+
+
+class _Run:
+    """The state of a training run: data, model, optimizer, random streams, the image buffer."""
+
+    def __init__(self, cfg: TrainConfig, device: str, dist: Dist) -> None:
+        self.cfg, self.device, self.dist = cfg, device, dist
+        self.start_time = time.perf_counter()
+
+    @classmethod
+    def start(cls, cfg: TrainConfig, data, eval_data, device: str, dist: Dist, state: dict | None) -> "_Run":
+        run = cls(cfg, device, dist)
+        torch.manual_seed(cfg.seed)
+        run.train_set = YoloDataset.load(data, "train")
+        run.eval_set = YoloDataset.load(eval_data or data, "test")
+        run.size = cfg.model.input_size
+        run.store = int(math.ceil(run.size * 1.25 / 32) * 32)  # stored larger: room for crops and affine
+        run.eval_images = [run.eval_set.read(i, run.size) for i in range(len(run.eval_set))] if dist.main else []
+        run.model = TinyYolo(cfg.model).to(device)
+        run.optimizer = torch.optim.Adam(run.model.parameters(), lr=cfg.lr)
+        run.step, run.best_iou, run.history = 0, -1.0, []
+        run.rng = np.random.default_rng(cfg.seed)
+        run.buffer_idx, run.buffer_images, run.buffer_boxes = None, [], []
+        if state is not None:
+            run._restore(state)
+        run.net = run._wrap_ddp()
+        run.transform = build_augmentation(run.size, seed=cfg.seed) if cfg.augment else None
+        return run
+
+    def _restore(self, state: dict) -> None:
+        self.model.load_state_dict(state["state_dict"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.step, self.best_iou, self.history = int(state["step"]), float(state["best_iou"]), list(state["history"])
+        self.rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
-        buffer_idx = state.get("buffer_indices")
-    net = model
-    if dist.world > 1:
+        self.buffer_idx = state.get("buffer_indices")
+        if self.buffer_idx is not None and self.step % self.cfg.checkpoint_every:  # resumed between two redraws
+            self._read_buffer()
+
+    def _wrap_ddp(self):
+        if self.dist.world == 1:
+            return self.model
         from torch.nn.parallel import DistributedDataParallel
 
-        if device.startswith("cuda"):
-            net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(model)
-        net = DistributedDataParallel(net, device_ids=[dist.local_rank] if device.startswith("cuda") else None)
-    transform = build_augmentation(size, seed=cfg.seed) if cfg.augment else None
-    writer = _tensorboard(out / "tb") if main else _NullWriter()
-    train_log = _csv(out / "train.csv", TRAIN_FIELDS) if main else None
-    eval_log = _csv(out / "eval.csv", EVAL_FIELDS) if main else None
-    start_time = time.perf_counter()
-    bar = None
-    if progress and main:
-        from tqdm import tqdm
+        net = self.model
+        if self.device.startswith("cuda"):
+            net = torch.nn.SyncBatchNorm.convert_sync_batchnorm(net)
+        return DistributedDataParallel(net, device_ids=[self.dist.local_rank] if self.device.startswith("cuda") else None)
 
-        bar = tqdm(total=cfg.steps, initial=step, unit="step", desc="train-yolo", dynamic_ncols=True)
-    model.train()
-    buffer_images, buffer_boxes = [], []
-    if buffer_idx is not None and step % cfg.checkpoint_every:  # resumed between two redraws
-        buffer_images = [train_set.read(int(i), store) for i in buffer_idx]
-        buffer_boxes = [train_set.boxes[int(i)] for i in buffer_idx]
-    timed_out = False
-    tick, tick_images = time.perf_counter(), 0
-    while step < cfg.steps and not timed_out:
-        if step % cfg.checkpoint_every == 0 or not buffer_images:
-            buffer_idx = rng.choice(len(train_set), size=min(cfg.buffer_size, len(train_set)), replace=False).tolist()
-            buffer_images = [train_set.read(int(i), store) for i in buffer_idx]
-            buffer_boxes = [train_set.boxes[int(i)] for i in buffer_idx]
-        batch = rng.integers(0, len(buffer_images), size=cfg.batch_size)
+    def _read_buffer(self) -> None:
+        self.buffer_images = [self.train_set.read(int(i), self.store) for i in self.buffer_idx]
+        self.buffer_boxes = [self.train_set.boxes[int(i)] for i in self.buffer_idx]
+
+    def refresh_buffer(self) -> None:
+        """Table 1: a fresh random buffer of images at every checkpoint (and at the start)."""
+        if self.step % self.cfg.checkpoint_every == 0 or not self.buffer_images:
+            n = min(self.cfg.buffer_size, len(self.train_set))
+            self.buffer_idx = self.rng.choice(len(self.train_set), size=n, replace=False).tolist()
+            self._read_buffer()
+
+    def train_step(self) -> dict:
+        """One optimizer step on this rank's share of a global batch drawn from the buffer."""
+        cfg, dist = self.cfg, self.dist
+        batch = self.rng.integers(0, len(self.buffer_images), size=cfg.batch_size)
         imgs, boxes = [], []
         for position in range(dist.rank, cfg.batch_size, dist.world):
-            img, b = buffer_images[batch[position]], buffer_boxes[batch[position]]
-            if transform is not None:
-                transform.set_random_seed(_aug_seed(cfg.seed, step, position))
-                img, b = augment(transform, img, b)
+            img, b = self.buffer_images[batch[position]], self.buffer_boxes[batch[position]]
+            if self.transform is not None:
+                self.transform.set_random_seed(_aug_seed(cfg.seed, self.step, position))
+                img, b = augment(self.transform, img, b)
             imgs.append(img)
             boxes.append(b)
-        x = torch.from_numpy(preprocess(imgs, size)).to(device)
+        x = torch.from_numpy(preprocess(imgs, self.size)).to(self.device)
         obj, target = build_targets(boxes, cfg.model.grid)
-        terms = yolo_loss(net(x)["grid"], obj.to(device), target.to(device), cfg.loss)
-        optimizer.zero_grad(set_to_none=True)
+        terms = yolo_loss(self.net(x)["grid"], obj.to(self.device), target.to(self.device), cfg.loss)
+        self.optimizer.zero_grad(set_to_none=True)
         terms["total"].backward()
-        optimizer.step()
-        step += 1
+        self.optimizer.step()
+        self.step += 1
+        return terms
+
+    def checkpoint(self, out: Path, logs: "_RunLogs", bar) -> None:
+        """Rank 0: evaluate on the test split, log, save best.pt (by mean IoU) and last.pt, plot."""
+        from gatevision.tinyyolo import plots
+
+        cfg, step = self.cfg, self.step
+        metrics, pred = evaluate_model(self.model, self.eval_images, self.eval_set.boxes, cfg, self.device, cfg.loss)
+        metrics["step"] = step
+        self.history.append(metrics)
+        logs.eval({k: metrics[k] for k in EVAL_FIELDS})
+        for k in ("loss", "mean_iou", "recall_50", "ap_50", "fpr_negatives"):
+            logs.writer.add_scalar(f"eval/{k}", metrics[k], step)
+        common = dict(train_config=cfg.to_dict(), threshold=metrics["threshold"], metrics=metrics, step=step)
+        if metrics["mean_iou"] > self.best_iou:
+            self.best_iou = metrics["mean_iou"]
+            save_checkpoint(out / "best.pt", self.model, **common)
+            counts, edges = iou_histogram(pred, self.eval_set.boxes)
+            plots.iou_histogram(counts, edges, out / "iou_hist.png", title=f"test IoU, step {step}")
+            plots.examples(self.eval_images, self.eval_set.boxes, pred, out / "examples.png", metrics["threshold"])
+        save_checkpoint(out / "last.pt", self.model, **common, optimizer=self.optimizer.state_dict(),
+                        best_iou=self.best_iou, history=self.history, numpy_rng=self.rng.bit_generator.state,
+                        torch_rng=torch.get_rng_state(), buffer_indices=self.buffer_idx)
+        plots.curves(out / "train.csv", self.history, out / "curves.png")
+        if bar:
+            bar.write(f"step {step}: test loss {metrics['loss']:.3f} mean IoU {metrics['mean_iou']:.3f} "
+                      f"recall@0.5 {metrics['recall_50']:.3f} FPR {metrics['fpr_negatives']:.3f}")
+
+
+def _train_loop(run: _Run, cfg: TrainConfig, out: Path, dist: Dist, logs: "_RunLogs", bar) -> bool:
+    """Steps until ``cfg.steps`` or the time limit; returns whether the time limit stopped it."""
+    timed_out = False
+    tick, tick_images = time.perf_counter(), 0
+    run.model.train()
+    while run.step < cfg.steps and not timed_out:
+        run.refresh_buffer()
+        terms = run.train_step()
         tick_images += cfg.batch_size
         if bar:
             bar.update(1)
-        if step % cfg.log_every == 0:
+        if run.step % cfg.log_every == 0:
             values = _mean_over_ranks({k: v.detach() for k, v in terms.items()}, dist)
             rate = tick_images / (time.perf_counter() - tick)
             tick, tick_images = time.perf_counter(), 0
-            if main:
-                row = {"step": step, **{k: round(v, 6) for k, v in values.items() if k != "total"},
+            if dist.main:
+                row = {"step": run.step, **{k: round(v, 6) for k, v in values.items() if k != "total"},
                        "loss": round(values["total"], 6), "images_per_s": round(rate, 2)}
-                train_log(row)
-                writer.add_scalar("train/loss", row["loss"], step)
-                writer.add_scalar("train/images_per_s", rate, step)
+                logs.train(row)
+                logs.writer.add_scalar("train/loss", row["loss"], run.step)
+                logs.writer.add_scalar("train/images_per_s", rate, run.step)
                 if bar:
                     bar.set_postfix(loss=f"{row['loss']:.3f}")
         if cfg.max_minutes is not None:
-            timed_out = _any_rank(time.perf_counter() - start_time > cfg.max_minutes * 60, dist)
-        if main and (step % cfg.checkpoint_every == 0 or step == cfg.steps or timed_out):
-            metrics, pred = evaluate_model(model, eval_images, eval_set.boxes, cfg, device, cfg.loss)
-            metrics["step"] = step
-            history.append(metrics)
-            eval_log({k: metrics[k] for k in EVAL_FIELDS})
-            for k in ("loss", "mean_iou", "recall_50", "ap_50", "fpr_negatives"):
-                writer.add_scalar(f"eval/{k}", metrics[k], step)
-            common = dict(train_config=cfg.to_dict(), threshold=metrics["threshold"], metrics=metrics, step=step)
-            if metrics["mean_iou"] > best_iou:
-                best_iou = metrics["mean_iou"]
-                save_checkpoint(best_path, model, **common)
-                counts, edges = iou_histogram(pred, eval_set.boxes)
-                plots.iou_histogram(counts, edges, out / "iou_hist.png", title=f"test IoU, step {step}")
-                plots.examples(eval_images, eval_set.boxes, pred, out / "examples.png", metrics["threshold"])
-            save_checkpoint(last_path, model, **common, optimizer=optimizer.state_dict(), best_iou=best_iou,
-                            history=history, numpy_rng=rng.bit_generator.state, torch_rng=torch.get_rng_state(),
-                            buffer_indices=buffer_idx)
-            plots.curves(out / "train.csv", history, out / "curves.png")
-            if bar:
-                bar.write(f"step {step}: test loss {metrics['loss']:.3f} mean IoU {metrics['mean_iou']:.3f} "
-                          f"recall@0.5 {metrics['recall_50']:.3f} FPR {metrics['fpr_negatives']:.3f}")
-    if bar:
-        bar.close()
-    writer.close()
-    summary = {"steps": step, "stopped_by_time_limit": timed_out, "minutes": (time.perf_counter() - start_time) / 60,
-               "out": str(out), "ddp_processes": dist.world}
-    if dist.world > 1:
-        import torch.distributed as tdist
-
-        tdist.barrier()  # rank 0's last checkpoint is written before anyone returns
-        tdist.destroy_process_group()
-    best = load_checkpoint(best_path)
-    summary.update(best_step=best["step"], best_metrics=best["metrics"])
-    if main:
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+            timed_out = _any_rank(time.perf_counter() - run.start_time > cfg.max_minutes * 60, dist)
+        if dist.main and (run.step % cfg.checkpoint_every == 0 or run.step == cfg.steps or timed_out):
+            run.checkpoint(out, logs, bar)
+    return timed_out
 
 
 TRAIN_FIELDS = ["step", "loss", "pos", "size", "obj", "noobj", "images_per_s"]
@@ -368,20 +411,60 @@ class _NullWriter:
 def _tensorboard(path: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard is a dependency; keep training if a user removed it
+    except ImportError:  # tensorboard is a dependency; say so, keep the CSV logs
+        import warnings
+
+        warnings.warn("tensorboard is not installed (it is a gatevision dependency: pip install tensorboard); "
+                      "training goes on with the CSV logs only, no tb/ folder", stacklevel=3)
         return _NullWriter()
     return SummaryWriter(str(path))
 
 
-def _csv(path: Path, fields: list[str]):
-    new = not path.exists()
-    fh = path.open("a", newline="")
-    writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
-    if new:
-        writer.writeheader()
+class _RunLogs:
+    """Rank 0's logs (TensorBoard, train.csv, eval.csv; no-ops on other ranks), closed on exit."""
 
-    def write(row: dict) -> None:
-        writer.writerow(row)
-        fh.flush()
+    def __init__(self, out: Path, main: bool) -> None:
+        self._files = []
+        self.writer = _tensorboard(out / "tb") if main else _NullWriter()
+        self.train = self._csv(out / "train.csv", TRAIN_FIELDS) if main else (lambda row: None)
+        self.eval = self._csv(out / "eval.csv", EVAL_FIELDS) if main else (lambda row: None)
 
-    return write
+    def _csv(self, path: Path, fields: list[str]):
+        new = not path.exists()
+        fh = path.open("a", newline="")
+        self._files.append(fh)
+        writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        if new:
+            writer.writeheader()
+
+        def write(row: dict) -> None:
+            writer.writerow(row)
+            fh.flush()
+
+        return write
+
+    def __enter__(self) -> "_RunLogs":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.writer.close()
+        for fh in self._files:
+            fh.close()
+
+
+class _Progress:
+    """A tqdm bar over the steps (None when off), closed on exit."""
+
+    def __init__(self, on: bool, total: int, initial: int) -> None:
+        self.bar = None
+        if on:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="step", desc="train-yolo", dynamic_ncols=True)
+
+    def __enter__(self):
+        return self.bar
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.close()
