@@ -18,7 +18,6 @@ stage is resumable: rerunning the command skips finished work.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -235,53 +234,34 @@ def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
                                  export=export, teacher=teacher, students=students, results=results, figures=figures)
 
 
+@dataclass(frozen=True)
+class PipelineCommand:
+    """The command's own flags (the rest are ``PipelineConfig``'s fields)."""
+
+    out: str = "runs/main"
+    """Run folder (resumable: rerunning skips finished stages)."""
+    no_progress: bool = False
+    """No progress bars."""
+
+
+def load_config(data: dict) -> PipelineConfig:
+    """A saved ``pipeline_config.json`` (or YAML) back into a PipelineConfig."""
+    from gatevision.cliconf import config_from_dict
+
+    return config_from_dict(PipelineConfig, data)
+
+
 def main(argv: list[str] | None = None) -> int:
-    d = PipelineConfig()
-    p = argparse.ArgumentParser(prog="gatevision-pipeline", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="runs/main", help="run folder (resumable)")
-    p.add_argument("--train-n", type=int, default=d.train_n, help="training images")
-    p.add_argument("--test-n", type=int, default=d.test_n, help="test images (per test split)")
-    p.add_argument("--seed", type=int, default=d.seed, help="dataset and training seed")
-    p.add_argument("--workers", type=int, default=d.workers, help="data generation / rollout processes")
-    p.add_argument("--detector-steps", type=int, default=d.detector_steps, help="detector training steps")
-    p.add_argument("--detector-minutes", type=float, default=d.detector_minutes, help="detector safety cap")
-    p.add_argument("--teacher-steps", type=int, default=d.teacher_steps, help="teacher PPO environment steps")
-    p.add_argument("--teacher-minutes", type=float, default=d.teacher_minutes, help="teacher safety cap")
-    p.add_argument("--selection-episodes", type=int, default=d.selection_episodes,
-                   help="episodes per model-selection evaluation of the teacher")
-    p.add_argument("--students", nargs="+", default=list(d.students), help="configurations distilled from the teacher")
-    p.add_argument("--distill-teacher", choices=("ppo", "servo"), default=d.distill_teacher,
-                   help="the students imitate the oracle-bb PPO teacher or the servo on the oracle box")
-    p.add_argument("--distill-beta-rounds", type=int, default=d.distill_beta_rounds,
-                   help="rounds over which beta decays to 0 (default: all)")
-    p.add_argument("--distill-batch", type=int, default=d.distill_batch, help="episodes per distillation minibatch")
-    p.add_argument("--distill-rounds", type=int, default=d.distill_rounds, help="DAgger rounds per student")
-    p.add_argument("--distill-episodes", type=int, default=d.distill_episodes, help="episodes per DAgger round")
-    p.add_argument("--distill-epochs", type=int, default=d.distill_epochs, help="passes over the data per round")
-    p.add_argument("--distill-minutes", type=float, default=d.distill_minutes, help="safety cap per student")
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes, help="episodes per evaluated controller")
-    p.add_argument("--start", choices=("unity", "paper-text", "hard", "far"), default=d.start,
-                   help="start preset of training and evaluation")
-    p.add_argument("--camera", choices=("square", "paper"), default=d.camera,
-                   help="camera of the dataset, detector and controllers (paper: 16:9 squeezed to square)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    args = p.parse_args(argv)
+    from gatevision import cliconf
+
     try:
+        cfg, opts = cliconf.parse(PipelineConfig, PipelineCommand, argv, prog="gatevision-pipeline",
+                                  description=__doc__, load=load_config)
         from gatevision.features.registry import get_feature
 
-        for f in args.students:
+        for f in cfg.students:
             get_feature(f)
-        cfg = PipelineConfig(train_n=args.train_n, test_n=args.test_n, seed=args.seed, workers=args.workers,
-                             detector_steps=args.detector_steps, detector_minutes=args.detector_minutes,
-                             teacher_steps=args.teacher_steps, teacher_minutes=args.teacher_minutes,
-                             selection_episodes=args.selection_episodes, students=tuple(args.students),
-                             distill_teacher=args.distill_teacher, distill_beta_rounds=args.distill_beta_rounds,
-                             distill_batch=args.distill_batch,
-                             distill_rounds=args.distill_rounds, distill_episodes=args.distill_episodes,
-                             distill_epochs=args.distill_epochs, distill_minutes=args.distill_minutes,
-                             eval_episodes=args.eval_episodes, start=args.start, camera=args.camera)
-        report = run(cfg, Path(args.out), progress=not args.no_progress)
+        report = run(cfg, Path(opts.out), progress=not opts.no_progress)
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"gatevision-pipeline: error: {exc}", file=sys.stderr)
         return 2

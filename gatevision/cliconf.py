@@ -1,0 +1,106 @@
+"""Command lines generated from config dataclasses (``tyro``): each field is a flag
+(``train_n`` -> ``--train-n``), its docstring the help, its default the default; ``--config
+FILE`` (a saved ``.json`` or ``.yaml`` run config) replaces the defaults, and flags given
+after it override single fields. A command adds its own non-config flags (``--out`` ...) as
+a small dataclass of its own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any, Callable, TypeVar
+
+T = TypeVar("T")
+
+
+class ConfigFileError(ValueError):
+    """A ``--config`` file that is missing, unreadable or does not fit the config."""
+
+
+def read_config_file(path: str | Path) -> dict:
+    """A saved run config as a dict (JSON, or YAML by suffix)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigFileError(f"--config {str(path)!r} does not exist")
+    try:
+        text = path.read_text()
+        if path.suffix.lower() in (".yaml", ".yml"):
+            import yaml
+
+            data = yaml.safe_load(text)
+        else:
+            data = json.loads(text)
+    except (OSError, ValueError) as exc:  # json.JSONDecodeError and yaml.YAMLError are ValueErrors or wrap them
+        raise ConfigFileError(f"--config {str(path)!r} is not readable as {path.suffix or 'JSON'}: {exc}") from exc
+    except Exception as exc:  # yaml.YAMLError is not a ValueError
+        raise ConfigFileError(f"--config {str(path)!r} is not readable: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigFileError(f"--config {str(path)!r} holds a {type(data).__name__}, expected a mapping of fields")
+    return data
+
+
+def config_from_dict(cls: type[T], data: dict) -> T:
+    """``cls(**data)`` for a (possibly nested) frozen dataclass: nested dataclass fields from
+    dicts, lists to tuples where the field is a tuple; unknown keys are an error naming them."""
+    hints = _resolved_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigFileError(f"{cls.__name__} has no field(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
+    kwargs = {}
+    for key, value in data.items():
+        kind = hints.get(key)
+        if dataclasses.is_dataclass(kind) and isinstance(value, dict):
+            value = config_from_dict(kind, value)
+        elif isinstance(value, list) and _is_tuple(kind):
+            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+def _resolved_hints(cls) -> dict:
+    import typing
+
+    try:
+        return typing.get_type_hints(cls)
+    except Exception:  # an unresolvable annotation: no nested conversion for it
+        return {}
+
+
+def _is_tuple(kind) -> bool:
+    import typing
+
+    return kind is tuple or typing.get_origin(kind) is tuple or any(
+        typing.get_origin(a) is tuple for a in typing.get_args(kind))
+
+
+def parse(cls: type[T], command: type, argv: list[str] | None, *, prog: str, description: str,
+          load: Callable[[dict], Any] | None = None) -> tuple[T, Any]:
+    """Parse ``argv`` into (config, command options). ``command`` is a dataclass of the
+    command's own flags; the config's fields are flags at the top level. ``--config FILE``
+    is read first (``load`` turns its dict into a config; default: ``config_from_dict``)."""
+    import tyro
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    base = cls()
+    if "--config" in argv:
+        i = argv.index("--config")
+        if i + 1 >= len(argv):
+            raise ConfigFileError("--config needs a file (a saved run config, .json or .yaml)")
+        data = read_config_file(argv[i + 1])
+        base = (load or (lambda d: config_from_dict(cls, d)))(data)
+        del argv[i:i + 2]
+
+    config_help = ("a saved run config (.json or .yaml, e.g. a run folder's config file): its values replace the "
+                   "defaults below; flags given with it override single fields")
+    _Args = dataclasses.make_dataclass("_Args", [
+        ("opts", Annotated[command, tyro.conf.arg(name="")]),
+        ("cfg", Annotated[cls, tyro.conf.arg(name="")]),
+        ("config", Annotated[str | None, tyro.conf.arg(help=config_help, metavar="FILE")], dataclasses.field(default=None)),
+    ], frozen=True)
+    parsed = tyro.cli(_Args, args=argv, default=_Args(opts=command(), cfg=base), prog=prog, description=description,
+                      config=(tyro.conf.FlagCreatePairsOff,))
+    return parsed.cfg, parsed.opts
