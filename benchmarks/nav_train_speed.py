@@ -36,8 +36,10 @@ def main() -> None:
     results = {"envs": args.envs, "n_steps": args.n_steps, "rollouts": args.rollouts, "image_size": args.image_size,
                "steps_per_s": {}}
     for name in args.features:
-        cfg = NavTrainConfig(features=name, detector=args.detector, image_size=args.image_size, ppo=ppo,
-                             episode_steps=400)
+        from gatevision.nav.env import NavEnvConfig
+
+        cfg = NavTrainConfig(features=name, detector=args.detector, ppo=ppo,
+                             env=NavEnvConfig(image_size=args.image_size, episode_steps=400))
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
             summary = train_controller(cfg, Path(tmp) / "run", progress=False)

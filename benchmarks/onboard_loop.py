@@ -28,7 +28,9 @@ def _make_pilot(features: str, detector: str, folder: Path) -> str:
     from gatevision.tinyyolo.runtime import GateDetector
 
     size = GateDetector(detector).input_size
-    cfg = NavTrainConfig(features=features, detector=detector, image_size=size, ppo=PPO_PRESETS["cpu"])
+    from gatevision.nav.env import NavEnvConfig
+
+    cfg = NavTrainConfig(features=features, detector=detector, env=NavEnvConfig(image_size=size), ppo=PPO_PRESETS["cpu"])
     venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
     torch.manual_seed(0)
     zip_path = save_controller(build_model(cfg, venv, device="cpu"), folder / f"{features}.zip", cfg)

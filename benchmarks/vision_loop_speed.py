@@ -51,7 +51,9 @@ def _before(detector: str, n_envs: int, n: int) -> float:
     from gatevision.nav.sb3 import make_vec_env
     from gatevision.nav.train import NavTrainConfig
 
-    cfg = NavTrainConfig(features="bbox", detector=detector, image_size=416, episode_steps=4000)
+    from gatevision.nav.env import NavEnvConfig
+
+    cfg = NavTrainConfig(features="bbox", detector=detector, env=NavEnvConfig(image_size=416, episode_steps=4000))
     venv = make_vec_env(cfg, n_envs=n_envs, seed=0, subprocess=n_envs > 1)
     venv.reset()
     rng = np.random.default_rng(0)

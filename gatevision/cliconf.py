@@ -50,15 +50,42 @@ def config_from_dict(cls: type[T], data: dict) -> T:
     unknown = sorted(set(data) - names)
     if unknown:
         raise ConfigFileError(f"{cls.__name__} has no field(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}")
-    kwargs = {}
-    for key, value in data.items():
-        kind = hints.get(key)
-        if dataclasses.is_dataclass(kind) and isinstance(value, dict):
-            value = config_from_dict(kind, value)
-        elif isinstance(value, list) and _is_tuple(kind):
-            value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
-        kwargs[key] = value
+    kwargs = {key: _convert(hints.get(key), value) for key, value in data.items()}
     return cls(**kwargs)
+
+
+def _convert(kind, value):
+    """A JSON value back into the type a field declares: dataclasses (also inside Optional,
+    tuples and tuples of dataclasses) from dicts, tuples from lists."""
+    import typing
+
+    if kind is None:
+        return _tuplify(value)
+    origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        members = [a for a in args if a is not type(None)]
+        if value is None:
+            return None
+        for member in members:  # the first member the value's shape fits
+            if isinstance(value, dict) and dataclasses.is_dataclass(member):
+                return config_from_dict(member, value)
+            if isinstance(value, list) and (member is tuple or typing.get_origin(member) is tuple):
+                return _convert(member, value)
+        return _tuplify(value)
+    if isinstance(value, dict) and dataclasses.is_dataclass(kind):
+        return config_from_dict(kind, value)
+    if isinstance(value, list) and (kind is tuple or origin is tuple):
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v) for v in value)
+        if args and len(args) == len(value):
+            return tuple(_convert(a, v) for a, v in zip(args, value))
+        return _tuplify(value)
+    return _tuplify(value) if isinstance(value, list) else value
+
+
+def _tuplify(value):
+    """JSON lists back to the tuples they were (nested ones too)."""
+    return tuple(_tuplify(v) for v in value) if isinstance(value, list) else value
 
 
 def _resolved_hints(cls) -> dict:
@@ -68,13 +95,6 @@ def _resolved_hints(cls) -> dict:
         return typing.get_type_hints(cls)
     except Exception:  # an unresolvable annotation: no nested conversion for it
         return {}
-
-
-def _is_tuple(kind) -> bool:
-    import typing
-
-    return kind is tuple or typing.get_origin(kind) is tuple or any(
-        typing.get_origin(a) is tuple for a in typing.get_args(kind))
 
 
 def parse(cls: type[T], command: type, argv: list[str] | None, *, prog: str, description: str,

@@ -138,8 +138,10 @@ def teacher_config(cfg: PipelineConfig):
 
     ppo = replace(PPO_PRESETS["cpu"], total_steps=cfg.teacher_steps, max_minutes=cfg.teacher_minutes,
                   eval_episodes=cfg.selection_episodes)
-    return NavTrainConfig(features="oracle-bb", box_noise=BoxNoise.measured(), ppo=ppo, seed=cfg.seed, start=cfg.start,
-                          episode_steps=cfg.episode_steps, camera=cfg.camera)
+    from gatevision.nav.env import NavEnvConfig
+
+    env = NavEnvConfig(start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera)
+    return NavTrainConfig(features="oracle-bb", box_noise=BoxNoise.measured(), ppo=ppo, seed=cfg.seed, env=env)
 
 
 def stage_teacher(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
@@ -178,7 +180,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
 
     size = GateDetector(detector).input_size
     teacher, tcfg = load_controller(out / "teacher" / "best.zip")
-    with_detector = replace(tcfg, features="bbox", detector=str(detector), image_size=size)
+    with_detector = replace(tcfg, features="bbox", detector=str(detector)).with_env(image_size=size)
     runs = {}
     for features in cfg.students:
         model, scfg = load_controller(out / f"student_{features}" / "student.zip")

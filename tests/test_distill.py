@@ -62,8 +62,8 @@ def test_beta_schedule_and_config_errors():
 
 
 def test_sequence_forward_equals_step_by_step_predict(detector):
-    cfg = NavTrainConfig(features="basic-bb", detector=detector, image_size=64, ppo=PPO_PRESETS["tiny"],
-                         episode_steps=200)
+    cfg = NavTrainConfig(features="basic-bb", detector=detector, env=NavEnvConfig(image_size=64, episode_steps=200),
+                         ppo=PPO_PRESETS["tiny"])
     venv = make_vec_env(cfg, n_envs=2, seed=0, subprocess=False)
     model = build_model(cfg, venv, device="cpu")
     obs = venv.reset()
@@ -162,8 +162,8 @@ def test_cli_distill_then_eval_and_init_from(tmp_path, detector, capsys):
 
 
 def test_privileged_critic_reads_what_the_actor_does_not(detector):
-    cfg = NavTrainConfig(features="bbox", detector=detector, image_size=64, ppo=PPO_PRESETS["tiny"], episode_steps=200,
-                         critic="privileged")
+    cfg = NavTrainConfig(features="bbox", detector=detector, env=NavEnvConfig(image_size=64, episode_steps=200),
+                         ppo=PPO_PRESETS["tiny"], critic="privileged")
     venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
     assert {"oracle", "privileged"} <= set(venv.observation_space.spaces)
     model = build_model(cfg, venv, device="cpu")

@@ -13,6 +13,7 @@ import torch
 from gatevision.nav.cli import main as nav_main
 from gatevision.nav.export import check_parity
 from gatevision.nav.sb3 import build_model, export_pilot, make_vec_env, save_controller
+from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
 from gatevision.tinyyolo import TinyYolo, TinyYoloConfig
 from gatevision.tinyyolo.export import export_onnx
@@ -26,8 +27,8 @@ def detector(tmp_path_factory):
 
 
 def _controller(tmp_path, features, detector):
-    cfg = NavTrainConfig(features=features, detector=detector, image_size=64, ppo=PPO_PRESETS["tiny"],
-                         episode_steps=300)
+    cfg = NavTrainConfig(features=features, detector=detector, env=NavEnvConfig(image_size=64, episode_steps=300),
+                         ppo=PPO_PRESETS["tiny"])
     venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
     model = build_model(cfg, venv, device="cpu")
     with torch.no_grad():  # a policy that moves: bias the forward command

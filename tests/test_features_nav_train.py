@@ -9,6 +9,7 @@ import torch
 from gatevision.features import FEATURES, get_feature
 from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.nav import GateNavEnv
+from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.cli import main as nav_main
 from gatevision.nav.evaluate import evaluate_policy, servo_policy, summarize
 from gatevision.nav.sb3 import build_model, make_vec_env
@@ -39,7 +40,7 @@ def test_registry_has_table6_and_suggests_names():
 
 @pytest.mark.parametrize("name", sorted(FEATURES))
 def test_every_configuration_builds_and_runs_a_forward_pass(name, detector):
-    cfg = NavTrainConfig(features=name, detector=detector, image_size=64, ppo=TINY_PPO, episode_steps=100)
+    cfg = NavTrainConfig(features=name, detector=detector, env=NavEnvConfig(image_size=64, episode_steps=100), ppo=TINY_PPO)
     venv = make_vec_env(cfg, n_envs=1, seed=0, subprocess=False)
     obs = venv.reset()
     spec = get_feature(name)
@@ -56,7 +57,8 @@ def test_every_configuration_builds_and_runs_a_forward_pass(name, detector):
 
 
 def test_detector_runs_once_per_step_for_all_envs(detector, monkeypatch):
-    cfg = NavTrainConfig(features="basic-bb", detector=detector, image_size=64, ppo=TINY_PPO, episode_steps=100)
+    cfg = NavTrainConfig(features="basic-bb", detector=detector, env=NavEnvConfig(image_size=64, episode_steps=100),
+                         ppo=TINY_PPO)
     venv = make_vec_env(cfg, n_envs=3, seed=0, subprocess=False)
     calls = []
     featurizer = venv.adapter.featurizer
@@ -113,7 +115,7 @@ def test_metrics_on_scripted_episodes():
 
 
 def test_evaluation_with_known_controllers():
-    cfg = NavTrainConfig(features="oracle-bb", episode_steps=1000)
+    cfg = NavTrainConfig(features="oracle-bb", env=NavEnvConfig(episode_steps=1000))
     good = evaluate_policy(servo_policy(2), cfg, episodes=4, seed=0, n_envs=2)["summary"]
     assert good["q_S"] == 1.0 and good["episodes"] == 4
 

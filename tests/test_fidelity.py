@@ -114,7 +114,7 @@ def test_paper_protocol_windows_and_r_bar():
     from gatevision.nav.evaluate import evaluate_paper_protocol, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
-    cfg = NavTrainConfig(features="oracle-bb", episode_steps=300)  # 30-decision episodes: several per window
+    cfg = NavTrainConfig(features="oracle-bb", env=NavEnvConfig(episode_steps=300))  # 30-decision episodes: several per window
     result = evaluate_paper_protocol(servo_policy, cfg, runs=2, envs=3, steps=70, seed=7)
     s, eps = result["summary"], result["episodes"]
     for r in range(2):  # every env ran exactly 70 decisions, split over its episodes
@@ -236,6 +236,10 @@ def test_controllers_saved_before_the_accelerometer_option_keep_their_inputs():
     from gatevision.nav.train import NavTrainConfig
 
     old = NavTrainConfig().to_dict()
+    old.update(old.pop("env"))  # the flat layout of configs saved before the env was embedded
     del old["imu_accel"]
+    old = {k: v for k, v in old.items() if k in ("features", "detector", "box_noise", "dp_fc", "ppo", "seed", "critic",
+                                                  "init_from", "protocol", "reward_form", "start", "image_size",
+                                                  "episode_steps", "camera")}
     assert NavTrainConfig.from_dict(old).env_config().imu_accel == "body-difference"
     assert NavTrainConfig.from_dict(NavTrainConfig().to_dict()).env_config().imu_accel == "world"

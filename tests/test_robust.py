@@ -108,7 +108,7 @@ def test_wilson_interval_hand_values():
 
 
 def test_suite_table_cells_and_cache(tmp_path, detector):
-    cfg = NavTrainConfig(features="bbox", detector=detector, image_size=64)
+    cfg = NavTrainConfig(features="bbox", detector=detector, env=NavEnvConfig(image_size=64))
     controllers = {"servo": (servo_policy, cfg)}
     result = run_suite(controllers, tmp_path, conditions=["nominal", "current", "detector-faults"], episodes=2,
                        progress=False)

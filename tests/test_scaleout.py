@@ -20,6 +20,7 @@ from gatevision.datagen.config import DatagenConfig
 from gatevision.nav.cli import main as nav_main
 from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray, servo_policy
 from gatevision.nav.experiments import ExperimentConfig, run_experiment, summarize
+from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, train_controller
 from gatevision.sim.camera import CameraConfig
 
@@ -92,7 +93,7 @@ def test_experiment_grid_on_ray_resumes_reports_failures_and_rebuilds(tmp_path, 
     cfg = ExperimentConfig(which="rewards", configs=("complex", "velocity"), seeds=1, preset="tiny", steps=64,
                            episodes=1)
     # "complex"/seed0 was killed half-way: a last.zip at 32 of its 64 steps, no final_eval.json
-    half = NavTrainConfig(features="oracle-bb", reward_form="complex", seed=0,
+    half = NavTrainConfig(features="oracle-bb", env=NavEnvConfig(reward_form="complex"), seed=0,
                           ppo=PPO_PRESETS["tiny"].__class__(**{**PPO_PRESETS["tiny"].__dict__, "total_steps": 32,
                                                                "eval_every": 12}))
     train_controller(half, out / "complex" / "seed0", progress=False)

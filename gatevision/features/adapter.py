@@ -38,7 +38,39 @@ class BoxNoise:
 
     @classmethod
     def measured(cls) -> "BoxNoise":
+        """The rounded error model the teacher trains with (the main job's ``--box-noise
+        measured``). ``scripts/measure_box_noise.py`` derives it with ``fit`` from a detector
+        on a labelled split; on the main job's detector and its seed-1 split (README) the fit
+        is smaller on centre/size and misses; these values stay a little pessimistic."""
         return cls(centre_std=0.02, size_std=0.08, miss_prob=0.04, false_prob=0.02)
+
+    @classmethod
+    def fit(cls, pred: np.ndarray, truth: list[np.ndarray], threshold: float) -> tuple["BoxNoise", dict]:
+        """The error model of a detector from its ``bbox`` outputs ``pred`` (N, 5: C, x, y, w,
+        h) on N labelled images (``truth``: per image an (k, 4) array of [cx, cy, w, h], k <= 1
+        for the one gate). Centre std: over both axes of the detected positives; size std: of
+        w_pred / w_true - 1 and h_pred / h_true - 1; miss: share of positives with C below
+        ``threshold``; false: share of negatives with C at or above it. Returns the model and
+        the counts it rests on."""
+        pred = np.asarray(pred, dtype=np.float64)
+        if pred.ndim != 2 or pred.shape[1] != 5 or len(pred) != len(truth):
+            raise ValueError(f"pred must be (N, 5) for the N={len(truth)} labelled images, got {pred.shape}")
+        positive = np.array([len(t) > 0 for t in truth])
+        hit = pred[:, 0] >= threshold
+        centre, size = [], []
+        for p, t, h in zip(pred, truth, hit):
+            if len(t) and h:
+                cx, cy, w, hh = np.asarray(t, dtype=np.float64)[0]
+                centre += [p[1] - cx, p[2] - cy]
+                size += [p[3] / w - 1.0, p[4] / hh - 1.0]
+        n_pos, n_neg = int(positive.sum()), int((~positive).sum())
+        if n_pos == 0 or n_neg == 0:
+            raise ValueError(f"need positives and negatives to fit, got {n_pos} and {n_neg}")
+        model = cls(centre_std=float(np.std(centre)) if centre else 0.0, size_std=float(np.std(size)) if size else 0.0,
+                    miss_prob=float((positive & ~hit).sum() / n_pos), false_prob=float((~positive & hit).sum() / n_neg))
+        return model, {"positives": n_pos, "negatives": n_neg, "detected_positives": len(centre) // 2,
+                       "centre_mean": float(np.mean(centre)) if centre else 0.0,
+                       "size_mean": float(np.mean(size)) if size else 0.0, "threshold": float(threshold)}
 
     @property
     def active(self) -> bool:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from gatevision import raykit
 from gatevision.features.registry import FEATURES, get_feature
-from gatevision.nav.env import START_CHOICES
+from gatevision.nav.env import START_CHOICES, NavEnvConfig
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
 
@@ -100,6 +100,10 @@ def train_parser() -> argparse.ArgumentParser:
                         "gate-frame state, the actor only its configuration's input")
     p.add_argument("--init-from", default=None,
                    help="controller .zip whose matching parameters start the model (e.g. a distilled student)")
+    p.add_argument("--randomize", nargs="+", default=None, metavar="CONDITION",
+                   help="domain randomization: each episode draws one of these robustness-suite conditions (or "
+                        "none): current, current-varying, thruster-gain, latency, actuator-noise, imu, frame-drop, "
+                        "murky, low-light, far-gate, obstacle")
     p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",
                    help="model selection: seeded = --eval-episodes seeded episodes, best success rate; paper = "
                         "Sec. 4.2: 200 test decisions in each of 12 envs, best summed reward R_bar (Eq. 25), and "
@@ -124,11 +128,14 @@ def config_from_args(args):
     ppo = replace(ppo, **kw)
     features = args.features or "bbox"
     get_feature(features)
-    return NavTrainConfig(features=features, detector=args.detector, reward_form=args.reward,
-                          start=args.start or "unity", image_size=args.image_size or 416,
+    from gatevision.nav.robust import randomization
+
+    env = NavEnvConfig(reward_form=args.reward, start=args.start or "unity", image_size=args.image_size or 416,
+                       episode_steps=args.episode_steps, camera=args.camera or "square",
+                       randomize=randomization(args.randomize) if args.randomize else ())
+    return NavTrainConfig(features=features, detector=args.detector, env=env,
                           box_noise=BoxNoise.measured() if args.box_noise == "measured" else BoxNoise(),
-                          ppo=ppo, seed=args.seed, episode_steps=args.episode_steps, critic=args.critic,
-                          init_from=args.init_from, protocol=args.protocol, camera=args.camera or "square")
+                          ppo=ppo, seed=args.seed, critic=args.critic, init_from=args.init_from, protocol=args.protocol)
 
 
 def _train(argv) -> int:
@@ -210,8 +217,10 @@ def run_eval(args) -> dict:
     if args.camera and (pilot is not None or args.policy == "model") and args.camera != cfg.camera:
         raise ValueError(f"camera mismatch: the controller was trained with the {cfg.camera!r} camera, not "
                          f"--camera {args.camera}")
-    cfg = replace(cfg, **{k: v for k, v in (("detector", args.detector), ("start", args.start),
-                                            ("image_size", args.image_size), ("camera", args.camera)) if v is not None})
+    if args.detector is not None:
+        cfg = replace(cfg, detector=args.detector)
+    cfg = cfg.with_env(**{k: v for k, v in (("start", args.start), ("image_size", args.image_size),
+                                            ("camera", args.camera)) if v is not None})
     if pilot is not None:
         def make_policy(n):
             pilot.state = None
@@ -299,7 +308,8 @@ def _suite_controllers(names: list[str] | None, detector: str | None, image_size
                 from gatevision.tinyyolo.runtime import GateDetector
 
                 image_size = GateDetector(det).input_size
-            out[name] = (servo_policy, NavTrainConfig(features="bbox", detector=det, image_size=image_size))
+            out[name] = (servo_policy, NavTrainConfig(features="bbox", detector=det,
+                                                      env=NavEnvConfig(image_size=image_size)))
         elif name.endswith(".onnx"):
             from gatevision.pilot import PilotPolicy
 
@@ -449,6 +459,9 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--image-size", type=int, default=None, help="camera size (default: the detector's input size)")
     p.add_argument("--camera", choices=("square", "paper"), default=d.camera,
                    help="the env's camera; the detector must have been trained on the same camera")
+    p.add_argument("--randomize", nargs="+", default=list(d.randomize), metavar="CONDITION",
+                   help="domain randomization of the rollouts: each episode draws one of these robustness-suite "
+                        "conditions (or none), e.g. current latency murky")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--resume", action="store_true", help="continue the run in --out (finished rounds are kept)")
@@ -469,7 +482,7 @@ def _distill(argv) -> int:
                         beta_last=args.beta_last, beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
                         tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
                         minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
-                        episode_steps=args.episode_steps, camera=args.camera)
+                        episode_steps=args.episode_steps, camera=args.camera, randomize=tuple(args.randomize))
     summary = distill(cfg, args.out or f"runs/distill-{cfg.features}", resume=args.resume, overwrite=args.overwrite,
                       progress=not args.no_progress)
     print(json.dumps(summary, indent=2, default=float))

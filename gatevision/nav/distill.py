@@ -94,6 +94,9 @@ class DistillConfig:
     """Camera size; None: the detector's input size (no downscaling, cheapest render)."""
     camera: str = "square"
     """The env's camera (``NavEnvConfig.camera``); the detector must have been trained with it."""
+    randomize: tuple[str, ...] = ()
+    """Domain randomization of the rollouts: robustness-suite condition names
+    (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none."""
     episode_steps: int = 4000
     """L_episode (physics steps)."""
     jpeg_quality: int = 95
@@ -102,6 +105,9 @@ class DistillConfig:
         spec = get_feature(self.features)
         object.__setattr__(self, "start", canonical_start(self.start))
         NavEnvConfig(camera=self.camera, image_size=None)  # validates the camera's name
+        from gatevision.nav.robust import randomization
+
+        randomization(self.randomize)  # unknown names fail here
         if spec.vision == "oracle":
             raise ValueError("the student must read its own sensors: 'oracle-bb' is the teacher's configuration")
         for name in ("rounds", "episodes_per_round", "epochs", "batch_episodes", "tbptt", "lstm_hidden", "n_envs"):
@@ -400,9 +406,10 @@ def student_train_config(cfg: DistillConfig, image_size: int):
     """The NavTrainConfig the student is saved with (what ``eval`` and ``train --init-from`` read)."""
     from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
 
-    return NavTrainConfig(features=cfg.features, detector=cfg.detector, reward_form=cfg.reward_form, start=cfg.start,
-                          image_size=image_size, ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden),
-                          seed=cfg.seed, episode_steps=cfg.episode_steps, camera=cfg.camera)
+    env = NavEnvConfig(reward_form=cfg.reward_form, start=cfg.start, image_size=image_size,
+                       episode_steps=cfg.episode_steps, camera=cfg.camera)
+    return NavTrainConfig(features=cfg.features, detector=cfg.detector, env=env,
+                          ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden), seed=cfg.seed)
 
 
 def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,
@@ -422,7 +429,9 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         saved = json.loads(cfg_path.read_text())
         free = {"rounds", "minutes", "beta_last"}
         defaults = {f.name: f.default for f in dataclasses.fields(DistillConfig)}  # keys added since: defaults
-        diffs = [k for k, v in cfg.to_dict().items() if k not in free and saved.get(k, defaults.get(k)) != v]
+        wanted = json.loads(json.dumps(cfg.to_dict()))  # tuples as lists, as they come back from disk
+        defaults = json.loads(json.dumps(defaults, default=str))
+        diffs = [k for k, v in wanted.items() if k not in free and saved.get(k, defaults.get(k)) != v]
         if diffs:
             raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
                              f"its own settings (see distill_config.json) or start a new run")
@@ -437,8 +446,11 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     image_size = cfg.image_size or GateDetector(cfg.detector).input_size
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+    from gatevision.nav.robust import randomization
+
     env_cfg = NavEnvConfig(image_size=image_size, oracle=True, privileged=True, reward_form=cfg.reward_form,
-                           start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera)
+                           start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera,
+                           randomize=randomization(cfg.randomize))
     space = GateNavEnv.observation_space_for(env_cfg)
     spec = get_feature(cfg.features)
     adapter = ObservationAdapter(spec, space, cfg.detector, spinning=False, camera=cfg.camera)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gatevision.sim.water import WaterConfig
+
 
 @dataclass(frozen=True)
 class Disturbances:
@@ -104,3 +106,15 @@ class EpisodeDisturbance:
 
     def drop_frame(self) -> bool:
         return self.cfg.frame_drop > 0 and bool(self.rng.random() < self.cfg.frame_drop)
+
+
+@dataclass(frozen=True)
+class EpisodeVariant:
+    """One member of a domain-randomization mixture (``NavEnvConfig.randomize``): what an
+    episode drawn from it replaces in the env's config (None: keep the config's)."""
+
+    name: str
+    disturb: Disturbances = Disturbances()
+    water: WaterConfig | None = None
+    start: str | None = None
+    sensor_noise: bool = False

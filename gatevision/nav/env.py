@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from gatevision.nav import dynamics, rewards
-from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
+from gatevision.nav.disturb import Disturbances, EpisodeDisturbance, EpisodeVariant
 from gatevision.nav.dynamics import VehicleParams, VehicleState
 from gatevision.nav.rewards import RewardConfig
 from gatevision.sim.camera import CAMERAS, CameraConfig, camera_aspect, camera_pose, project
@@ -116,6 +116,10 @@ class NavEnvConfig:
     disturb: Disturbances = field(default_factory=Disturbances)
     """Currents, actuation and sensor faults, gate pose, obstacle, light (``nav.disturb``); all
     off by default (the paper's simulator)."""
+    randomize: tuple[EpisodeVariant, ...] = ()
+    """Domain randomization: each episode draws one of these variants or the config itself
+    (uniformly over the 1 + len variants) and runs with its disturbances, water, start and
+    sensor noise. Empty (default): no draw, every episode as without the option."""
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     reward: RewardConfig = field(default_factory=RewardConfig)
     water: WaterConfig = field(default_factory=WaterConfig)
@@ -127,6 +131,11 @@ class NavEnvConfig:
         rewards.check_form(self.reward_form)
         camera_aspect(self.camera)
         object.__setattr__(self, "start", canonical_start(self.start))
+        for v in self.randomize:
+            if not isinstance(v, EpisodeVariant):
+                raise ValueError(f"randomize holds EpisodeVariant entries, got {type(v).__name__}")
+            if v.start is not None:
+                canonical_start(v.start)
         for name, value, known in (("success_region", self.success_region, tuple(SUCCESS_REGIONS)),
                                    ("imu_accel", self.imu_accel, IMU_ACCELS)):
             if value not in known:
@@ -233,6 +242,7 @@ class GateNavEnv(gym.Env):
         self.world = PoolWorld(pool=config.pool, gate=config.gate_spec(),
                                props=config.scene.props.names if config.props else (), collisions=True)
         self.start_preset = start_preset(config.start)
+        self.variant, self.episode = "nominal", config
         self._gate_local = bounding_corners(self.world.gate_parts)
         width, height = config.gate_spec().opening
         self.opening = (width, height)
@@ -259,8 +269,24 @@ class GateNavEnv(gym.Env):
 
     # -- episode set-up ----------------------------------------------------
 
+    def _episode_config(self) -> tuple[str, NavEnvConfig]:
+        """(name, config) of the next episode: with ``randomize``, one variant drawn (or none)."""
+        cfg = self.config
+        if not cfg.randomize:
+            return "nominal", cfg
+        k = int(self.np_random.integers(len(cfg.randomize) + 1))
+        if k == 0:
+            return "nominal", cfg
+        v = cfg.randomize[k - 1]
+        over = {"disturb": v.disturb, "sensor_noise": v.sensor_noise or cfg.sensor_noise, "randomize": ()}
+        if v.water is not None:
+            over["water"] = v.water
+        if v.start is not None:
+            over["start"] = v.start
+        return v.name, replace(cfg, **over)
+
     def _place_scene(self) -> None:
-        rng, cfg = self.np_random, self.config
+        rng, cfg = self.np_random, self.episode
         site = draw_gate_site(rng, cfg.pool, cfg.scene.gate)
         self.quarter = site.quarter
         centre = site.centre.copy()
@@ -281,7 +307,7 @@ class GateNavEnv(gym.Env):
         self.target = centre + self.gate_frame[:, 0] * cfg.target_offset
 
     def _start_state(self) -> VehicleState:
-        preset = self.start_preset
+        preset = start_preset(self.episode.start)
         sx, sy = self.config.pool.quarter_signs(self.quarter)
 
         def accept(pos: np.ndarray, yaw: float) -> bool:
@@ -312,14 +338,15 @@ class GateNavEnv(gym.Env):
         super().reset(seed=seed)
         if self._closed:
             raise RuntimeError("reset() on a closed GateNavEnv")
+        self.variant, self.episode = self._episode_config()
         self._place_scene()
         if options and "start" in options:
             self.state = self._state_from_gate_coords(options["start"])
         else:
             self.state = self._start_state()
         self.start_yaw = self.state.yaw
-        self.water = sample_water(self.np_random, self.config.water, depth=2.0)
-        dist = self.config.disturb
+        self.water = sample_water(self.np_random, self.episode.water, depth=2.0)
+        dist = self.episode.disturb
         if dist.light_scale != 1.0:
             self.water = replace(self.water, light_intensity=self.water.light_intensity * dist.light_scale)
         self.light = Light(direction=self.water.light_direction, ambient=0.5 * self.water.light_intensity,
@@ -337,6 +364,7 @@ class GateNavEnv(gym.Env):
         obs = self._observe(np.zeros(3), 0.0)
         info = self._info(None, False, None, 0.0)
         info["target_distance"] = float(np.linalg.norm(self.target - self.state.position))  # for SPL
+        info["variant"] = self.variant  # the randomize variant of this episode ('nominal' without)
         return obs, info
 
     def _obstacle_on_path(self) -> None:
@@ -536,7 +564,7 @@ class GateNavEnv(gym.Env):
             yaw_rel = 180.0
         imu = np.array([*accel, 0.0, 0.0, s.yaw_rate, 0.0, 0.0, yaw_rel], dtype=np.float64)
         depth = np.array([max(0.0, -s.position[2])])
-        if cfg.sensor_noise:
+        if self.episode.sensor_noise:
             sa, sw, sr, sd = cfg.noise_std
             imu[:3] += self.np_random.normal(0, sa, 3)
             imu[3:6] += self.np_random.normal(0, sw, 3)

@@ -138,7 +138,8 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     the env config (e.g. ``disturb``, ``water``: the robustness suite); ``detector_faults``
     adds misses and false boxes to the detector's box."""
     if start is not None or detector is not None:
-        cfg = replace(cfg, **({"start": start} if start else {}), **({"detector": detector} if detector else {}))
+        cfg = replace(cfg, **({"detector": detector} if detector else {}))
+        cfg = cfg.with_env(start=start) if start else cfg
     if seeds is None:
         if episodes < 1:
             raise ValueError(f"episodes must be >= 1, got {episodes}")

@@ -178,9 +178,12 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
 
         ppo = replace(PPO_PRESETS[cfg.preset], total_steps=cfg.steps, max_minutes=cfg.max_minutes,
                       eval_every=max(cfg.steps // 5, 1))
-        kw = (dict(features="oracle-bb" if cfg.detector is None else "bbox", reward_form=name)
-              if cfg.which == "rewards" else dict(features=name))
-        tcfg = NavTrainConfig(detector=cfg.detector, ppo=ppo, seed=seed, image_size=cfg.image_size or 416, **kw)
+        from gatevision.nav.env import NavEnvConfig
+
+        rewards_grid = cfg.which == "rewards"
+        env = NavEnvConfig(image_size=cfg.image_size or 416, **({"reward_form": name} if rewards_grid else {}))
+        features = ("oracle-bb" if cfg.detector is None else "bbox") if rewards_grid else name
+        tcfg = NavTrainConfig(features=features, detector=cfg.detector, ppo=ppo, seed=seed, env=env)
         summary = train_controller(tcfg, folder, resume=True, progress=progress, threads=threads)
         model, scfg = load_controller(folder / "best.zip")
         rate = summary["steps_per_s"]

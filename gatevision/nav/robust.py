@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +32,14 @@ class Condition:
     start: str | None = None
     sensor_noise: bool = False
     detector_faults: BoxNoise | None = None
+
+    def variant(self):
+        """This condition as a domain-randomization variant (``train/distill --randomize``);
+        detector faults act on the detector's output, not the env, and are left out."""
+        from gatevision.nav.disturb import EpisodeVariant
+
+        return EpisodeVariant(name=self.name, disturb=self.disturb, water=self.water, start=self.start,
+                              sensor_noise=self.sensor_noise)
 
     def env_overrides(self) -> dict:
         out = {"disturb": self.disturb, "sensor_noise": self.sensor_noise}
@@ -69,6 +77,22 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
     Condition("obstacle", "the buoy cluster half way on the straight line to the gate",
               disturb=Disturbances(obstacle_on_path=True)),
 )}
+
+
+def randomization(names: list[str] | tuple[str, ...]) -> tuple:
+    """The env variants of the named conditions (``NavEnvConfig.randomize``); 'nominal' and
+    'detector-faults' are not env variants (the nominal episode is always in the mixture)."""
+    unknown = [n for n in names if n not in CONDITIONS]
+    if unknown:
+        raise ValueError(f"unknown condition(s) {unknown} for --randomize; known: {', '.join(RANDOMIZABLE)}")
+    refused = [n for n in names if n not in RANDOMIZABLE]
+    if refused:
+        raise ValueError(f"{refused} cannot be randomized in the env (nominal is always in the mixture; detector "
+                         f"faults act on the detector: train oracle-bb with --box-noise); known: {', '.join(RANDOMIZABLE)}")
+    return tuple(CONDITIONS[n].variant() for n in dict.fromkeys(names))
+
+
+RANDOMIZABLE = tuple(n for n in CONDITIONS if n not in ("nominal", "detector-faults"))
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -111,7 +135,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             if path.exists() and json.loads(path.read_text()).get("key") == key:
                 cells[cname][ctrl] = json.loads(path.read_text())["summary"]
             else:
-                run_cfg = replace(cfg, start=cond.start) if cond.start else cfg
+                run_cfg = cfg.with_env(start=cond.start) if cond.start else cfg
                 result = evaluate_policy(make_policy(n_envs), run_cfg, episodes=episodes, seed=seed, n_envs=n_envs,
                                          env_overrides=cond.env_overrides(), detector_faults=cond.detector_faults)
                 summary = result["summary"]

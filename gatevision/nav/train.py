@@ -13,7 +13,7 @@ import torch
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.features.registry import FeatureSpec, get_feature
-from gatevision.nav.env import NavEnvConfig, canonical_start
+from gatevision.nav.env import NavEnvConfig
 
 SELECTION_SEED = 10_000
 """First episode seed of the evaluations during training (model selection); the final
@@ -93,29 +93,26 @@ LSTM; rewards normalized. ``tiny``: smoke tests."""
 
 @dataclass(frozen=True)
 class NavTrainConfig:
+    """A controller's training: its features, the env it trains in (``env``: every
+    ``NavEnvConfig`` option, from the reward form and start preset to sensor noise, camera and
+    the disturbances of ``nav.disturb``), PPO and model selection. Saved inside every
+    controller ``.zip`` (``gatevision.json``), so evaluation and export rebuild the same env."""
+
     features: str = "bbox"
     """Feature configuration (``gatevision-nav features`` lists them)."""
     detector: str | None = None
     """Detector file (.onnx or .pt) for detector-based features."""
-    reward_form: str = "complex"
-    start: str = "unity"
-    image_size: int = 416
-    """Camera image size when the features need images."""
-    camera: str = "square"
-    """The env's camera ('square' or 'paper', ``NavEnvConfig.camera``); must be the camera the
-    detector was trained with."""
-    imu_accel: str = "world"
-    """How the env measures linear acceleration (``NavEnvConfig.imu_accel``). Controllers saved
-    before this option read 'body-difference' (``from_dict`` fills that in), so they keep
-    seeing the inputs they were trained on."""
+    env: NavEnvConfig = field(default_factory=NavEnvConfig)
+    """The env (its ``image_size`` is used only when the features need images; ``oracle`` and
+    ``privileged`` follow from the features and the critic). Its ``imu_accel`` defaults to
+    'world'; controllers saved before that option read 'body-difference' (``from_dict`` fills
+    that in), so they keep seeing the inputs they were trained on."""
     box_noise: BoxNoise = field(default_factory=BoxNoise)
     """Detector-error model applied to the oracle box (oracle-bb training)."""
     dp_fc: tuple[int, ...] | None = None
     """Override the feature configuration's Data-Processing FC layers."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     seed: int = 0
-    episode_steps: int = 4000
-    """L_episode (physics steps)."""
     critic: str = "shared"
     """'shared': the critic reads what the actor reads (the paper); 'privileged': an asymmetric
     actor-critic whose critic reads the oracle box and the vehicle's gate-frame state."""
@@ -132,13 +129,25 @@ class NavTrainConfig:
         from gatevision.nav.sb3 import CRITICS
 
         get_feature(self.features)
-        object.__setattr__(self, "start", canonical_start(self.start))
-        NavEnvConfig(reward_form=self.reward_form, start=self.start, image_size=self.image_size, camera=self.camera,
-                     imu_accel=self.imu_accel)
+        if self.env.image_size is None:
+            raise ValueError("NavTrainConfig.env.image_size must be a size (it is dropped when the features need "
+                             "no images)")
         if self.critic not in CRITICS:
             raise ValueError(f"unknown critic {self.critic!r}; known: {', '.join(CRITICS)}")
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {self.protocol!r}; known: {', '.join(PROTOCOLS)}")
+
+    # the env fields every caller reads, by their old names
+    start = property(lambda self: self.env.start)
+    reward_form = property(lambda self: self.env.reward_form)
+    image_size = property(lambda self: self.env.image_size)
+    episode_steps = property(lambda self: self.env.episode_steps)
+    camera = property(lambda self: self.env.camera)
+    imu_accel = property(lambda self: self.env.imu_accel)
+
+    def with_env(self, **fields) -> "NavTrainConfig":
+        """A copy with some env fields replaced (``cfg.with_env(start="hard")``)."""
+        return replace(self, env=replace(self.env, **fields))
 
     @property
     def spec(self) -> FeatureSpec:
@@ -148,24 +157,31 @@ class NavTrainConfig:
     def env_config(self) -> NavEnvConfig:
         spec = self.spec
         privileged = self.critic == "privileged"
-        return NavEnvConfig(image_size=self.image_size if spec.needs_image else None,
-                            oracle=spec.vision == "oracle" or privileged, privileged=privileged,
-                            reward_form=self.reward_form, start=self.start, episode_steps=self.episode_steps,
-                            camera=self.camera, imu_accel=self.imu_accel)
+        return replace(self.env, image_size=self.env.image_size if spec.needs_image else None,
+                       oracle=spec.vision == "oracle" or privileged, privileged=privileged)
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "NavTrainConfig":
+        """A saved config back (also those from before ``env`` was embedded: their flat
+        reward_form / start / image_size / episode_steps / camera fields move into ``env``)."""
+        from gatevision.cliconf import config_from_dict
+
         d = dict(d)
         d.pop("vecnormalize", None)
-        d.setdefault("imu_accel", "body-difference")  # saved before the option: the old measurement
-        d["ppo"] = PPOConfig(**d["ppo"])
-        d["box_noise"] = BoxNoise(**d["box_noise"])
-        if d.get("dp_fc") is not None:
-            d["dp_fc"] = tuple(d["dp_fc"])
-        return cls(**d)
+        env = dict(d.pop("env", {}))
+        for key in ENV_KEYS_BEFORE_EMBEDDING:
+            if key in d:
+                env[key] = d.pop(key)
+        env.setdefault("imu_accel", "body-difference")  # saved before the option: the old measurement
+        d["env"] = env
+        return config_from_dict(cls, d)
+
+
+ENV_KEYS_BEFORE_EMBEDDING = ("reward_form", "start", "image_size", "episode_steps", "camera", "imu_accel")
+"""The env fields NavTrainConfig held itself before it embedded a NavEnvConfig."""
 
 
 def selection_metrics(model, cfg: NavTrainConfig) -> dict:
@@ -263,13 +279,23 @@ def paper_final(out: Path, cfg: NavTrainConfig) -> dict:
     return summary
 
 
+def _nested_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted names of the fields where two config dicts differ."""
+    out = []
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _nested_diff(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}")
+    return out
+
+
 def _check_resume(saved: NavTrainConfig, cfg: NavTrainConfig, out: Path) -> None:
     """A resumed model keeps its saved network and hyper-parameters: refuse flags that would
     silently not apply (everything but the step budget, time limit and evaluation cadence)."""
-    free = {"total_steps", "max_minutes", "eval_every", "eval_episodes"}
-    a, b = saved.to_dict(), cfg.to_dict()
-    diffs = [f"ppo.{k}" for k in a["ppo"] if k not in free and a["ppo"][k] != b["ppo"][k]]
-    diffs += [k for k in a if k not in ("ppo", "init_from") and a[k] != b[k]]
+    free = {"ppo.total_steps", "ppo.max_minutes", "ppo.eval_every", "ppo.eval_episodes", "init_from"}
+    diffs = [k for k in _nested_diff(saved.to_dict(), cfg.to_dict()) if k not in free]
     if diffs:
         raise ValueError(f"--resume: the run in {str(out)!r} was trained with other settings ({', '.join(diffs)}); "
                          f"resume with its own settings (see its nav_config.json) or start a new run")
