@@ -39,9 +39,10 @@ class BoxNoise:
     @classmethod
     def measured(cls) -> "BoxNoise":
         """The rounded error model the teacher trains with (the main job's ``--box-noise
-        measured``). ``scripts/measure_box_noise.py`` derives it with ``fit`` from a detector
-        on a labelled split; on the main job's detector and its seed-1 split (README) the fit
-        is smaller on centre/size and misses; these values stay a little pessimistic."""
+        measured``). ``scripts/measure_box_noise.py`` derives one with ``fit`` from a detector
+        on a labelled split: the shipped detector on the main job's seed-1 split gives centre
+        0.017, size 0.133, miss 0.010, false 0.015 (benchmarks/results/box_noise.json), so
+        these values are pessimistic on misses and false boxes and optimistic on size."""
         return cls(centre_std=0.02, size_std=0.08, miss_prob=0.04, false_prob=0.02)
 
     @classmethod
