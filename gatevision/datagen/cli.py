@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
                    "z = up, origin at the opening's centre) used instead of --gate")
     p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
+    p.add_argument("--gate-family", default=None, help="draw a new gate per image from a family instead of --gate: "
+                   "robosub (sizes, proportions, tube diameters, colours, bands, panel, divider, bar, weathering)")
     p.add_argument("--image-size", type=int, default=d.camera.width, help="output images are SIZE x SIZE")
     p.add_argument("--render-size", type=_size, default=None,
                    help="render at WIDTHxHEIGHT (the paper: 1280x720) and rescale to --image-size")
@@ -85,7 +87,8 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
                          gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),
                          min_box_px=args.min_box_px, image_format=args.image_format,
                          jpeg_quality=args.jpeg_quality, camera=camera, water=water,
-                         randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off))
+                         randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off),
+                         gate_family=args.gate_family)
 
 
 def main(argv: list[str] | None = None) -> int:

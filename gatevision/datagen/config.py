@@ -73,6 +73,10 @@ class DatagenConfig:
     artefacts). The default stays ``paper`` until the transfer to real photos is measured
     (issue 9)."""
 
+    gate_family: str | None = None
+    """Draw a new gate per image from this family (``sim.gate.GATE_FAMILIES``, e.g. 'robosub':
+    sizes, proportions, tube diameters, colours, bands, panel, divider, bar, weathering)
+    instead of the one ``gate``; None: the one gate."""
     camera_fx_off: tuple[str, ...] = ()
     """With ``randomization='camera'``: effects switched off (names of ``CAMERA_EFFECTS``),
     e.g. for the ablation of ``scripts/sim2real_ablation.py``."""
@@ -110,6 +114,13 @@ class DatagenConfig:
         if unknown:
             raise ValueError(f"unknown camera effect(s) {unknown}; known: {', '.join(CAMERA_EFFECTS)}")
         self.gate_spec()  # unknown preset / unreadable mesh fail here, naming the input
+        if self.gate_family is not None:
+            from gatevision.sim.gate import GATE_FAMILIES
+
+            if self.gate_family not in GATE_FAMILIES:
+                raise ValueError(f"unknown gate family {self.gate_family!r}; known: {', '.join(GATE_FAMILIES)}")
+            if self.gate_mesh is not None:
+                raise ValueError("gate_family and gate_mesh exclude each other (a family draws tube gates)")
 
     def gate_spec(self) -> GateSpec:
         if self.gate_mesh is not None:
@@ -128,7 +139,7 @@ class DatagenConfig:
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        for key, default in (("randomization", "paper"), ("camera_fx_off", ())):
+        for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None)):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:

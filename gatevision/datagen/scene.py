@@ -107,6 +107,12 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
     output size and its manifest record (with ``box`` = [cx, cy, w, h] or None)."""
     kind, noised = image_kind(index)
     rng = image_rng(cfg.seed, split, index)
+    gate_spec = None
+    if cfg.gate_family is not None:  # a new gate for this image (no draw at all without a family)
+        from gatevision.sim.gate import GATE_FAMILIES
+
+        gate_spec = GATE_FAMILIES[cfg.gate_family].sample(rng)
+        world.set_gate_spec(gate_spec)
     out_w, out_h = cfg.camera.width, cfg.camera.height
     for tries in range(1, cfg.max_tries + 1):
         draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids))
@@ -149,6 +155,8 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         "props": {name: pose.to_dict() for name, pose in sorted(draw.props.items())},
         "water": water.to_dict(),
         "box": None, "box_xyxy": None,
+        **({"gate_spec": {k: v for k, v in gate_spec.__dict__.items() if not k.startswith("mesh")}}
+           if gate_spec is not None else {}),
         "mask_pixels": int(mask.sum()) if positive else 0,
         "visible_fraction": None,
     }

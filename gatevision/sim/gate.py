@@ -48,6 +48,10 @@ class GateSpec:
     """Scale applied to the mesh's coordinates (e.g. 0.001 for a mesh in millimetres)."""
     mesh_color: tuple[float, float, float, float] = ORANGE
     """Colour of a mesh gate (RGBA)."""
+    top_bar: bool = True
+    """The bar across the top (False: two free-standing posts, as some qualification gates)."""
+    divider: bool = False
+    """A middle post splitting the opening in two (the RoboSub gates since 2019)."""
 
     def __post_init__(self) -> None:
         if self.mesh_path is None:
@@ -68,16 +72,18 @@ class GateSpec:
         d, w, h = self.tube_diameter, self.width, self.height
         r = d / 2.0
         parts: list[Part] = []
-        post_len = h - d
+        post_len = h - d if self.top_bar else h
         post_centre_z = -h / 2.0 + post_len / 2.0
-        for y in (-(w - d) / 2.0, (w - d) / 2.0):
+        posts = [-(w - d) / 2.0, (w - d) / 2.0] + ([0.0] if self.divider else [])
+        for y in posts:
             for z0, z1, colour in self._bands(post_len):
                 parts.append(cylinder(r, z1 - z0, (0.0, y, post_centre_z - post_len / 2 + (z0 + z1) / 2), colour))
-        bar_z = h / 2.0 - r
-        for y0, y1, colour in self._bands(w):
-            parts.append(cylinder(r, y1 - y0, (0.0, -w / 2 + (y0 + y1) / 2, bar_z), colour, axis="y"))
+        if self.top_bar:
+            bar_z = h / 2.0 - r
+            for y0, y1, colour in self._bands(w):
+                parts.append(cylinder(r, y1 - y0, (0.0, -w / 2 + (y0 + y1) / 2, bar_z), colour, axis="y"))
         pw, ph = self.panel_size
-        if pw > 0 and ph > 0:
+        if pw > 0 and ph > 0 and self.top_bar:
             parts.append(box((0.01, pw, ph), (0.0, 0.0, h / 2.0 - d - ph / 2.0), self.panel_color))
         return parts
 
@@ -121,9 +127,80 @@ GATE_PRESETS: dict[str, GateSpec] = {
     "plain": GateSpec(width=3.0, height=1.5, tube_diameter=0.05, stripe_length=0.0,
                       color_a=(0.95, 0.55, 0.1, 1.0), panel_size=(0.0, 0.0)),
     "small": GateSpec(width=1.5, height=1.0, tube_diameter=0.05, stripe_length=0.25, panel_size=(0.0, 0.0)),
+    "divided": GateSpec(divider=True, panel_size=(0.0, 0.0)),
+    "posts": GateSpec(width=3.0, height=1.5, tube_diameter=0.05, stripe_length=0.0, top_bar=False,
+                      panel_size=(0.0, 0.0)),
 }
 """Named gates. ``robosub2018``: the paper's gate. ``plain``: one-colour 3.0 x 1.5 m frame.
-``small``: a 1.5 x 1.0 m practice gate."""
+``small``: a 1.5 x 1.0 m practice gate. ``divided``: the 2018 frame with a middle post and no
+panel. ``posts``: two free-standing orange posts, no bar."""
+
+
+PALETTES = {
+    "orange-black": (ORANGE, BLACK), "orange": (ORANGE, ORANGE), "red-black": ((0.8, 0.08, 0.05, 1.0), BLACK),
+    "white-red": (WHITE, (0.8, 0.08, 0.05, 1.0)), "yellow-black": ((0.95, 0.8, 0.1, 1.0), BLACK),
+    "grey-pvc": ((0.72, 0.74, 0.75, 1.0), (0.72, 0.74, 0.75, 1.0)), "green-white": ((0.1, 0.55, 0.2, 1.0), WHITE),
+}
+"""Tube colourings of real competition and practice gates (PVC pipe, tape bands, paint)."""
+
+
+@dataclass(frozen=True)
+class GateFamily:
+    """Ranges of a family of tube gates, drawn per image by ``sample`` (``gatevision-datagen
+    --gate-family robosub``): the RoboSub gates of several years (the 2018 gate with its panel,
+    gates with a middle divider, qualification gates of posts and a bar or posts alone) with
+    randomized size, proportions, tube diameter, colours, bands and weathering."""
+
+    width: tuple[float, float] = (1.5, 3.6)
+    """Outer width, m."""
+    aspect: tuple[float, float] = (0.35, 0.9)
+    """Height / width."""
+    tube_diameter: tuple[float, float] = (0.03, 0.10)
+    palettes: tuple[str, ...] = tuple(PALETTES)
+    stripe_prob: float = 0.6
+    """Probability of colour bands (their length U(0.15, 0.6) m); else one colour."""
+    panel_prob: float = 0.3
+    divider_prob: float = 0.25
+    no_bar_prob: float = 0.15
+    weathering: tuple[float, float] = (0.55, 1.0)
+    """Colours scaled by U(lo, hi) towards a dull grey (1: as new)."""
+
+    def __post_init__(self) -> None:
+        for name in ("width", "aspect", "tube_diameter", "weathering"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise ValueError(f"GateFamily.{name} must be (low, high) with 0 < low <= high, got {(lo, hi)}")
+        unknown = [p for p in self.palettes if p not in PALETTES]
+        if unknown or not self.palettes:
+            raise ValueError(f"unknown palette(s) {unknown}; known: {', '.join(PALETTES)}")
+        for name in ("stripe_prob", "panel_prob", "divider_prob", "no_bar_prob"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"GateFamily.{name} must lie in [0, 1], got {getattr(self, name)}")
+
+    def sample(self, rng: np.random.Generator) -> GateSpec:
+        width = rng.uniform(*self.width)
+        height = width * rng.uniform(*self.aspect)
+        tube = min(rng.uniform(*self.tube_diameter), 0.2 * min(width, height))
+        a, b = PALETTES[self.palettes[int(rng.integers(len(self.palettes)))]]
+        wear = rng.uniform(*self.weathering)
+        grey = np.array([0.45, 0.45, 0.42])
+
+        def weathered(c):
+            rgb = wear * np.asarray(c[:3]) + (1 - wear) * grey
+            return (*[float(v) for v in rgb], 1.0)
+
+        stripes = rng.random() < self.stripe_prob
+        stripe_length = float(rng.uniform(0.15, 0.6)) if stripes else 0.0
+        top_bar = not rng.random() < self.no_bar_prob
+        panel = top_bar and rng.random() < self.panel_prob
+        divider = rng.random() < self.divider_prob
+        return GateSpec(width=float(width), height=float(height), tube_diameter=float(tube),
+                        stripe_length=stripe_length, color_a=weathered(a), color_b=weathered(b),
+                        panel_size=(0.41, 0.30) if panel else (0.0, 0.0), top_bar=top_bar, divider=divider)
+
+
+GATE_FAMILIES = {"robosub": GateFamily()}
+"""Named gate families for ``--gate-family``."""
 
 
 def gate_preset(name: str) -> GateSpec:

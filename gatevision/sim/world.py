@@ -188,6 +188,15 @@ class PoolWorld:
         pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
         return np.asarray(pos)
 
+    def set_gate_spec(self, spec: GateSpec) -> None:
+        """Replace the gate body by one built from ``spec`` (hidden until ``set_gate``): a gate
+        family draws a new gate per image. ``gate_id`` changes."""
+        pb.removeBody(self.gate_id, physicsClientId=self.client)
+        self.gate_spec = spec
+        self.gate_parts = spec.parts()
+        self.gate_id = self._body(self.gate_parts, HIDDEN)
+        self.gate_pose = None
+
     def gate_corners(self) -> np.ndarray:
         """World corners (8, 3) of the placed gate's 3-D bounding box."""
         if self.gate_pose is None:
