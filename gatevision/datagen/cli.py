@@ -65,7 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--randomization", choices=RANDOMIZATIONS, default=d.randomization,
                    help="paper: the paper's look; camera: plus real-camera effects (exposure, white balance, "
                         "vignetting, chromatic aberration, motion blur, marine snow, caustics, shot+read noise, "
-                        "low resolution, JPEG artefacts)")
+                        "low resolution, JPEG artefacts); full: camera plus light from above (Snell's window, "
+                        "sun glint, light shafts, depth dimming)")
     p.add_argument("--camera-fx-off", nargs="+", default=[], metavar="EFFECT",
                    help="with --randomization camera: effects switched off (exposure, white_balance, vignetting, "
                         "chromatic, motion_blur, snow, caustics, noise, low_res, jpeg)")

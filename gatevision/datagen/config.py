@@ -10,7 +10,7 @@ from gatevision.sim.gate import GateSpec, gate_preset
 from gatevision.sim.pool import PoolSpec
 from gatevision.sim.water import WaterConfig
 
-RANDOMIZATIONS = ("paper", "camera")
+RANDOMIZATIONS = ("paper", "camera", "full")
 IMAGE_FORMATS = ("jpg", "png")
 
 
@@ -70,8 +70,9 @@ class DatagenConfig:
     """``paper``: today's look (the paper's experiments); ``camera``: plus the real-camera
     effects of ``sim.camera_fx`` (exposure and white balance errors, vignetting, chromatic
     aberration, motion blur, marine snow, caustics, shot + read noise, low resolution, JPEG
-    artefacts). The default stays ``paper`` until the transfer to real photos is measured
-    (issue 9)."""
+    artefacts); ``full``: ``camera`` plus the light from above of ``sim.surface`` (Snell's
+    window, sun glint, light shafts, depth dimming). The default stays ``paper`` until the
+    transfer to real photos is measured (issue 9)."""
 
     gate_family: str | None = None
     """Draw a new gate per image from this family (``sim.gate.GATE_FAMILIES``, e.g. 'robosub':
@@ -133,7 +134,7 @@ class DatagenConfig:
         """The camera effects of this randomization (None for ``paper``)."""
         from gatevision.sim.camera_fx import CameraEffects
 
-        if self.randomization != "camera":
+        if self.randomization not in ("camera", "full"):
             return None
         return dataclasses.replace(CameraEffects(), **{f"p_{e}": 0.0 for e in self.camera_fx_off})
 

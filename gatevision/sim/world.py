@@ -46,6 +46,11 @@ class Frame:
     """float32 (H, W), metres from the camera along each pixel's ray."""
     segmentation: np.ndarray
     """int32 (H, W), body id per pixel (-1: the pool shell or nothing)."""
+    shell: np.ndarray | None = None
+    """int8 (H, W), the pool-shell surface id per pixel (``shell.SURFACE``, ``FLOOR``, ...;
+    -1 where an object is in front)."""
+    ray_up: np.ndarray | None = None
+    """float32 (H, W), the world-up component of each pixel's unit ray (> 0: looking up)."""
 
 
 class PoolWorld:
@@ -246,7 +251,8 @@ class PoolWorld:
         rgb = composite
         segmentation = np.where(shell_wins, np.int32(-1), segmentation)
         rng = np.where(shell_wins, t, obj_range)
-        return Frame(rgb=rgb, range=rng, segmentation=segmentation)
+        shell_ids = np.where(shell_wins, ids.reshape(h, w), np.int8(-1)).astype(np.int8)
+        return Frame(rgb=rgb, range=rng, segmentation=segmentation, shell=shell_ids, ray_up=dirs[2].reshape(h, w))
 
     def close(self) -> None:
         """Disconnect; safe to call twice."""

@@ -1,0 +1,48 @@
+"""Light from above (sim.surface, --randomization full): Snell's window where optics puts it."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gatevision.datagen import DatagenConfig, generate
+from gatevision.sim import CameraConfig, Light, PoolWorld, Pose
+from gatevision.sim.geometry import rpy_matrix
+from gatevision.sim.surface import CRITICAL_DEG, SurfaceLight, apply_surface_light
+
+
+def test_snells_window_is_the_48_6_degree_cone():
+    assert CRITICAL_DEG == pytest.approx(np.degrees(np.arcsin(1 / 1.333)), abs=1e-9)
+    assert CRITICAL_DEG == pytest.approx(48.6, abs=0.05)
+    cfg = CameraConfig(width=128, height=128, vfov_deg=100)
+    calm = SurfaceLight(p_window=1.0, ripple=(0.0, 0.0), p_glint=0.0, p_shafts=0.0, depth_dimming=(0.0, 0.0),
+                        outside=(0.3, 0.3))
+    with PoolWorld(collisions=False) as world:
+        cam = Pose.from_matrix(np.array([0.0, 0.0, -2.0]), rpy_matrix(0.0, -np.radians(60.0), 0.0))  # 60 deg up
+        frame = world.render(cam, cfg, Light())
+    lit = apply_surface_light(frame.rgb, frame, 2.0, (0.3, 0.2, 0.9), np.random.default_rng(0), calm).astype(float)
+    zenith = np.degrees(np.arccos(np.clip(frame.ray_up, -1, 1)))
+    surface = frame.shell == 0
+    inside = surface & (zenith < CRITICAL_DEG - 3)
+    outside = surface & (zenith > CRITICAL_DEG + 3)
+    assert inside.sum() > 500 and outside.sum() > 500
+    assert lit[inside].mean() > 1.8 * lit[outside].mean()  # bright sky in the cone, a dark mirror beyond
+    assert np.array_equal(lit[~surface], frame.rgb[~surface].astype(float))  # walls and floor untouched
+
+
+def test_full_randomization_keeps_the_labels_and_repeats(tmp_path):
+    base = dict(n=6, test_n=0, seed=2, camera=CameraConfig(width=96, height=96))
+    generate(DatagenConfig(**base), tmp_path / "paper", progress=False)
+    generate(DatagenConfig(**base, randomization="full"), tmp_path / "full", progress=False)
+    generate(DatagenConfig(**base, randomization="full"), tmp_path / "again", progress=False)
+
+    def boxes(folder):
+        return [json.loads(line)["box"] for line in (folder / "manifest.jsonl").read_text().splitlines()]
+
+    assert boxes(tmp_path / "paper") == boxes(tmp_path / "full")  # light, not geometry
+    for name in ("000000.jpg", "000002.jpg"):
+        a = (tmp_path / "full" / "images" / "train" / name).read_bytes()
+        assert a == (tmp_path / "again" / "images" / "train" / name).read_bytes()
+        assert a != (tmp_path / "paper" / "images" / "train" / name).read_bytes()
+    with pytest.raises(ValueError, match="SurfaceLight.p_window"):
+        SurfaceLight(p_window=2.0)
