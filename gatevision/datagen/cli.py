@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
                    "z = up, origin at the opening's centre) used instead of --gate")
     p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
+    p.add_argument("--optics", choices=("fixed", "random"), default="fixed",
+                   help="random: per image a sensor aspect (1, 4:3, 16:9 squeezed to square), a vertical FOV of "
+                        "50-75 deg and radial lens distortion, applied before the box is measured")
     p.add_argument("--gate-family", default=None, help="draw a new gate per image from a family instead of --gate: "
                    "robosub (sizes, proportions, tube diameters, colours, bands, panel, divider, bar, weathering)")
     p.add_argument("--image-size", type=int, default=d.camera.width, help="output images are SIZE x SIZE")
@@ -89,7 +92,7 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
                          min_box_px=args.min_box_px, image_format=args.image_format,
                          jpeg_quality=args.jpeg_quality, camera=camera, water=water,
                          randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off),
-                         gate_family=args.gate_family)
+                         gate_family=args.gate_family, optics=args.optics)
 
 
 def main(argv: list[str] | None = None) -> int:

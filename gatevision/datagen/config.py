@@ -74,6 +74,10 @@ class DatagenConfig:
     window, sun glint, light shafts, depth dimming). The default stays ``paper`` until the
     transfer to real photos is measured (issue 9)."""
 
+    optics: str = "fixed"
+    """'fixed': the one ``camera``; 'random': per image a sensor aspect (1, 4:3, 16:9, squeezed
+    into the square image), a vertical FOV of 50-75 deg and radial lens distortion
+    (``sim.lens``), applied to the frame before the box is measured (labels stay exact)."""
     gate_family: str | None = None
     """Draw a new gate per image from this family (``sim.gate.GATE_FAMILIES``, e.g. 'robosub':
     sizes, proportions, tube diameters, colours, bands, panel, divider, bar, weathering)
@@ -115,6 +119,8 @@ class DatagenConfig:
         if unknown:
             raise ValueError(f"unknown camera effect(s) {unknown}; known: {', '.join(CAMERA_EFFECTS)}")
         self.gate_spec()  # unknown preset / unreadable mesh fail here, naming the input
+        if self.optics not in ("fixed", "random"):
+            raise ValueError(f"optics must be 'fixed' or 'random', got {self.optics!r}")
         if self.gate_family is not None:
             from gatevision.sim.gate import GATE_FAMILIES
 
@@ -140,7 +146,8 @@ class DatagenConfig:
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None)):
+        for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None),
+                             ("optics", "fixed")):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:

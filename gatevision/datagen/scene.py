@@ -89,10 +89,10 @@ def mask_box(mask: np.ndarray) -> tuple[float, float, float, float] | None:
     return (cols[0] / w, rows[0] / h, (cols[-1] + 1) / w, (rows[-1] + 1) / h)
 
 
-def in_view_fraction(world: PoolWorld, draw: Draw, cfg: DatagenConfig) -> float | None:
+def in_view_fraction(world: PoolWorld, draw: Draw, cfg: DatagenConfig, camera=None) -> float | None:
     """Share of the gate's projected 3-D box that lies inside the image (None if part of
-    the gate is behind the camera)."""
-    uv, in_front = project(world.gate_corners(), draw.camera, cfg.camera)
+    the gate is behind the camera; lens distortion is not accounted for)."""
+    uv, in_front = project(world.gate_corners(), draw.camera, camera or cfg.camera)
     if not in_front.all():
         return None
     x0, y0 = uv.min(axis=0)
@@ -114,6 +114,12 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         gate_spec = GATE_FAMILIES[cfg.gate_family].sample(rng)
         world.set_gate_spec(gate_spec)
     out_w, out_h = cfg.camera.width, cfg.camera.height
+    camera, optics = cfg.camera, None
+    if cfg.optics == "random":  # its own stream: the scene keeps its draws
+        from gatevision.sim.lens import distort_frame, draw_optics
+
+        optics = draw_optics(np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 5])))
+        camera = optics.camera(cfg.camera)
     for tries in range(1, cfg.max_tries + 1):
         draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids))
         world.set_gate(None if kind == "negative_removed" else draw.gate)
@@ -122,7 +128,9 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         water = sample_water(rng, cfg.water, depth)
         light = Light(direction=water.light_direction, ambient=0.5 * water.light_intensity,
                       diffuse=0.4 * water.light_intensity, specular=0.05)
-        frame = world.render(draw.camera, cfg.camera, light)
+        frame = world.render(draw.camera, camera, light)
+        if optics is not None:
+            frame = distort_frame(frame, optics.k1)
         mask = frame.segmentation == world.gate_id
         box = mask_box(mask)
         if kind == "positive":
@@ -163,6 +171,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         "box": None, "box_xyxy": None,
         **({"gate_spec": {k: v for k, v in gate_spec.__dict__.items() if not k.startswith("mesh")}}
            if gate_spec is not None else {}),
+        **({"optics": optics.to_dict()} if optics is not None else {}),
         "mask_pixels": int(mask.sum()) if positive else 0,
         "visible_fraction": None,
     }
@@ -170,6 +179,6 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         x0, y0, x1, y1 = box
         record["box"] = [round((x0 + x1) / 2, 6), round((y0 + y1) / 2, 6), round(x1 - x0, 6), round(y1 - y0, 6)]
         record["box_xyxy"] = [round(v, 6) for v in box]
-        fraction = in_view_fraction(world, draw, cfg)
+        fraction = in_view_fraction(world, draw, cfg, camera)
         record["visible_fraction"] = None if fraction is None else round(fraction, 4)
     return image, record
