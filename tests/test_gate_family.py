@@ -50,3 +50,17 @@ def test_a_family_dataset_is_repeatable_and_labels_its_gates(tmp_path):
     with pytest.raises(ValueError, match="gate family"):
         DatagenConfig(gate_family="robosub2099")
     assert "robosub" in GATE_FAMILIES
+
+
+def test_hard_negatives_join_the_noise_objects(tmp_path):
+    from gatevision.sim.props import HARD_NEGATIVES, PROPS, prop_parts
+
+    assert set(HARD_NEGATIVES).isdisjoint(PROPS) and all(prop_parts(n) for n in HARD_NEGATIVES)
+    assert DatagenConfig().prop_names() == tuple(PROPS)  # the default world keeps its eight props
+    cfg = DatagenConfig(n=8, test_n=0, seed=5, camera=CameraConfig(width=96, height=96), hard_negatives=True)
+    assert cfg.prop_names()[-len(HARD_NEGATIVES):] == tuple(HARD_NEGATIVES)
+    generate(cfg, tmp_path / "hn", progress=False)
+    placed = set()
+    for line in (tmp_path / "hn" / "manifest.jsonl").read_text().splitlines():
+        placed |= set(json.loads(line)["props"])
+    assert placed & set(HARD_NEGATIVES)

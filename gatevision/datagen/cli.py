@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
                    "z = up, origin at the opening's centre) used instead of --gate")
     p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
+    p.add_argument("--hard-negatives", action="store_true",
+                   help="also scatter the pool's other objects: big and small buoys, a torpedo board, a bin, a lane "
+                        "rope, a lone tube post and an L of tubes (what a gate is not)")
     p.add_argument("--optics", choices=("fixed", "random"), default="fixed",
                    help="random: per image a sensor aspect (1, 4:3, 16:9 squeezed to square), a vertical FOV of "
                         "50-75 deg and radial lens distortion, applied before the box is measured")
@@ -92,7 +95,7 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
                          min_box_px=args.min_box_px, image_format=args.image_format,
                          jpeg_quality=args.jpeg_quality, camera=camera, water=water,
                          randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off),
-                         gate_family=args.gate_family, optics=args.optics)
+                         gate_family=args.gate_family, optics=args.optics, hard_negatives=args.hard_negatives)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -74,6 +74,10 @@ class DatagenConfig:
     window, sun glint, light shafts, depth dimming). The default stays ``paper`` until the
     transfer to real photos is measured (issue 9)."""
 
+    hard_negatives: bool = False
+    """Add the pool's other objects (``sim.props.HARD_NEGATIVES``: big and small buoys, a
+    torpedo board, a bin, a lane rope, a lone tube post and an L of tubes) to the noise
+    objects scattered around the gate."""
     optics: str = "fixed"
     """'fixed': the one ``camera``; 'random': per image a sensor aspect (1, 4:3, 16:9, squeezed
     into the square image), a vertical FOV of 50-75 deg and radial lens distortion
@@ -136,6 +140,12 @@ class DatagenConfig:
             return spec
         return gate_preset(self.gate)
 
+    def prop_names(self) -> tuple[str, ...]:
+        """The props of the generator's world (their order fixes the noise objects' draws)."""
+        from gatevision.sim.props import HARD_NEGATIVES, PROPS
+
+        return tuple(PROPS) + (tuple(HARD_NEGATIVES) if self.hard_negatives else ())
+
     def camera_effects(self):
         """The camera effects of this randomization (None for ``paper``)."""
         from gatevision.sim.camera_fx import CameraEffects
@@ -147,7 +157,7 @@ class DatagenConfig:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None),
-                             ("optics", "fixed")):
+                             ("optics", "fixed"), ("hard_negatives", False)):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:

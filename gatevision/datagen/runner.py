@@ -71,7 +71,7 @@ def _init_worker(cfg_dict: dict, out: str) -> None:
     cfg = DatagenConfig.from_dict(cfg_dict)
     _WORKER["cfg"] = cfg
     _WORKER["out"] = Path(out)
-    _WORKER["world"] = PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, collisions=False)
+    _WORKER["world"] = PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, props=cfg.prop_names(), collisions=False)
 
 
 def _work(task: tuple[str, int]) -> dict:
@@ -86,7 +86,7 @@ def _render_block(cfg_dict: dict, out: str, tasks: list[tuple[str, int]]) -> int
     out_path = Path(out)
     todo = [t for t in tasks if not layout.is_done(out_path, t[0], t[1], cfg.image_format)]
     if todo:
-        with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, collisions=False) as world:
+        with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, props=cfg.prop_names(), collisions=False) as world:
             for split, index in todo:
                 write_one(world, cfg, out_path, split, index)
     return len(todo)
@@ -142,7 +142,7 @@ def generate(cfg: DatagenConfig, out: str | Path, *, workers: int = 1, shard: Sh
         if ray is not None and todo:
             _run_ray(cfg, out, todo, bar, ray, ray_retries)
         elif workers == 1 or len(todo) <= 1:
-            with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, collisions=False) as world:
+            with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, props=cfg.prop_names(), collisions=False) as world:
                 for split, index in todo:
                     write_one(world, cfg, out, split, index)
                     if bar:

@@ -54,6 +54,46 @@ def _board() -> list[Part]:
     return [box((0.04, 1.0, 0.7), (0, 0, 0), _WHITE), box((0.01, 0.5, 0.35), (0.025, 0, 0), _BLUE)]
 
 
+def _buoy_big() -> list[Part]:
+    return [sphere(0.23, (0, 0, 0), _RED), cylinder(0.006, 1.2, (0, 0, -0.83), _GREY)]
+
+
+def _buoy_orange() -> list[Part]:
+    return [sphere(0.16, (0, 0, 0), _ORANGE), cylinder(0.006, 1.2, (0, 0, -0.76), _GREY)]
+
+
+def _torpedo_board() -> list[Part]:
+    """A board with two cut-outs (dark discs) and a coloured border, on a post."""
+    return [box((0.03, 1.2, 1.2), (0, 0, 0), _YELLOW), cylinder(0.15, 0.01, (0.02, -0.3, 0.25), _BLACK, axis="x"),
+            cylinder(0.09, 0.01, (0.02, 0.3, -0.25), _BLACK, axis="x"), box((0.02, 1.3, 0.05), (0, 0, 0.62), _RED),
+            cylinder(0.03, 1.0, (0, 0, -1.1), _GREY)]
+
+
+def _bin() -> list[Part]:
+    """A shallow bin on the floor: a frame of four rims around a dark bottom."""
+    return [box((0.9, 0.6, 0.02), (0, 0, -0.14), _BLACK), box((0.9, 0.04, 0.3), (0, 0.3, 0), _WHITE),
+            box((0.9, 0.04, 0.3), (0, -0.3, 0), _WHITE), box((0.04, 0.6, 0.3), (0.45, 0, 0), _WHITE),
+            box((0.04, 0.6, 0.3), (-0.45, 0, 0), _WHITE)]
+
+
+def _float_line() -> list[Part]:
+    """A lane rope: floats on a line (red and white), a long thin horizontal object."""
+    parts = [cylinder(0.005, 3.0, (0, 0, 0), _GREY, axis="y")]
+    for i in range(10):
+        parts.append(cylinder(0.05, 0.12, (0, -1.35 + 0.3 * i, 0), _RED if i % 2 else _WHITE, axis="y"))
+    return parts
+
+
+def _pvc_post() -> list[Part]:
+    """A lone orange tube standing up: half of a gate, not a gate."""
+    return [cylinder(0.04, 1.6, (0, 0, 0), _ORANGE)]
+
+
+def _pvc_corner() -> list[Part]:
+    """An L of tubes (one post and half a bar): gate-like, not a gate."""
+    return [cylinder(0.04, 1.4, (0, 0, 0), _ORANGE), cylinder(0.04, 1.3, (0, 0.65, 0.68), _BLACK, axis="y")]
+
+
 PROPS = {
     "path_marker_1": _path_marker,
     "path_marker_2": _path_marker,
@@ -66,9 +106,23 @@ PROPS = {
 }
 """Name -> builder of the prop's parts. Eight props (>= the six of the paper's simulator)."""
 
+HARD_NEGATIVES = {
+    "buoy_big": _buoy_big,
+    "buoy_orange": _buoy_orange,
+    "torpedo_board": _torpedo_board,
+    "bin": _bin,
+    "float_line": _float_line,
+    "pvc_post": _pvc_post,
+    "pvc_corner": _pvc_corner,
+}
+"""Other objects of a RoboSub pool that a detector must learn are not the gate (``--hard-
+negatives``): big and small buoys, a torpedo board, a bin, a lane rope of floats, and the
+two most gate-like confusers, a lone tube post and an L of tubes."""
+
 
 def prop_parts(name: str) -> list[Part]:
+    builders = {**PROPS, **HARD_NEGATIVES}
     try:
-        return PROPS[name]()
+        return builders[name]()
     except KeyError:
-        raise ValueError(f"unknown prop {name!r}; known: {', '.join(PROPS)}") from None
+        raise ValueError(f"unknown prop {name!r}; known: {', '.join(builders)}") from None
