@@ -4,14 +4,16 @@
         [--eval-data real/ --unlabelled-negative] [--variants paper camera no-snow ...]
 
 Trains the detector (``--preset``) on datasets generated with each variant: ``paper`` (the
-paper's look), ``camera`` (every camera effect on) and ``no-<effect>`` (all on but one),
-and evaluates each on one held-out test split rendered with everything on (seed
-``--seed + 1``) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
+paper's look), ``camera`` (every camera effect on), ``full`` (camera effects and light from
+above), ``all`` (``full`` plus the gate family, hard negatives and random optics) and
+``no-<group>`` (``all`` but one group: a camera effect, ``surface``, ``gate-family``,
+``hard-negatives`` or ``optics``), and evaluates each on one held-out test split rendered
+with ``all`` (seed ``--seed + 1``) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
 datasets, trainings and evaluations are kept. Writes ``ablation.json`` and ``ablation.md``.
 
-At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (12 variants: ~5 h): run it in
+At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (18 variants: ~7 h): run it in
 the background, or on a cluster with the datagen's ``--ray``.
 """
 
@@ -30,17 +32,25 @@ from gatevision.tinyyolo.metrics import detection_metrics
 from gatevision.tinyyolo.runtime import GateDetector
 from gatevision.tinyyolo.train import PRESETS, train
 
-VARIANTS = ("paper", "camera", *(f"no-{e}" for e in CAMERA_EFFECTS))
+GROUPS = {"surface": {"randomization": "camera"}, "gate-family": {"gate_family": None},
+          "hard-negatives": {"hard_negatives": False}, "optics": {"optics": "fixed"}}
+"""What switching a group off means, relative to ``all``."""
+ALL = {"randomization": "full", "gate_family": "robosub", "hard_negatives": True, "optics": "random"}
+VARIANTS = ("paper", "camera", "full", "all", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 
 
 def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
     if name == "paper":
         return replace(base, randomization="paper")
-    if name == "camera":
-        return replace(base, randomization="camera")
+    if name in ("camera", "full"):
+        return replace(base, randomization=name)
+    if name == "all":
+        return replace(base, **ALL)
+    if name.startswith("no-") and name[3:] in GROUPS:
+        return replace(base, **{**ALL, **GROUPS[name[3:]]})
     if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:
-        return replace(base, randomization="camera", camera_fx_off=(name[3:],))
+        return replace(base, **ALL, camera_fx_off=(name[3:],))
     raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}")
 
 
@@ -77,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
 
     base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
     held_out = out / "test_all_on"
-    generate(replace(variant_config("camera", base), seed=args.seed + 1, n=1), held_out, workers=args.workers,
+    generate(replace(variant_config("all", base), seed=args.seed + 1, n=1), held_out, workers=args.workers,
              progress=True)
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
     for v in args.variants:

@@ -273,3 +273,7 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert json.loads((out / "ablation.json").read_text()) == result
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("no-fog", DatagenConfig())
+    every = ablation.variant_config("all", DatagenConfig())
+    assert every.randomization == "full" and every.gate_family and every.hard_negatives and every.optics == "random"
+    assert ablation.variant_config("no-optics", DatagenConfig()).optics == "fixed"
+    assert ablation.variant_config("no-surface", DatagenConfig()).randomization == "camera"
