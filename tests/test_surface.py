@@ -46,3 +46,19 @@ def test_full_randomization_keeps_the_labels_and_repeats(tmp_path):
         assert a != (tmp_path / "paper" / "images" / "train" / name).read_bytes()
     with pytest.raises(ValueError, match="SurfaceLight.p_window"):
         SurfaceLight(p_window=2.0)
+
+
+def test_medium_turbidity_and_bubbles():
+    from gatevision.sim.medium import MediumEffects, add_bubbles, turbid_range
+    from gatevision.sim.water import JERLOV_FULL, WaterConfig, sample_water
+
+    r = np.full((40, 60), 5.0, np.float32)
+    always = MediumEffects(p_turbidity=1.0, p_bubbles=1.0)
+    scaled = turbid_range(r, np.random.default_rng(0), always)
+    assert scaled.std() > 0 and 2.5 <= scaled.min() and scaled.max() <= 10.0
+    assert turbid_range(r, np.random.default_rng(0), MediumEffects(p_turbidity=0.0)) is r
+    img = np.full((40, 60, 3), 50, np.uint8)
+    assert (add_bubbles(img, np.random.default_rng(1), always).astype(int) >= 50).all()
+    assert add_bubbles(img, np.random.default_rng(1), always).max() > 50
+    for t in JERLOV_FULL:  # every type of the full range is served by jerlov
+        sample_water(np.random.default_rng(0), WaterConfig(types=(t,)), 2.0)

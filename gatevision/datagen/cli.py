@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "squeezed into the square image, as its 1280x720 frames rescaled to 416x416")
     p.add_argument("--distance", type=float, nargs=2, default=d.distance, metavar=("MIN", "MAX"),
                    help="camera distance from the gate, m")
+    p.add_argument("--water-range", choices=("paper", "full"), default=None,
+                   help="full: every Jerlov type jerlov serves, oceanic I-III and coastal 1C-7C (instead of "
+                        "--water-types); paper: the default types")
     p.add_argument("--water-types", nargs="+", default=list(d.water.types), metavar="SOURCE:TYPE",
                    help="Jerlov water types drawn per image (jerlov sources: williamson2022, solonenko2015, ...)")
     p.add_argument("--min-box-px", type=int, default=d.min_box_px,
@@ -89,7 +92,14 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
     render_w, render_h = args.render_size if args.render_size else (None, None)
     camera = CameraConfig(width=args.image_size, height=args.image_size, vfov_deg=args.vfov,
                           render_width=render_w, render_height=render_h, sensor_aspect=CAMERAS[args.camera])
-    water = replace(WaterConfig(), types=tuple(args.water_types))
+    types = tuple(args.water_types)
+    if args.water_range == "full":
+        from gatevision.sim.water import JERLOV_FULL
+
+        types = JERLOV_FULL
+    elif args.water_range == "paper":
+        types = WaterConfig().types
+    water = replace(WaterConfig(), types=types)
     return DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, gate=args.gate, gate_mesh=args.gate_mesh,
                          gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),
                          min_box_px=args.min_box_px, image_format=args.image_format,

@@ -71,7 +71,8 @@ class DatagenConfig:
     effects of ``sim.camera_fx`` (exposure and white balance errors, vignetting, chromatic
     aberration, motion blur, marine snow, caustics, shot + read noise, low resolution, JPEG
     artefacts); ``full``: ``camera`` plus the light from above of ``sim.surface`` (Snell's
-    window, sun glint, light shafts, depth dimming). The default stays ``paper`` until the
+    window, sun glint, light shafts, depth dimming) and the medium of ``sim.medium``
+    (turbidity varying across the view, bubbles). The default stays ``paper`` until the
     transfer to real photos is measured (issue 9)."""
 
     hard_negatives: bool = False

@@ -148,13 +148,20 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
             f"(positives: visible gate >= {cfg.min_box_px} px each side; 'away' negatives: no gate pixel). "
             f"Widen the sampling ranges or raise max_tries.")
     scale = cfg.camera.render_size[0] / 416.0
-    lit = frame.rgb
-    if cfg.randomization == "full":  # its own stream: the scene and the camera effects keep their draws
+    lit, ranges, mrng = frame.rgb, frame.range, None
+    if cfg.randomization == "full":  # own streams: the scene and the camera effects keep their draws
+        from gatevision.sim.medium import turbid_range
         from gatevision.sim.surface import apply_surface_light
 
         srng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 7]))
         lit = apply_surface_light(frame.rgb, frame, depth, water.light_direction, srng)
-    image = apply_water(lit, frame.range, water, rng, scale=scale)
+        mrng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 9]))
+        ranges = turbid_range(frame.range, mrng)
+    image = apply_water(lit, ranges, water, rng, scale=scale)
+    if mrng is not None:
+        from gatevision.sim.medium import add_bubbles
+
+        image = add_bubbles(image, mrng)
     if (image.shape[1], image.shape[0]) != (out_w, out_h):
         image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
     fx = cfg.camera_effects()

@@ -39,6 +39,12 @@ _DEPTHS = np.arange(0.0, 15.01, 0.5)
 _PETZOLD_BB_RATIO = 0.0183
 
 
+JERLOV_FULL = ("solonenko2015:I", "solonenko2015:IA", "solonenko2015:IB", "solonenko2015:II", "solonenko2015:III",
+               "solonenko2015:1C", "williamson2022:3C", "williamson2022:5C", "solonenko2015:7C")
+"""Every Jerlov type the ``jerlov`` package serves, clearest to most turbid: oceanic I-III and
+coastal 1C-7C (``gatevision-datagen --water-range full``)."""
+
+
 @dataclass(frozen=True)
 class WaterConfig:
     """Randomization ranges of the water, the light and the camera. Each image draws one
