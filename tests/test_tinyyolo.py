@@ -277,3 +277,24 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert every.randomization == "full" and every.gate_family and every.hard_negatives and every.optics == "random"
     assert ablation.variant_config("no-optics", DatagenConfig()).optics == "fixed"
     assert ablation.variant_config("no-surface", DatagenConfig()).randomization == "camera"
+
+
+def test_strong_augmentation_keeps_boxes_valid():
+    from gatevision.tinyyolo.data import augment, build_augmentation
+    from gatevision.tinyyolo.train import TrainConfig
+
+    rng = np.random.default_rng(0)
+    transform = build_augmentation(96, seed=3, strength="strong")
+    changed = 0
+    for k in range(20):
+        img = rng.integers(0, 255, (96, 96, 3), dtype=np.uint8)
+        transform.set_random_seed(k)
+        out, boxes = augment(transform, img, np.array([[0.5, 0.5, 0.3, 0.2]], np.float32))
+        assert out.shape == (96, 96, 3) and out.dtype == np.uint8
+        assert ((boxes >= 0) & (boxes <= 1)).all()
+        changed += not np.array_equal(out, img)
+    assert changed >= 10  # most images are altered (each transform has its own probability)
+    with pytest.raises(ValueError, match="augment_strength"):
+        TrainConfig(augment_strength="extreme")
+    with pytest.raises(ValueError, match="strength"):
+        build_augmentation(96, seed=0, strength="extreme")

@@ -36,6 +36,8 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--input-size", type=int, help="network input size (multiple of 32)")
     p.add_argument("--activation", choices=("relu", "leaky"), help="activation function")
     p.add_argument("--no-augment", action="store_true", help="train without online augmentation")
+    p.add_argument("--augment-strength", choices=("paper", "strong"), default="paper",
+                   help="strong: also fog, sun flare, ISO noise, motion blur, colour jitter, CLAHE (albumentations)")
     p.add_argument("--max-minutes", type=float, help="stop after this many minutes (final checkpoint kept)")
     p.add_argument("--device", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, help="torch CPU threads")
@@ -56,6 +58,8 @@ def config_from_args(args):
                                          "max_minutes", "device", "threads", "seed") if getattr(args, k) is not None}
     if args.no_augment:
         kw["augment"] = False
+    if args.augment_strength != "paper":
+        kw["augment_strength"] = args.augment_strength
     return replace(cfg, **kw)
 
 

@@ -153,15 +153,32 @@ class YoloDataset:
         return img
 
 
-def build_augmentation(size: int, seed: int):
+AUGMENTATIONS = ("paper", "strong")
+
+
+def build_augmentation(size: int, seed: int, strength: str = "paper"):
     """The paper's online augmentation (Table 1), bbox-aware (albumentations): horizontal
     flip, a random crop that keeps the gate, gaussian blur and noise, contrast
     normalization, random affine. Boxes are clipped; a box that leaves the image (less
-    than 30% of it visible) is dropped and the image becomes a negative."""
+    than 30% of it visible) is dropped and the image becomes a negative.
+
+    ``strength='strong'`` adds albumentations' photometric set for real cameras under water
+    (fog, sun flare, ISO noise, motion blur, colour jitter, CLAHE), each with its own
+    probability; its effect on real photos is not measured yet (issue 9's ablation)."""
     import albumentations as A
 
+    if strength not in AUGMENTATIONS:
+        raise ValueError(f"augmentation strength must be one of {AUGMENTATIONS}, got {strength!r}")
+    strong = [
+        A.RandomFog(fog_coef_range=(0.1, 0.35), alpha_coef=0.08, p=0.15),
+        A.RandomSunFlare(flare_roi=(0.0, 0.0, 1.0, 0.4), src_radius=max(8, size // 4), p=0.08),
+        A.ISONoise(color_shift=(0.01, 0.05), intensity=(0.1, 0.5), p=0.25),
+        A.MotionBlur(blur_limit=(3, 7), p=0.2),
+        A.ColorJitter(brightness=(0.7, 1.3), contrast=(0.7, 1.3), saturation=(0.6, 1.4), hue=(-0.06, 0.06), p=0.5),
+        A.CLAHE(clip_limit=(1.0, 3.0), p=0.15),
+    ] if strength == "strong" else []
     return A.Compose(
-        [
+        [*strong,
             A.HorizontalFlip(p=0.5),
             A.RandomSizedBBoxSafeCrop(height=size, width=size, erosion_rate=0.0, p=0.3),
             A.Affine(scale=(0.85, 1.15), translate_percent=(-0.08, 0.08), rotate=(-8, 8), shear=(-4, 4),

@@ -39,6 +39,9 @@ class TrainConfig:
     """Images drawn at random into memory at every checkpoint (paper: 1000)."""
     augment: bool = True
     """Online augmentation (flip, bbox-safe crop, blur, noise, contrast, affine)."""
+    augment_strength: str = "paper"
+    """'paper' (Table 1's set) or 'strong' (plus fog, sun flare, ISO noise, motion blur, colour
+    jitter, CLAHE: ``data.build_augmentation``)."""
     seed: int = 0
     """Seeds weights, buffer draws, batches and augmentation."""
     device: str = "auto"
@@ -57,6 +60,10 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"TrainConfig.{name} must be an integer >= 1, got {value!r}")
+        from gatevision.tinyyolo.data import AUGMENTATIONS
+
+        if self.augment_strength not in AUGMENTATIONS:
+            raise ValueError(f"TrainConfig.augment_strength must be one of {AUGMENTATIONS}, got {self.augment_strength!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
@@ -261,7 +268,7 @@ class _Run:
         if state is not None:
             run._restore(state)
         run.net = run._wrap_ddp()
-        run.transform = build_augmentation(run.size, seed=cfg.seed) if cfg.augment else None
+        run.transform = build_augmentation(run.size, seed=cfg.seed, strength=cfg.augment_strength) if cfg.augment else None
         return run
 
     def _restore(self, state: dict) -> None:
