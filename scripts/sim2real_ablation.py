@@ -7,7 +7,7 @@ Trains the detector (``--preset``) on datasets generated with each variant: ``pa
 paper's look), ``camera`` (every camera effect on), ``full`` (camera effects and light from
 above), ``all`` (``full`` plus the gate family, hard negatives and random optics) and
 ``no-<group>`` (``all`` but one group: a camera effect, ``surface``, ``gate-family``,
-``hard-negatives`` or ``optics``), and evaluates each on one held-out test split rendered
+``hard-negatives``, ``optics`` or ``pool-texture``), and evaluates each on one held-out test split rendered
 with ``all`` (seed ``--seed + 1``) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
@@ -33,9 +33,11 @@ from gatevision.tinyyolo.runtime import GateDetector
 from gatevision.tinyyolo.train import PRESETS, train
 
 GROUPS = {"surface": {"randomization": "camera"}, "gate-family": {"gate_family": None},
-          "hard-negatives": {"hard_negatives": False}, "optics": {"optics": "fixed"}}
+          "hard-negatives": {"hard_negatives": False}, "optics": {"optics": "fixed"},
+          "pool-texture": {"pool_texture": "plain"}}
 """What switching a group off means, relative to ``all``."""
-ALL = {"randomization": "full", "gate_family": "robosub", "hard_negatives": True, "optics": "random"}
+ALL = {"randomization": "full", "gate_family": "robosub", "hard_negatives": True, "optics": "random",
+       "pool_texture": "random"}
 VARIANTS = ("paper", "camera", "full", "all", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 

@@ -62,3 +62,26 @@ def test_medium_turbidity_and_bubbles():
     assert add_bubbles(img, np.random.default_rng(1), always).max() > 50
     for t in JERLOV_FULL:  # every type of the full range is served by jerlov
         sample_water(np.random.default_rng(0), WaterConfig(types=(t,)), 2.0)
+
+
+def test_pool_texture_tiles_the_walls_in_world_coordinates():
+    from gatevision.sim import PoolSpec
+    from gatevision.sim.pool_texture import PoolTexture, _grid_lines, apply_pool_texture
+
+    u = np.array([0.0, 0.05, 0.1, 0.151, 0.3])
+    assert _grid_lines(u, np.full(5, 0.07), 0.15, 0.01).tolist() == [1, 0, 0, 1, 1]  # lines every 0.15 m
+    pool = PoolSpec()
+    cfg = CameraConfig(width=96, height=96, vfov_deg=70)
+    with PoolWorld(collisions=False) as world:
+        cam = Pose.from_matrix(np.array([pool.length / 2 - 3.0, 0.0, -1.0]), rpy_matrix(0.0, np.radians(15), 0.0))
+        frame = world.render(cam, cfg, Light())
+    tiled = PoolTexture(p_tiles=1.0, p_waterline=0.0, p_depth_marks=0.0, stains=(0.0, 0.0), algae=(0.0, 0.0),
+                        p_floor_tiles=1.0)
+    out = apply_pool_texture(frame.rgb, frame, np.random.default_rng(0), tiled)
+    walls = (frame.shell >= 3) & (frame.shell <= 10)
+    assert walls.sum() > 1000
+    darker = out[walls].astype(int).sum(-1) < frame.rgb[walls].astype(int).sum(-1)
+    assert 0.03 < darker.mean() < 0.5  # grout lines darken a share of the wall, not all of it
+    assert np.array_equal(out[frame.shell == 0], frame.rgb[frame.shell == 0])  # the surface is left alone
+    with pytest.raises(ValueError, match="pool_texture"):
+        DatagenConfig(pool_texture="marble")

@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
                    "z = up, origin at the opening's centre) used instead of --gate")
     p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
+    p.add_argument("--pool-texture", choices=("plain", "random"), default="plain",
+                   help="random: tiled or painted walls, tiled or concrete floors, waterline band, depth marks, "
+                        "stains, algae (per image)")
     p.add_argument("--hard-negatives", action="store_true",
                    help="also scatter the pool's other objects: big and small buoys, a torpedo board, a bin, a lane "
                         "rope, a lone tube post and an L of tubes (what a gate is not)")
@@ -105,7 +108,8 @@ def config_from_args(args: argparse.Namespace) -> DatagenConfig:
                          min_box_px=args.min_box_px, image_format=args.image_format,
                          jpeg_quality=args.jpeg_quality, camera=camera, water=water,
                          randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off),
-                         gate_family=args.gate_family, optics=args.optics, hard_negatives=args.hard_negatives)
+                         gate_family=args.gate_family, optics=args.optics, hard_negatives=args.hard_negatives,
+                         pool_texture=args.pool_texture)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -75,6 +75,9 @@ class DatagenConfig:
     (turbidity varying across the view, bubbles). The default stays ``paper`` until the
     transfer to real photos is measured (issue 9)."""
 
+    pool_texture: str = "plain"
+    """'plain': the shell's flat colours; 'random': per image tiled or painted walls, tiled or
+    concrete floors, a waterline band, depth marks, stains and algae (``sim.pool_texture``)."""
     hard_negatives: bool = False
     """Add the pool's other objects (``sim.props.HARD_NEGATIVES``: big and small buoys, a
     torpedo board, a bin, a lane rope, a lone tube post and an L of tubes) to the noise
@@ -124,6 +127,8 @@ class DatagenConfig:
         if unknown:
             raise ValueError(f"unknown camera effect(s) {unknown}; known: {', '.join(CAMERA_EFFECTS)}")
         self.gate_spec()  # unknown preset / unreadable mesh fail here, naming the input
+        if self.pool_texture not in ("plain", "random"):
+            raise ValueError(f"pool_texture must be 'plain' or 'random', got {self.pool_texture!r}")
         if self.optics not in ("fixed", "random"):
             raise ValueError(f"optics must be 'fixed' or 'random', got {self.optics!r}")
         if self.gate_family is not None:
@@ -158,7 +163,7 @@ class DatagenConfig:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None),
-                             ("optics", "fixed"), ("hard_negatives", False)):
+                             ("optics", "fixed"), ("hard_negatives", False), ("pool_texture", "plain")):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:

@@ -149,12 +149,17 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
             f"Widen the sampling ranges or raise max_tries.")
     scale = cfg.camera.render_size[0] / 416.0
     lit, ranges, mrng = frame.rgb, frame.range, None
+    if cfg.pool_texture == "random":  # own stream, like the light effects
+        from gatevision.sim.pool_texture import apply_pool_texture
+
+        trng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 11]))
+        lit = apply_pool_texture(lit, frame, trng)
     if cfg.randomization == "full":  # own streams: the scene and the camera effects keep their draws
         from gatevision.sim.medium import turbid_range
         from gatevision.sim.surface import apply_surface_light
 
         srng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 7]))
-        lit = apply_surface_light(frame.rgb, frame, depth, water.light_direction, srng)
+        lit = apply_surface_light(lit, frame, depth, water.light_direction, srng)
         mrng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 9]))
         ranges = turbid_range(frame.range, mrng)
     image = apply_water(lit, ranges, water, rng, scale=scale)

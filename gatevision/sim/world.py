@@ -51,6 +51,8 @@ class Frame:
     -1 where an object is in front)."""
     ray_up: np.ndarray | None = None
     """float32 (H, W), the world-up component of each pixel's unit ray (> 0: looking up)."""
+    points: np.ndarray | None = None
+    """float32 (H, W, 3), the world point each pixel sees (camera + range * ray)."""
 
 
 class PoolWorld:
@@ -252,7 +254,10 @@ class PoolWorld:
         segmentation = np.where(shell_wins, np.int32(-1), segmentation)
         rng = np.where(shell_wins, t, obj_range)
         shell_ids = np.where(shell_wins, ids.reshape(h, w), np.int8(-1)).astype(np.int8)
-        return Frame(rgb=rgb, range=rng, segmentation=segmentation, shell=shell_ids, ray_up=dirs[2].reshape(h, w))
+        origin = np.asarray(camera.position, dtype=np.float32)
+        points = np.stack([origin[k] + rng * dirs[k].reshape(h, w) for k in range(3)], axis=-1).astype(np.float32)
+        return Frame(rgb=rgb, range=rng, segmentation=segmentation, shell=shell_ids, ray_up=dirs[2].reshape(h, w),
+                     points=points)
 
     def close(self) -> None:
         """Disconnect; safe to call twice."""
