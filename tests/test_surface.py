@@ -19,7 +19,7 @@ def test_snells_window_is_the_48_6_degree_cone():
                         outside=(0.3, 0.3))
     with PoolWorld(collisions=False) as world:
         cam = Pose.from_matrix(np.array([0.0, 0.0, -2.0]), rpy_matrix(0.0, -np.radians(60.0), 0.0))  # 60 deg up
-        frame = world.render(cam, cfg, Light())
+        frame = world.render(cam, cfg, Light(), extras=True)
     lit = apply_surface_light(frame.rgb, frame, 2.0, (0.3, 0.2, 0.9), np.random.default_rng(0), calm).astype(float)
     zenith = np.degrees(np.arccos(np.clip(frame.ray_up, -1, 1)))
     surface = frame.shell == 0
@@ -74,7 +74,7 @@ def test_pool_texture_tiles_the_walls_in_world_coordinates():
     cfg = CameraConfig(width=96, height=96, vfov_deg=70)
     with PoolWorld(collisions=False) as world:
         cam = Pose.from_matrix(np.array([pool.length / 2 - 3.0, 0.0, -1.0]), rpy_matrix(0.0, np.radians(15), 0.0))
-        frame = world.render(cam, cfg, Light())
+        frame = world.render(cam, cfg, Light(), extras=True)
     tiled = PoolTexture(p_tiles=1.0, p_waterline=0.0, p_depth_marks=0.0, stains=(0.0, 0.0), algae=(0.0, 0.0),
                         p_floor_tiles=1.0)
     out = apply_pool_texture(frame.rgb, frame, np.random.default_rng(0), tiled)

@@ -128,7 +128,8 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         water = sample_water(rng, cfg.water, depth)
         light = Light(direction=water.light_direction, ambient=0.5 * water.light_intensity,
                       diffuse=0.4 * water.light_intensity, specular=0.05)
-        frame = world.render(draw.camera, camera, light)
+        frame = world.render(draw.camera, camera, light,
+                             extras=cfg.randomization == "full" or cfg.pool_texture == "random")
         if optics is not None:
             frame = distort_frame(frame, optics.k1)
         mask = frame.segmentation == world.gate_id

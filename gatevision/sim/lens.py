@@ -85,4 +85,6 @@ def distort_frame(frame, k1: float):
     if frame.shell is not None:
         out = replace(out, shell=cv2.remap(frame.shell.astype(np.float32), mx, my, **nearest).astype(np.int8),
                       ray_up=cv2.remap(frame.ray_up, mx, my, cv2.INTER_LINEAR, **border))
+    if frame.points is not None:
+        out = replace(out, points=cv2.remap(frame.points, mx, my, cv2.INTER_LINEAR, **border))
     return out

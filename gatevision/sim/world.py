@@ -214,9 +214,11 @@ class PoolWorld:
 
     # -- rendering ----------------------------------------------------------
 
-    def render(self, camera: Pose, config: CameraConfig, light: Light = Light()) -> Frame:
+    def render(self, camera: Pose, config: CameraConfig, light: Light = Light(), extras: bool = False) -> Frame:
         """Render the camera's view: gate and props with TinyRenderer (CPU, headless), the
-        pool shell ray-cast analytically, composited by range."""
+        pool shell ray-cast analytically, composited by range. ``extras``: also the shell ids,
+        ray directions and world points per pixel (for the light and texture effects; off by
+        default, the env's frames need none of them)."""
         w, h = config.render_size
         _, _, rgba, zbuf, seg = pb.getCameraImage(
             w, h,
@@ -253,6 +255,8 @@ class PoolWorld:
         rgb = composite
         segmentation = np.where(shell_wins, np.int32(-1), segmentation)
         rng = np.where(shell_wins, t, obj_range)
+        if not extras:
+            return Frame(rgb=rgb, range=rng, segmentation=segmentation)
         shell_ids = np.where(shell_wins, ids.reshape(h, w), np.int8(-1)).astype(np.int8)
         origin = np.asarray(camera.position, dtype=np.float32)
         points = np.stack([origin[k] + rng * dirs[k].reshape(h, w) for k in range(3)], axis=-1).astype(np.float32)
