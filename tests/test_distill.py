@@ -197,3 +197,22 @@ def test_experiment_features_by_distillation(tmp_path, detector, capsys):
     mtime = (out / "bbox" / "seed0" / "final_eval.json").stat().st_mtime_ns
     assert nav_main(args) == 0  # resumable: finished runs are kept
     assert (out / "bbox" / "seed0" / "final_eval.json").stat().st_mtime_ns == mtime
+
+
+def test_distill_validation_keeps_the_best_round_and_randomizes(tmp_path, detector, capsys):
+    from gatevision.nav.distill import _better
+
+    assert _better({"success_rate": 0.5, "spl": 0.1}, [None, {"success_rate": 0.4, "spl": 0.9}])
+    assert not _better({"success_rate": 0.5, "spl": 0.1}, [{"success_rate": 0.5, "spl": 0.1}])  # ties keep the earlier
+    out = tmp_path / "val"
+    rc = nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "2",
+                   "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16", "--out", str(out),
+                   "--validation-episodes", "2", "--randomize", "current", "--no-progress"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert all(r["validation"]["episodes"] == 2 for r in rounds)
+    assert summary["best_round"] in (0, 1) and (out / "best_student.zip").is_file()
+    assert json.loads((out / "distill_config.json").read_text())["randomize"] == ["current"]
+    model, cfg = load_controller(out / "best_student.zip")
+    assert cfg.features == "bbox"

@@ -459,6 +459,9 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--image-size", type=int, default=None, help="camera size (default: the detector's input size)")
     p.add_argument("--camera", choices=("square", "paper"), default=d.camera,
                    help="the env's camera; the detector must have been trained on the same camera")
+    p.add_argument("--validation-episodes", type=int, default=d.validation_episodes,
+                   help="after each round, the student alone on this many seeded episodes; the best round is kept "
+                        "as best_student.zip (0: off)")
     p.add_argument("--randomize", nargs="+", default=list(d.randomize), metavar="CONDITION",
                    help="domain randomization of the rollouts: each episode draws one of these robustness-suite "
                         "conditions (or none), e.g. current latency murky")
@@ -482,7 +485,8 @@ def _distill(argv) -> int:
                         beta_last=args.beta_last, beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
                         tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
                         minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
-                        episode_steps=args.episode_steps, camera=args.camera, randomize=tuple(args.randomize))
+                        episode_steps=args.episode_steps, camera=args.camera, randomize=tuple(args.randomize),
+                        validation_episodes=args.validation_episodes)
     summary = distill(cfg, args.out or f"runs/distill-{cfg.features}", resume=args.resume, overwrite=args.overwrite,
                       progress=not args.no_progress)
     print(json.dumps(summary, indent=2, default=float))

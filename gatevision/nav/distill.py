@@ -94,6 +94,11 @@ class DistillConfig:
     """Camera size; None: the detector's input size (no downscaling, cheapest render)."""
     camera: str = "square"
     """The env's camera (``NavEnvConfig.camera``); the detector must have been trained with it."""
+    validation_episodes: int = 0
+    """After each round, run the student alone (deterministic) on this many seeded episodes
+    (seeds from VALIDATION_SEED, apart from every rollout seed) and keep the best round as
+    ``best_student.zip`` (by success, then SPL): late DAgger rounds can be worse than earlier
+    ones. 0: no validation, ``student.zip`` (the last round) only."""
     randomize: tuple[str, ...] = ()
     """Domain randomization of the rollouts: robustness-suite condition names
     (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none."""
@@ -110,6 +115,8 @@ class DistillConfig:
         randomization(self.randomize)  # unknown names fail here
         if spec.vision == "oracle":
             raise ValueError("the student must read its own sensors: 'oracle-bb' is the teacher's configuration")
+        if self.validation_episodes < 0:
+            raise ValueError(f"DistillConfig.validation_episodes must be >= 0, got {self.validation_episodes}")
         for name in ("rounds", "episodes_per_round", "epochs", "batch_episodes", "tbptt", "lstm_hidden", "n_envs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"DistillConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -496,11 +503,16 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             sb3.save_controller(student, out / f"student_round_{r:03d}.zip", train_cfg, extra=meta)
             sb3.save_controller(student, out / "student.zip", train_cfg, extra=meta)
             outcomes = _outcomes(round_data)
+            validation = _validate(student, train_cfg, cfg) if cfg.validation_episodes else None
             row = {"round": r, "beta": beta, "episodes": int(len(round_data["lengths"])),
                    "frames": int(len(round_data["episode"])), "total_frames": data.frames(),
                    "data_mb": data.nbytes() / 2 ** 20, "success_rate": outcomes,
                    "teacher_student_gap": float(np.abs(round_data["teacher_action"] - round_data["executed_action"]).mean()),
                    "losses": fit["losses"], "rollout_s": t1 - t0, "train_s": time.perf_counter() - t1}
+            if validation is not None:
+                row["validation"] = validation
+                if _better(validation, [h.get("validation") for h in history]):
+                    sb3.save_controller(student, out / "best_student.zip", train_cfg, extra=meta)
             history.append(row)
             (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
             for key in ("beta", "success_rate", "total_frames", "teacher_student_gap"):
@@ -518,8 +530,33 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                "minutes": (time.perf_counter() - t_start) / 60, "stopped_by_time_limit": stopped_by_time,
                "student": str(out / "student.zip") if history else None, "image_size": image_size,
                "teacher": cfg.teacher, "features": cfg.features, "last_round": history[-1] if history else None}
+    scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
+    if scored:
+        best_round, best = max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], -rv[0]))
+        summary.update(best_round=best_round, best_validation=best, best_student=str(out / "best_student.zip"))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+VALIDATION_SEED = 900_000
+"""First seed of the per-round validation episodes (no rollout, selection or evaluation range
+of this project reaches it)."""
+
+
+def _validate(student, train_cfg, cfg: DistillConfig) -> dict:
+    """The student alone, deterministic, on the validation seeds: success rate and SPL."""
+    from gatevision.nav.evaluate import evaluate_policy, model_policy
+
+    s = evaluate_policy(model_policy(student), train_cfg, episodes=cfg.validation_episodes, seed=VALIDATION_SEED,
+                        n_envs=cfg.n_envs)["summary"]
+    return {"success_rate": s["success_rate"], "spl": s["spl"], "episodes": s["episodes"], "q_M": s["q_M"],
+            "timeouts": s["timeouts"]}
+
+
+def _better(new: dict, earlier: list) -> bool:
+    """Whether ``new`` beats every earlier validation (success, then SPL; ties keep the earlier)."""
+    key = (new["success_rate"], new["spl"])
+    return all(e is None or key > (e["success_rate"], e["spl"]) for e in earlier)
 
 
 def _action_space():
