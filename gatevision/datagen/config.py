@@ -172,11 +172,7 @@ class DatagenConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "DatagenConfig":
-        data = dict(data)
-        camera = CameraConfig(**data.pop("camera", {}))
-        water = data.pop("water", {})
-        water = WaterConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in water.items()})
-        pool = data.pop("pool", {})
-        pool = PoolSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in pool.items()})
-        data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(camera=camera, water=water, pool=pool, **data)
+        """A saved config (``dataset.json``'s ``config``) back; unknown keys are an error."""
+        from gatevision.cliconf import config_from_dict
+
+        return config_from_dict(cls, data)

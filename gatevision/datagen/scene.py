@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from gatevision.datagen.config import DatagenConfig
-from gatevision.sim.camera import project
+from gatevision.sim.camera import REFERENCE_WIDTH, project
 from gatevision.sim.camera_fx import apply_camera_effects
 from gatevision.sim.geometry import Pose, look_rotation, rpy_matrix
 from gatevision.sim.scene import GateSiteRanges, draw_gate_site, scatter_props
@@ -148,7 +148,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
             f"{split} image {index} ({kind}): no draw in {cfg.max_tries} tries met its labelling rule "
             f"(positives: visible gate >= {cfg.min_box_px} px each side; 'away' negatives: no gate pixel). "
             f"Widen the sampling ranges or raise max_tries.")
-    scale = cfg.camera.render_size[0] / 416.0
+    scale = cfg.camera.render_size[0] / REFERENCE_WIDTH
     lit, ranges, mrng = frame.rgb, frame.range, None
     if cfg.pool_texture == "random":  # own stream, like the light effects
         from gatevision.sim.pool_texture import apply_pool_texture

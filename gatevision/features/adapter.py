@@ -111,7 +111,7 @@ class ObservationAdapter:
         keys = set(env_space.spaces)
         if spec.needs_image and "image" not in keys:
             raise ValueError(f"feature configuration {spec.name!r} needs camera images: build the env with image_size")
-        if spec.vision == "oracle" and "oracle" not in keys:
+        if spec.is_oracle and "oracle" not in keys:
             raise ValueError("feature configuration 'oracle-bb' needs the env's oracle key (oracle=True)")
         self.featurizer = None
         if spec.needs_detector:
@@ -126,9 +126,9 @@ class ObservationAdapter:
                                  f"controller must be trained and evaluated with the same camera (pass --camera "
                                  f"{trained} or a detector trained with --camera {camera})")
         out = {"imu": env_space["imu"], "depth": env_space["depth"]}
-        if spec.with_bbox or spec.vision == "bbox":
+        if spec.reads_box:
             out["bbox"] = spaces.Box(0.0, 1.0, shape=(5,), dtype=np.float32)
-        if spec.vision in ("basic", "raw"):
+        if spec.reads_map:
             out[spec.vision] = spaces.Box(0.0, np.inf, shape=(self.featurizer.sizes[spec.vision],), dtype=np.float32)
         if spec.keeps_image:
             out["image"] = env_space["image"]
@@ -147,7 +147,7 @@ class ObservationAdapter:
             out.update(self.featurizer(obs["image"]))
             if self.detector_faults.active and "bbox" in out:
                 out["bbox"] = self.detector_faults.apply(out["bbox"], self.rng)
-        if self.spec.vision == "oracle":
+        if self.spec.is_oracle:
             box = obs["oracle"]
             out["bbox"] = self.box_noise.apply(box, self.rng) if self.box_noise.active else box.astype(np.float32)
         if self.spec.keeps_image:

@@ -12,6 +12,11 @@ import difflib
 from dataclasses import dataclass
 
 MAPS = ("basic", "raw")
+SENSOR_DIM = 10
+"""What every configuration reads besides vision: IMU (9: acceleration, angular velocity,
+rotation) and depth (1)."""
+BOX_DIM = 5
+"""The box [C, x, y, w, h]."""
 
 
 @dataclass(frozen=True)
@@ -26,6 +31,37 @@ class FeatureSpec:
     dp_fc: tuple[int, ...]
     """Data-Processing FC layers (Table 6)."""
     description: str
+
+    @property
+    def reads_box(self) -> bool:
+        """The policy reads a box [C, x, y, w, h] (the detector's or the oracle's)."""
+        return self.with_bbox or self.vision in ("bbox", "oracle")
+
+    @property
+    def reads_map(self) -> bool:
+        """The policy reads a flattened YOLO map (``basic`` or ``raw``)."""
+        return self.vision in MAPS
+
+    @property
+    def reads_pixels(self) -> bool:
+        """The policy reads something image-shaped (a map or the image itself), so it cannot
+        be swapped for a box-only configuration."""
+        return self.vision in (*MAPS, "conv")
+
+    @property
+    def is_oracle(self) -> bool:
+        """The privileged box from the env (a teacher's input, never a deployable policy's)."""
+        return self.vision == "oracle"
+
+    def input_size(self, tap_sizes: dict[str, int] | None = None) -> int | str:
+        """Length of the Data-Processing input before any map (SENSOR_DIM + BOX_DIM if a box
+        is read); with ``tap_sizes`` the map's length is added, else '+map' / '+image'."""
+        size = SENSOR_DIM + (BOX_DIM if self.reads_box else 0)
+        if self.reads_map:
+            return size + tap_sizes[self.vision] if tap_sizes else f"{size}+map"
+        if self.vision == "conv":
+            return f"{size}+image"
+        return size
 
     @property
     def needs_image(self) -> bool:
@@ -44,9 +80,9 @@ class FeatureSpec:
     @property
     def detector_taps(self) -> tuple[str, ...]:
         taps = []
-        if self.vision in MAPS:
+        if self.reads_map:
             taps.append(self.vision)
-        if self.with_bbox or self.vision == "bbox":
+        if self.reads_box:
             taps.append("bbox")
         return tuple(taps) if self.needs_detector else ()
 

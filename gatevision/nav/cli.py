@@ -49,12 +49,8 @@ def _features(argv) -> int:
         sizes = {k: int(np.prod(v)) for k, v in det.tap_shapes.items()}
     print(f"{'name':<12} {'vision':<7} {'box':<4} {'vision FC':<12} {'DP FC':<20} {'input size':<11} description")
     for name, s in FEATURES.items():
-        size = 10 + (5 if s.with_bbox or s.vision == "bbox" else 0)
-        if s.vision in ("basic", "raw"):
-            size = f"{size}+{sizes[s.vision]}" if sizes else f"{size}+map"
-        elif s.vision == "conv":
-            size = f"{size}+image"
-        print(f"{name:<12} {s.vision:<7} {'yes' if s.with_bbox or s.vision == 'bbox' else 'no':<4} "
+        size = s.input_size(sizes or None)
+        print(f"{name:<12} {s.vision:<7} {'yes' if s.reads_box else 'no':<4} "
               f"{str(list(s.vision_fc)):<12} {str(list(s.dp_fc)):<20} {str(size):<11} {s.description}")
     return 0
 
@@ -209,7 +205,7 @@ def run_eval(args) -> dict:
         if args.features:
             trained, wanted = cfg.spec, get_feature(args.features)
             if trained.dp_fc != wanted.dp_fc or trained.vision_fc != wanted.vision_fc or (
-                    trained.vision in ("basic", "raw", "conv")) != (wanted.vision in ("basic", "raw", "conv")):
+                    trained.reads_pixels != wanted.reads_pixels):
                 raise ValueError(f"the model was trained on {cfg.features!r}, whose inputs differ from {args.features!r}")
             cfg = replace(cfg, features=args.features)
     else:

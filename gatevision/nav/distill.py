@@ -113,7 +113,7 @@ class DistillConfig:
         from gatevision.nav.robust import randomization
 
         randomization(self.randomize)  # unknown names fail here
-        if spec.vision == "oracle":
+        if spec.is_oracle:
             raise ValueError("the student must read its own sensors: 'oracle-bb' is the teacher's configuration")
         if self.validation_episodes < 0:
             raise ValueError(f"DistillConfig.validation_episodes must be >= 0, got {self.validation_episodes}")

@@ -62,10 +62,6 @@ class Disturbances:
         if not 0 <= self.gate_yaw_deg <= 90 or self.current_period_s <= 0 or self.light_scale <= 0:
             raise ValueError("gate_yaw_deg must lie in [0, 90], current_period_s and light_scale must be > 0")
 
-    @classmethod
-    def from_dict(cls, d: dict) -> "Disturbances":
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
-
 
 class EpisodeDisturbance:
     """One episode's draw of ``Disturbances`` and its state (latency queue, current phase)."""

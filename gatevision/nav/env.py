@@ -13,7 +13,7 @@ from gatevision.nav import dynamics, rewards
 from gatevision.nav.disturb import Disturbances, EpisodeDisturbance, EpisodeVariant
 from gatevision.nav.dynamics import VehicleParams, VehicleState
 from gatevision.nav.rewards import RewardConfig
-from gatevision.sim.camera import CAMERAS, CameraConfig, camera_aspect, camera_pose, project
+from gatevision.sim.camera import CAMERAS, REFERENCE_WIDTH, CameraConfig, camera_aspect, camera_pose, project
 from gatevision.sim.gate import GateSpec, gate_preset
 from gatevision.sim.geometry import Pose, rot_z
 from gatevision.sim.pool import PoolSpec
@@ -586,7 +586,7 @@ class GateNavEnv(gym.Env):
     def _render_camera(self) -> np.ndarray:
         frame = self.world.render(self._camera(self.state), self.camera, self.light)
         self.last_image = apply_water(frame.rgb, frame.range, self.water, self.np_random,
-                                      scale=self.camera.width / 416.0)
+                                      scale=self.camera.width / REFERENCE_WIDTH)
         return self.last_image
 
     def _info(self, outcome, collided: bool, terms, reward: float) -> dict:
@@ -615,7 +615,8 @@ class GateNavEnv(gym.Env):
         inset = self.last_image if self.last_image is not None else None
         if inset is None:
             frame = self.world.render(self._camera(self.state), CameraConfig(width=160, height=160), self.light)
-            inset = apply_water(frame.rgb, frame.range, self.water, np.random.default_rng(0), scale=160 / 416)
+            inset = apply_water(frame.rgb, frame.range, self.water, np.random.default_rng(0),
+                                scale=160 / REFERENCE_WIDTH)
         return top_view(self, inset)
 
     def close(self) -> None:

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gatevision.cliconf import config_from_dict
+
 CPU_FEATURES = ("oracle-bb", "bbox", "basic-bb", "conv")
 """Default subset of Exp. 2 on a CPU (the 13 names of Table 6 are all accepted)."""
 METRICS = ("q_S", "q_E", "q_M", "q_C", "success_rate", "spl", "mean_reward", "mean_eval_return", "mean_eval_reward_per_step",
@@ -198,7 +200,7 @@ def _run_task(cfg_dict: dict, out: str, name: str, seed: int) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    cfg = ExperimentConfig(**{**cfg_dict, "configs": tuple(cfg_dict["configs"])})
+    cfg = config_from_dict(ExperimentConfig, cfg_dict)
     return {"name": name, "seed": seed, "row": run_one(cfg, out, name, seed, threads=1)}
 
 
@@ -254,7 +256,7 @@ def summarize(out: str | Path) -> dict:
     if not meta.is_file():
         raise FileNotFoundError(f"{str(meta)!r} does not exist: {str(out)!r} is not an experiment folder")
     d = json.loads(meta.read_text())
-    cfg = ExperimentConfig(**{**d, "configs": tuple(d["configs"])})
+    cfg = config_from_dict(ExperimentConfig, d)
     results, histories, missing = {}, {}, []
     for name in cfg.configs:
         rows, hist = [], []

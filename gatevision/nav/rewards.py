@@ -157,24 +157,43 @@ def _scaled(value: float, name: str, cfg: RewardConfig) -> float:
     return 2.0 * (value - lo) / (hi - lo) - 1.0
 
 
+def _position(t: RewardTerms, cfg: RewardConfig) -> float:
+    """Eq. 28: 1/4 (R_p,X + R_p,Y + R_p,Z + R_r)."""
+    return _discounted(0.25 * (t.r_px + t.r_py + t.r_pz + t.r_r), t.d_exp)
+
+
+def _velocity(t: RewardTerms, cfg: RewardConfig) -> float:
+    """Eq. 29: 1/2 (R_v + R_av)."""
+    return _discounted(0.5 * (t.r_v + t.r_av), t.d_exp)
+
+
+def _noangvel(t: RewardTerms, cfg: RewardConfig) -> float:
+    """Eq. 30-31, scaled to [-1, 1] like Eq. 32 (it is Eq. 32 without R_av)."""
+    value = (t.r_v + cfg.b) / (1 + cfg.b) * (cfg.w_v + cfg.w_p * t.r_p_agg + cfg.w_r * t.r_r) / (
+        cfg.w_v + cfg.w_p + cfg.w_r)
+    return _discounted(_scaled(value, "noangvel", cfg), t.d_exp)
+
+
+def _complex(t: RewardTerms, cfg: RewardConfig) -> float:
+    """Eq. 32, scaled to [-1, 1]."""
+    value = (t.r_v + cfg.b) / (1 + cfg.b) * (cfg.w_v + cfg.w_av * t.r_av + cfg.w_p * t.r_p_agg + cfg.w_r * t.r_r) / (
+        cfg.w_v + cfg.w_av + cfg.w_p + cfg.w_r)
+    return _discounted(_scaled(value, "complex", cfg), t.d_exp)
+
+
+FORM_TABLE = {"position": _position, "velocity": _velocity, "noangvel": _noangvel, "complex": _complex,
+              "eval": lambda t, cfg: eval_reward(t)}
+"""Every reward form by name (Eq. 28-32; ``eval``: Eq. 33, undiscounted): a new form is one
+entry here (and its name in FORMS)."""
+
+
 def form_reward(name: str, t: RewardTerms, cfg: RewardConfig) -> float:
-    """The per-step reward of form ``name`` (Eq. 28-32), or ``eval`` (Eq. 33, undiscounted)."""
-    if name == "position":  # Eq. 28
-        return _discounted(0.25 * (t.r_px + t.r_py + t.r_pz + t.r_r), t.d_exp)
-    if name == "velocity":  # Eq. 29
-        return _discounted(0.5 * (t.r_v + t.r_av), t.d_exp)
-    if name == "noangvel":  # Eq. 30-31, scaled to [-1, 1] like Eq. 32 (it is Eq. 32 without R_av)
-        value = (t.r_v + cfg.b) / (1 + cfg.b) * (cfg.w_v + cfg.w_p * t.r_p_agg + cfg.w_r * t.r_r) / (
-            cfg.w_v + cfg.w_p + cfg.w_r)
-        return _discounted(_scaled(value, name, cfg), t.d_exp)
-    if name == "complex":  # Eq. 32, scaled to [-1, 1]
-        value = (t.r_v + cfg.b) / (1 + cfg.b) * (cfg.w_v + cfg.w_av * t.r_av + cfg.w_p * t.r_p_agg + cfg.w_r * t.r_r) / (
-            cfg.w_v + cfg.w_av + cfg.w_p + cfg.w_r)
-        return _discounted(_scaled(value, name, cfg), t.d_exp)
-    if name == "eval":  # Eq. 33
-        return eval_reward(t)
-    check_form(name)
-    raise AssertionError("unreachable")
+    """The per-step reward of form ``name`` (``FORM_TABLE``)."""
+    try:
+        return FORM_TABLE[name](t, cfg)
+    except KeyError:
+        check_form(name)
+        raise
 
 
 def eval_reward(t: RewardTerms) -> float:

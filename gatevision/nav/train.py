@@ -158,7 +158,7 @@ class NavTrainConfig:
         spec = self.spec
         privileged = self.critic == "privileged"
         return replace(self.env, image_size=self.env.image_size if spec.needs_image else None,
-                       oracle=spec.vision == "oracle" or privileged, privileged=privileged)
+                       oracle=spec.is_oracle or privileged, privileged=privileged)
 
     def to_dict(self) -> dict:
         return asdict(self)

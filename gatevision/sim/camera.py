@@ -14,6 +14,10 @@ import numpy as np
 from gatevision.sim.geometry import Pose
 
 
+REFERENCE_WIDTH = 416
+"""The image width (the paper's network input) at which pixel-sized effects (blur, noise
+grain, snow, bubbles) are specified; other sizes scale them by width / REFERENCE_WIDTH."""
+
 CAMERAS = {"square": None, "paper": 16.0 / 9.0}
 """Named cameras (their ``sensor_aspect``): ``square`` renders a square 62-degree view (this
 project's images until the option existed); ``paper`` the paper's: a 16:9 sensor at 62 degrees

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from gatevision.sim.camera import REFERENCE_WIDTH
+
 
 CAMERA_EFFECTS = ("exposure", "white_balance", "vignetting", "chromatic", "motion_blur", "snow", "caustics", "noise",
                   "low_res", "jpeg")
@@ -107,7 +109,7 @@ def _caustic_pattern(h: int, w: int, cell: float, rng: np.random.Generator) -> n
 def apply_camera_effects(image: np.ndarray, fx: CameraEffects, rng: np.random.Generator) -> np.ndarray:
     """``image`` (H, W, 3) uint8 RGB -> the same with the drawn camera effects."""
     h, w = image.shape[:2]
-    s = w / 416.0
+    s = w / REFERENCE_WIDTH
     img = image.astype(np.float32)
     if rng.random() < fx.p_caustics:
         cell = rng.uniform(25, 90) * s

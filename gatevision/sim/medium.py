@@ -9,6 +9,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from gatevision.sim.camera import REFERENCE_WIDTH
+
 
 @dataclass(frozen=True)
 class MediumEffects:
@@ -53,7 +55,7 @@ def add_bubbles(image: np.ndarray, rng: np.random.Generator, fx: MediumEffects =
     layer = np.zeros((h, w), np.float32)
     column = rng.uniform(0.1, 0.9) * w
     for _ in range(int(rng.integers(fx.bubbles[0], fx.bubbles[1] + 1))):
-        r = rng.uniform(*fx.radius_px) * w / 416.0
+        r = rng.uniform(*fx.radius_px) * w / REFERENCE_WIDTH
         x = int(np.clip(rng.normal(column, 0.12 * w), 0, w - 1))
         y = int(rng.uniform(0, h))
         cv2.circle(layer, (x, y), max(1, int(round(r))), float(rng.uniform(0.4, 1.0)), thickness=max(1, int(r / 3)),

@@ -79,8 +79,9 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainConfig":
-        d = dict(d)
-        return cls(model=TinyYoloConfig(**d.pop("model")), loss=LossWeights(**d.pop("loss")), **d)
+        from gatevision.cliconf import config_from_dict
+
+        return config_from_dict(cls, d)
 
 
 PRESETS = {
