@@ -42,6 +42,18 @@ def read_config_file(path: str | Path) -> dict:
     return data
 
 
+def nested_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted names of the fields where two (nested) config dicts differ."""
+    out: list[str] = []
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += nested_diff(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}")
+    return out
+
+
 def config_from_dict(cls: type[T], data: dict) -> T:
     """``cls(**data)`` for a (possibly nested) frozen dataclass: nested dataclass fields from
     dicts, lists to tuples where the field is a tuple; unknown keys are an error naming them."""

@@ -124,16 +124,10 @@ def prepare(out: Path, config: dict, overwrite: bool) -> None:
     atomic_write(marker, (json.dumps(wanted, indent=2, sort_keys=True) + "\n").encode())
 
 
-def _diff(a: dict, b: dict, prefix: str = "") -> list[str]:
-    keys = sorted(set(a) | set(b))
-    out: list[str] = []
-    for k in keys:
-        va, vb = a.get(k), b.get(k)
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += _diff(va, vb, f"{prefix}{k}.")
-        elif va != vb:
-            out.append(f"{prefix}{k}")
-    return out
+def _diff(a: dict, b: dict) -> list[str]:
+    from gatevision.cliconf import nested_diff
+
+    return nested_diff(a, b)
 
 
 def clean_temporaries(out: Path) -> int:

@@ -279,23 +279,13 @@ def paper_final(out: Path, cfg: NavTrainConfig) -> dict:
     return summary
 
 
-def _nested_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """Dotted names of the fields where two config dicts differ."""
-    out = []
-    for k in sorted(set(a) | set(b)):
-        va, vb = a.get(k), b.get(k)
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += _nested_diff(va, vb, f"{prefix}{k}.")
-        elif va != vb:
-            out.append(f"{prefix}{k}")
-    return out
-
-
 def _check_resume(saved: NavTrainConfig, cfg: NavTrainConfig, out: Path) -> None:
     """A resumed model keeps its saved network and hyper-parameters: refuse flags that would
     silently not apply (everything but the step budget, time limit and evaluation cadence)."""
     free = {"ppo.total_steps", "ppo.max_minutes", "ppo.eval_every", "ppo.eval_episodes", "init_from"}
-    diffs = [k for k in _nested_diff(saved.to_dict(), cfg.to_dict()) if k not in free]
+    from gatevision.cliconf import nested_diff
+
+    diffs = [k for k in nested_diff(saved.to_dict(), cfg.to_dict()) if k not in free]
     if diffs:
         raise ValueError(f"--resume: the run in {str(out)!r} was trained with other settings ({', '.join(diffs)}); "
                          f"resume with its own settings (see its nav_config.json) or start a new run")

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from gatevision.sim.camera import REFERENCE_WIDTH
+from gatevision.sim.checks import check_probabilities, check_ranges
 
 
 CAMERA_EFFECTS = ("exposure", "white_balance", "vignetting", "chromatic", "motion_blur", "snow", "caustics", "noise",
@@ -61,14 +62,9 @@ class CameraEffects:
     jpeg_quality: tuple[int, int] = (25, 85)
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if name.startswith("p_") and not 0.0 <= value <= 1.0:
-                raise ValueError(f"CameraEffects.{name} must be a probability in [0, 1], got {value}")
-        for name in ("exposure", "vignetting", "chromatic", "motion_blur", "snow_count", "caustics", "full_well",
-                     "read_noise", "low_res", "jpeg_quality"):
-            lo, hi = getattr(self, name)
-            if not 0 <= lo <= hi:
-                raise ValueError(f"CameraEffects.{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
+        check_probabilities(self, [n for n in self.__dict__ if n.startswith("p_")])
+        check_ranges(self, ("exposure", "vignetting", "chromatic", "motion_blur", "snow_count", "caustics", "full_well",
+                            "read_noise", "low_res", "jpeg_quality"))
         if not 0 <= self.white_balance < 1 or not 0 < self.low_res[1] <= 1 or self.jpeg_quality[1] > 100:
             raise ValueError("white_balance must lie in [0, 1), low_res in (0, 1], jpeg_quality in [0, 100]")
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gatevision.sim.checks import check_probabilities, check_ranges
 from gatevision.sim.shapes import Part, box, cylinder
 
 ORANGE = (1.0, 0.42, 0.05, 1.0)
@@ -166,16 +167,11 @@ class GateFamily:
     """Colours scaled by U(lo, hi) towards a dull grey (1: as new)."""
 
     def __post_init__(self) -> None:
-        for name in ("width", "aspect", "tube_diameter", "weathering"):
-            lo, hi = getattr(self, name)
-            if not 0 < lo <= hi:
-                raise ValueError(f"GateFamily.{name} must be (low, high) with 0 < low <= high, got {(lo, hi)}")
+        check_ranges(self, ("width", "aspect", "tube_diameter", "weathering"), low=1e-6)
         unknown = [p for p in self.palettes if p not in PALETTES]
         if unknown or not self.palettes:
             raise ValueError(f"unknown palette(s) {unknown}; known: {', '.join(PALETTES)}")
-        for name in ("stripe_prob", "panel_prob", "divider_prob", "no_bar_prob"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"GateFamily.{name} must lie in [0, 1], got {getattr(self, name)}")
+        check_probabilities(self, ("stripe_prob", "panel_prob", "divider_prob", "no_bar_prob"))
 
     def sample(self, rng: np.random.Generator) -> GateSpec:
         width = rng.uniform(*self.width)

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from gatevision.sim.camera import REFERENCE_WIDTH
+from gatevision.sim.checks import check_probabilities, check_ranges
 
 
 @dataclass(frozen=True)
@@ -24,13 +25,8 @@ class MediumEffects:
     """At a 416-pixel-wide image; scaled with the width."""
 
     def __post_init__(self) -> None:
-        for name in ("p_turbidity", "p_bubbles"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"MediumEffects.{name} must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("turbidity", "bubbles", "radius_px"):
-            lo, hi = getattr(self, name)
-            if not 0 <= lo <= hi:
-                raise ValueError(f"MediumEffects.{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
+        check_probabilities(self, ("p_turbidity", "p_bubbles"))
+        check_ranges(self, ("turbidity", "bubbles", "radius_px"))
 
 
 def turbid_range(rng_range: np.ndarray, rng: np.random.Generator, fx: MediumEffects = MediumEffects()) -> np.ndarray:

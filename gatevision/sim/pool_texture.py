@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from gatevision.sim.checks import check_probabilities, check_ranges
 from gatevision.sim.shell import FLOOR, LANE, RIM_FLOOR, STEP, WALL
 
 
@@ -30,13 +31,8 @@ class PoolTexture:
     """Green-brown tint of the floor and the walls' lower parts."""
 
     def __post_init__(self) -> None:
-        for name in ("p_tiles", "p_floor_tiles", "p_waterline", "p_depth_marks"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"PoolTexture.{name} must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("tile_size", "stains", "algae"):
-            lo, hi = getattr(self, name)
-            if not 0 <= lo <= hi:
-                raise ValueError(f"PoolTexture.{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
+        check_probabilities(self, ("p_tiles", "p_floor_tiles", "p_waterline", "p_depth_marks"))
+        check_ranges(self, ("tile_size", "stains", "algae"))
 
 
 WALL_IDS = tuple(WALL.values()) + tuple(STEP.values())

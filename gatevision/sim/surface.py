@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from gatevision.sim.checks import check_probabilities, check_ranges
 from gatevision.sim.shell import SURFACE
 
 N_WATER = 1.333
@@ -50,13 +51,8 @@ class SurfaceLight:
     """Brightness loss per metre of camera depth (x depth, capped at 50%)."""
 
     def __post_init__(self) -> None:
-        for name in ("p_window", "p_glint", "p_shafts"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"SurfaceLight.{name} must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("sky", "ripple", "outside", "glints", "shaft_strength", "depth_dimming"):
-            lo, hi = getattr(self, name)
-            if not 0 <= lo <= hi:
-                raise ValueError(f"SurfaceLight.{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
+        check_probabilities(self, ("p_window", "p_glint", "p_shafts"))
+        check_ranges(self, ("sky", "ripple", "outside", "glints", "shaft_strength", "depth_dimming"))
 
 
 def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], cells: int) -> np.ndarray:
