@@ -50,7 +50,11 @@ def test_every_configuration_builds_and_runs_a_forward_pass(name, detector):
         assert obs[spec.vision].shape[1] == venv.observation_space[spec.vision].shape[0]
     model = build_model(cfg, venv, device="cpu")
     extractor = model.policy.features_extractor
-    assert extractor.features_dim == spec.dp_fc[-1]
+    import torch
+
+    with torch.no_grad():  # the declared size is what a forward pass really returns
+        out = extractor({k: torch.as_tensor(v, dtype=torch.float32) for k, v in obs.items()})
+    assert out.shape == (1, extractor.features_dim) and extractor.features_dim == spec.dp_fc[-1]
     action, _ = model.predict(obs, state=None, episode_start=np.ones(1, bool), deterministic=True)
     assert action.shape == (1, 4)
     venv.close()
@@ -68,7 +72,7 @@ def test_detector_runs_once_per_step_for_all_envs(detector, monkeypatch):
         calls.append(len(images))
         return real(images, outputs=outputs)
 
-    monkeypatch.setattr(featurizer.detector, "__call__", counting)
+    # a dunder is looked up on the type, so the type's __call__ is what must be counted
     monkeypatch.setattr(type(featurizer.detector), "__call__", lambda self, images, outputs: counting(images, outputs))
     venv.reset()
     for _ in range(4):

@@ -18,7 +18,7 @@ from gatevision.tinyyolo.cli import main as yolo_main
 from gatevision.tinyyolo.data import augment, build_augmentation
 from gatevision.tinyyolo.export import export_onnx, parity
 from gatevision.tinyyolo.metrics import average_precision, box_iou, detection_metrics
-from gatevision.tinyyolo.train import PRESETS
+from gatevision.tinyyolo.train import PRESETS, train
 
 TINY = TinyYoloConfig(input_size=64, width=0.125)
 
@@ -122,26 +122,20 @@ def test_metrics_on_known_predictions():
     assert average_precision(np.array([0.9, 0.1]), np.array([True, True]), 2) == pytest.approx(1.0)
 
 
-def test_tiny_network_overfits_eight_generated_images(tiny_data):
+def test_tiny_network_overfits_its_training_images(tiny_data, tmp_path):
+    """train() itself (not a re-implemented loop) fits the 16 training images of a tiny set."""
+    from gatevision.tinyyolo.checkpoint import load_model
+
     cfg = replace(PRESETS["tiny"], model=TinyYoloConfig(input_size=128, width=0.25), steps=250, batch_size=8,
-                  lr=3e-3, buffer_size=8, checkpoint_every=250, augment=False, seed=0)
+                  lr=3e-3, buffer_size=16, checkpoint_every=250, augment=False, seed=0)
+    summary = train(cfg, tiny_data, tmp_path / "fit", progress=False)
+    assert summary["steps"] == 250
+    model, _ = load_model(tmp_path / "fit" / "last.pt")
     ds = YoloDataset.load(tiny_data, "train")
-    torch.manual_seed(0)
-    model = TinyYolo(cfg.model)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    images = [ds.read(i) for i in range(8)]
-    boxes = ds.boxes[:8]
-    x = torch.from_numpy(preprocess(images, 128))
-    obj, target = build_targets(boxes, cfg.model.grid)
-    for _ in range(cfg.steps):
-        loss = yolo_loss(model(x)["grid"], obj, target, LossWeights())["total"]
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    model.eval()
+    x = torch.from_numpy(preprocess([ds.read(i) for i in range(len(ds))], 128))
     with torch.no_grad():
-        pred = model(x)["bbox"].numpy()
-    m = detection_metrics(pred, boxes, threshold=0.5)
+        pred = model.eval()(x)["bbox"].numpy()
+    m = detection_metrics(pred, ds.boxes, threshold=0.5)
     assert m["mean_iou"] > 0.7, m
     assert m["fpr_negatives"] == 0.0 and m["recall_50"] == 1.0
 
@@ -298,3 +292,21 @@ def test_strong_augmentation_keeps_boxes_valid():
         TrainConfig(augment_strength="extreme")
     with pytest.raises(ValueError, match="strength"):
         build_augmentation(96, seed=0, strength="extreme")
+
+
+def test_average_precision_and_threshold_by_hand():
+    from gatevision.tinyyolo.metrics import choose_threshold
+
+    # ranked: TP, FP, TP, FP with 3 ground truths: P/R = 1/.33, .5/.33, .67/.67, .5/.67; all-point AP =
+    # 1/3 * 1 + 1/3 * 2/3 (VOC 2010+ interpolation; COCO's 101-point sampling would differ)
+    ap = average_precision(np.array([0.9, 0.8, 0.7, 0.6]), np.array([True, False, True, False]), 3)
+    assert ap == pytest.approx(1 / 3 + 2 / 9)
+    # F1 at each candidate threshold: 0.3 -> 2 TP, 1 FP, 0 FN: 0.8 (best); 0.6 -> 0.5; 0.9 -> 0.67
+    conf, ious, positive = np.array([0.9, 0.6, 0.3]), np.array([0.8, 0.0, 0.7]), np.array([True, False, True])
+    assert choose_threshold(conf, ious, positive) == pytest.approx(0.3)
+    # AP@0.5:0.95 over IoUs 0.72 (conf 0.9) and 0.56 (conf 0.8) of two positives: AP 1 at 0.50 and 0.55,
+    # 0.5 at 0.60-0.70 (only the first matches), 0 from 0.75: mean (2 + 1.5) / 10
+    gt = [np.array([[0.5, 0.5, 0.2, 0.2]]), np.array([[0.5, 0.5, 0.2, 0.2]])]
+    pred = np.array([[0.9, 0.5, 0.5, 0.144, 0.2], [0.8, 0.5, 0.5, 0.112, 0.2]])
+    m = detection_metrics(pred, gt, threshold=0.5)
+    assert m["ap_50"] == pytest.approx(1.0) and m["ap_50_95"] == pytest.approx(0.35)
