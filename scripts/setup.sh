@@ -11,8 +11,8 @@ fi
 log=.venv/setup.log
 {
   .venv/bin/python -m pip install --upgrade pip
-  # torch/torchvision first, pinned to the builds this machine's pip serves from local files
-  .venv/bin/python -m pip install "torch==2.14.1" "torchvision==0.29.1"
+  # torch first, pinned to the build this machine's pip serves from local files (torchvision is not used)
+  .venv/bin/python -m pip install "torch==2.14.1"
   .venv/bin/python -m pip install -e ".[test]"
 } >"$log" 2>&1 || { grep -v "WARNING: Location" "$log" | tail -40 >&2; echo "setup failed (full log: $log)" >&2; exit 1; }
 .venv/bin/python -c "import gatevision, torch, pybullet, jerlov, onnxruntime, stable_baselines3, sb3_contrib" \
