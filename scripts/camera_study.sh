@@ -17,7 +17,7 @@ mkdir -p "$OUT"
 [ -f "$OUT/paper_eval/manifest.jsonl" ] && [ "$(wc -l < "$OUT/paper_eval/manifest.jsonl")" -ge 401 ] || \
   $BIN/gatevision-datagen --camera paper --n 1 --test-n 400 --seed 1 --workers 2 --out "$OUT/paper_eval" --no-progress
 [ -f "$OUT/paper_det/summary.json" ] || \
-  $BIN/gatevision-train-yolo --data "$OUT/paper_data" --out "$OUT/paper_det" --preset cpu --steps 3000 --seed 0 \
+  $BIN/gatevision-train-yolo --data "$OUT/paper_data" --out "$OUT/paper_det" --preset cpu --steps 3000 --seed 0 --max-minutes 45 \
     --no-progress $([ -f "$OUT/paper_det/last.pt" ] && echo --resume)
 [ -f "$OUT/paper_det/detector.onnx" ] || \
   $BIN/gatevision-export-onnx --weights "$OUT/paper_det/best.pt" --out "$OUT/paper_det/detector.onnx"
