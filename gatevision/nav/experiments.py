@@ -132,17 +132,31 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
     bars = out / "outcomes.png"
     fig.savefig(bars, dpi=110)
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for name, runs in histories.items():
+    fig, (ax, ax_r) = plt.subplots(1, 2, figsize=(11, 4))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j, (name, runs) in enumerate(histories.items()):
+        colour = colours[j % len(colours)]  # one colour per configuration, one line per seed
         for i, h in enumerate(runs):
             if h:
-                ax.plot([e["steps"] for e in h], [e["success_rate"] for e in h], "o-", ms=3, alpha=0.8,
+                steps = [e["steps"] for e in h]
+                ax.plot(steps, [e["success_rate"] for e in h], "o-", ms=3, alpha=0.8, color=colour,
                         label=name if i == 0 else None)
+                reward = [e.get("mean_eval_reward_per_step", e.get("mean_eval_reward")) for e in h]
+                if all(r is not None for r in reward):
+                    ax_r.plot(steps, reward, "o-", ms=3, alpha=0.8, color=colour, label=name if i == 0 else None)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("success rate during training (eval episodes)")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    ax_r.set_xlabel("environment steps")
+    ax_r.set_ylabel("Eq. 33 reward per step (eval episodes)")
+    ax_r.grid(alpha=0.3)
+    ax_r.set_title("the common yardstick of all forms (cf. Fig. 13)", fontsize=9)
+    from matplotlib.ticker import FuncFormatter
+
+    for a in (ax, ax_r):
+        a.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:.0f}k"))
     fig.tight_layout()
     curves = out / "learning_curves.png"
     fig.savefig(curves, dpi=110)
