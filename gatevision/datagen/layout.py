@@ -24,6 +24,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from gatevision.cliconf import nested_diff
+
 FORMAT = "gatevision-dataset/1"
 SPLIT_DIRS = ("images", "labels", "meta")
 OWNED = ("dataset.json", "data.yaml", "manifest.jsonl", "preview.png", "water_caveats.json", *SPLIT_DIRS)
@@ -104,7 +106,7 @@ def prepare(out: Path, config: dict, overwrite: bool) -> None:
         if existing is not None and existing.get("config") == config and existing.get("format") == FORMAT:
             return  # the same dataset: resume
         if not overwrite:
-            diff = _diff(existing.get("config", {}) if existing else {}, config)
+            diff = nested_diff(existing.get("config", {}) if existing else {}, config)
             raise DatasetMismatchError(
                 f"output folder {str(out)!r} holds a different dataset (differs in: {', '.join(diff) or 'format'}); "
                 f"choose another --out or pass --overwrite to replace it")
@@ -122,12 +124,6 @@ def prepare(out: Path, config: dict, overwrite: bool) -> None:
                 target.unlink()
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(marker, (json.dumps(wanted, indent=2, sort_keys=True) + "\n").encode())
-
-
-def _diff(a: dict, b: dict) -> list[str]:
-    from gatevision.cliconf import nested_diff
-
-    return nested_diff(a, b)
 
 
 def clean_temporaries(out: Path) -> int:

@@ -32,14 +32,6 @@ def camera_aspect(name: str) -> float | None:
     return CAMERAS[name]
 
 
-def check_same_camera(what: str, camera: str, other_what: str, other: str) -> None:
-    """Refuse to pair a detector and a controller (or env) that see through different cameras."""
-    if camera != other:
-        raise ValueError(f"camera mismatch: {what} uses the {camera!r} camera but {other_what} the {other!r} camera; "
-                         f"a detector and a controller must be trained and evaluated with the same camera "
-                         f"(--camera {camera} or a detector trained on {other!r} images)")
-
-
 @dataclass(frozen=True)
 class CameraConfig:
     """Front camera. Defaults: the paper's controller input (Sec. 3, Eq. 2) and its Unity
