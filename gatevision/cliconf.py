@@ -136,3 +136,171 @@ def parse(cls: type[T], command: type, argv: list[str] | None, *, prog: str, des
     parsed = tyro.cli(_Args, args=argv, default=_Args(opts=command(), cfg=base), prog=prog, description=description,
                       config=(tyro.conf.FlagCreatePairsOff,))
     return parsed.cfg, parsed.opts
+
+
+# --- the argparse commands (datagen, train-yolo, nav train/distill/experiment) ------------------
+# Their hand-written flags are documented and kept; every config field they do not cover
+# gets a generated flag (its dotted path: ``--camera.near``, ``--env.sensor-noise``) with
+# the field's docstring as help, and ``--config FILE`` loads a saved run config as the base
+# that the flags then override.
+
+FIELD_DEST = "cfg:"
+"""Prefix of the argparse ``dest`` of a generated field flag (never a valid identifier, so
+it cannot collide with a hand-written flag's)."""
+
+CONFIG_HELP = ("a saved run config (.json or .yaml; e.g. the run folder's config file): its values replace the "
+               "defaults, and the flags given with it override single fields")
+
+
+def config_path(argv: list[str]) -> str | None:
+    """The value of ``--config FILE`` (or ``--config=FILE``) in ``argv``, if any."""
+    import argparse
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--config", default=None)
+    known, _ = pre.parse_known_args(argv)
+    return known.config
+
+
+def field_docs(cls) -> dict[str, str]:
+    """A dataclass's attribute docstrings (the string literal under each field), one line each."""
+    import ast
+    import inspect
+    import textwrap
+
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError, SyntaxError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for a, b in zip(body, body[1:]):
+            if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name) and isinstance(b, ast.Expr)
+                    and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str)):
+                docs[a.target.id] = " ".join(b.value.value.split())
+    return docs
+
+
+def config_leaves(cls, base, prefix: str = "") -> list[tuple[str, Any, Any, str]]:
+    """(dotted name, type, value in ``base``, docstring) of every leaf field of a nested config."""
+    hints, docs = _resolved_hints(cls), field_docs(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        kind, value = hints.get(f.name, f.type), getattr(base, f.name)
+        if dataclasses.is_dataclass(kind) and dataclasses.is_dataclass(value):
+            out += config_leaves(kind, value, f"{prefix}{f.name}.")
+        else:
+            out.append((prefix + f.name, kind, value, docs.get(f.name, "")))
+    return out
+
+
+def _parse_bool(text: str) -> bool:
+    lowered = text.lower()
+    if lowered in ("1", "true", "yes", "on"):
+        return True
+    if lowered in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"expected true or false, got {text!r}")
+
+
+def _none_or(parse):
+    def convert(text: str):
+        return None if text.lower() in ("none", "null") else parse(text)
+    convert.__name__ = getattr(parse, "__name__", "value")
+    return convert
+
+
+def _flag_spec(kind) -> dict | None:
+    """argparse keywords for a field type; None for types a flag cannot express (set those
+    through ``--config FILE``)."""
+    import typing
+
+    optional = False
+    origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        members = [a for a in args if a is not type(None)]
+        if len(members) != 1:
+            return None
+        optional, kind = True, members[0]
+        origin, args = typing.get_origin(kind), typing.get_args(kind)
+    scalars = {int: int, float: float, str: str, bool: _parse_bool}
+    if origin is typing.Literal:
+        return {"choices": list(args)}
+    if kind in scalars:
+        parse = scalars[kind]
+        return {"type": _none_or(parse) if optional else parse,
+                "metavar": "{true,false}" if kind is bool else kind.__name__.upper()}
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis and args[0] in scalars:
+            parse = scalars[args[0]]
+            return {"type": _none_or(parse) if optional else parse, "nargs": "*", "metavar": args[0].__name__.upper(),
+                    **({"optional_tuple": True} if optional else {})}
+        if args and all(a in scalars for a in args) and len(set(args)) == 1:
+            return {"type": scalars[args[0]], "nargs": len(args), "metavar": args[0].__name__.upper()}
+    return None
+
+
+def add_config_flags(parser, cls, base, *, skip: tuple[str, ...] = (), title: str | None = None) -> None:
+    """One flag per leaf field of ``cls`` that no flag of ``parser`` covers yet (and not in
+    ``skip``): ``--dotted.name`` with the field's docstring and ``base``'s value as help.
+    Only flags given on the command line are applied (``apply_config_flags``)."""
+    import argparse
+
+    group = parser.add_argument_group(title or f"{cls.__name__} fields",
+                                      "every other config field (nested ones by their dotted path); a tuple "
+                                      "field takes its values space-separated")
+    for dotted, kind, value, doc in config_leaves(cls, base):
+        option = "--" + dotted.replace("_", "-")
+        if dotted in skip or option in parser._option_string_actions:
+            continue
+        spec = _flag_spec(kind)
+        if spec is None:
+            continue
+        if spec.pop("optional_tuple", False):
+            doc += " ('none': None)"
+        shown = json.dumps(value) if isinstance(value, (tuple, list, bool)) or value is None else value
+        text = f"{doc} (default: {shown})" if doc else f"(default: {shown})"
+        group.add_argument(option, dest=FIELD_DEST + dotted, default=argparse.SUPPRESS, help=text.replace("%", "%%"),
+                           **spec)
+
+
+def apply_config_flags(cfg: T, args) -> T:
+    """``cfg`` with the generated field flags found in ``args`` (an argparse Namespace) set."""
+    values = {k[len(FIELD_DEST):]: v for k, v in vars(args).items() if k.startswith(FIELD_DEST)}
+    return set_fields(cfg, values) if values else cfg
+
+
+def set_fields(cfg: T, values: dict[str, Any]) -> T:
+    """``cfg`` with (dotted name -> value) fields replaced, nested configs rebuilt; values are
+    converted to the field's type (lists to tuples, 'none' to None for optional tuples), and
+    the configs' own checks run on the result."""
+    hints = _resolved_hints(type(cfg))
+    direct, nested = {}, {}
+    for dotted, value in values.items():
+        head, _, rest = dotted.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            if isinstance(value, list) and value and all(v is None for v in value):
+                value = None  # an optional tuple given as 'none'
+            direct[head] = _convert(hints.get(head), value)
+    for head, sub in nested.items():
+        direct[head] = set_fields(getattr(cfg, head), sub)
+    return dataclasses.replace(cfg, **direct)
+
+
+def given_dests(parser, argv: list[str]) -> set[str]:
+    """The ``dest`` of every flag given in ``argv`` (a copy of ``parser`` whose defaults are
+    all suppressed parses it), so a hand-written flag overrides a ``--config`` file only when
+    it is given."""
+    import argparse
+    import copy
+
+    quiet = copy.deepcopy(parser)
+    for action in quiet._actions:
+        action.default = argparse.SUPPRESS
+    quiet.set_defaults(**{k: argparse.SUPPRESS for k in quiet._defaults})
+    return set(vars(quiet.parse_args(argv)))

@@ -47,6 +47,24 @@ def available() -> dict[str, Path]:
     return {n: root() / f for n, f in SHIPPED.items() if (root() / f).is_file()}
 
 
+def detector_for(features: str | None, detector: str | None) -> str | None:
+    """``detector`` as given; omitted for features that need one: the shipped detector, if any."""
+    if detector is None and features:
+        from gatevision.features.registry import get_feature
+
+        if get_feature(features).needs_detector and "detector" in available():
+            return str(path("detector"))
+    return detector
+
+
+def resolve_model(model: str | None) -> str | None:
+    """A controller argument: a file, or a shipped name (bbox, basic-bb, teacher) when no
+    file of that name exists."""
+    if model and not Path(model).exists() and model in SHIPPED:
+        return str(path(model))
+    return model
+
+
 def sha256(p: Path) -> str:
     h = hashlib.sha256()
     with open(p, "rb") as f:

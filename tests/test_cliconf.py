@@ -56,3 +56,133 @@ def test_help_comes_from_the_field_docstrings(capsys):
         pipeline_main(["--help"])
     text = capsys.readouterr().out
     assert "--train-n" in text and "Training images" in text and "--config" in text and "--eval-seed" in text
+
+
+# --- the argparse commands: hand-written flags kept, every other field generated, --config ---
+
+def test_datagen_flags_config_file_and_generated_fields(tmp_path):
+    from dataclasses import asdict
+
+    from gatevision.datagen.cli import parse as datagen_parse
+    from gatevision.datagen.config import DatagenConfig
+
+    assert datagen_parse([])[0] == DatagenConfig()  # no flags: the paper's config, as before
+    cfg, _ = datagen_parse(["--n", "12", "--image-size", "96", "--camera", "paper", "--water-range", "full",
+                            "--camera.near", "0.5", "--pool.gate-site", "18", "9", "--water.colour-cast", "0.2",
+                            "--hard-negatives"])
+    assert (cfg.n, cfg.camera.width, cfg.camera.height, cfg.camera.near) == (12, 96, 96, 0.5)
+    assert cfg.camera.sensor_aspect == 16 / 9 and len(cfg.water.types) > 4 and cfg.hard_negatives
+    assert cfg.pool.gate_site == (18.0, 9.0) and cfg.water.colour_cast == 0.2
+    saved = tmp_path / "dataset.json"  # the file a dataset folder holds
+    saved.write_text(json.dumps({"config": asdict(cfg), "format": {"layout": "yolo"}}))
+    again, _ = datagen_parse(["--config", str(saved)])
+    assert again == cfg
+    override, _ = datagen_parse(["--config", str(saved), "--seed", "4", "--no-hard-negatives"])
+    assert override.seed == 4 and not override.hard_negatives and override.camera == cfg.camera
+    with pytest.raises(SystemExit):  # a tuple field takes exactly its length
+        datagen_parse(["--pool.gate-site", "18"])
+
+
+def test_train_yolo_config_file_keeps_its_data_and_preset_replaces(tmp_path):
+    from gatevision.tinyyolo.cli import parse_train
+    from gatevision.tinyyolo.train import PRESETS
+
+    cfg, args = parse_train(["--data", "d", "--preset", "cpu", "--steps", "50", "--loss.lambda-coord", "2"])
+    assert cfg.steps == 50 and cfg.model == PRESETS["cpu"].model and cfg.loss.lambda_coord == 2.0
+    saved = tmp_path / "train_config.json"  # as a run folder holds it
+    saved.write_text(json.dumps({**cfg.to_dict(), "data": "d", "eval_data": "e", "ddp_processes": 1}))
+    again, args = parse_train(["--config", str(saved)])
+    assert again == cfg and args.data == "d" and args.eval_data == "e"
+    tiny, _ = parse_train(["--config", str(saved), "--preset", "tiny"])
+    assert tiny == PRESETS["tiny"]
+    assert parse_train(["--data", "d"])[0] == PRESETS["paper"]
+
+
+def test_nav_train_flags_match_the_config_and_every_field_is_reachable(tmp_path, capsys):
+    from gatevision.features.adapter import BoxNoise
+    from gatevision.nav.cli import main as nav_main
+    from gatevision.nav.cli import parse_train
+    from gatevision.nav.env import NavEnvConfig
+    from gatevision.nav.robust import randomization
+    from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
+
+    cfg, _ = parse_train(["--features", "oracle-bb", "--preset", "tiny", "--steps", "200", "--box-noise", "measured",
+                          "--reward", "velocity", "--start", "hard", "--seed", "3", "--randomize", "current",
+                          "--env.sensor-noise", "false", "--ppo.clip-range", "0.1", "--dp-fc", "32", "16",
+                          "--env.vehicle.size", "0.3", "0.3", "0.1"])
+    from dataclasses import replace
+
+    expected = NavTrainConfig(features="oracle-bb", box_noise=BoxNoise.measured(), seed=3, dp_fc=(32, 16),
+                              ppo=replace(PPO_PRESETS["tiny"], total_steps=200, clip_range=0.1),
+                              env=NavEnvConfig(reward_form="velocity", start="hard", sensor_noise=False,
+                                               randomize=randomization(["current"])))
+    expected = expected.with_env(vehicle=replace(expected.env.vehicle, size=(0.3, 0.3, 0.1)))
+    assert cfg == expected
+    saved = tmp_path / "nav_config.json"
+    saved.write_text(json.dumps(cfg.to_dict()))
+    again, _ = parse_train(["--config", str(saved)])
+    assert again == cfg
+    changed, _ = parse_train(["--config", str(saved), "--lr", "0.001", "--dp-fc", "none"])
+    assert changed.ppo.learning_rate == 0.001 and changed.dp_fc is None and changed.ppo.total_steps == 200
+    assert nav_main(["train", "--features", "oracle-bb", "--envs", "0", "--out", str(tmp_path / "x")]) == 2
+    assert "n_envs must be >= 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parse_train(["--env.sensor-noise", "maybe"])
+    with pytest.raises(SystemExit):
+        nav_main(["train", "--help"])
+    text = capsys.readouterr().out
+    assert "--env.disturb.thruster-gain" in text and "--config" in text and "--preset" in text
+
+
+def test_nav_distill_and_experiment_load_their_saved_configs(tmp_path):
+    from dataclasses import asdict
+
+    from gatevision.nav.cli import experiment_parser, parse_distill
+    from gatevision.nav.distill import DistillConfig
+    from gatevision.nav.experiments import ExperimentConfig
+
+    cfg, _ = parse_distill(["--features", "bbox", "--detector", "d.onnx", "--rounds", "3", "--reward-form",
+                            "velocity", "--student-log-std", "-2"])
+    assert cfg == DistillConfig(features="bbox", detector="d.onnx", rounds=3, reward_form="velocity",
+                                student_log_std=-2.0)
+    saved = tmp_path / "distill_config.json"
+    saved.write_text(json.dumps(cfg.to_dict()))
+    assert parse_distill(["--config", str(saved)])[0] == cfg
+    assert parse_distill(["--config", str(saved), "--rounds", "5"])[0].rounds == 5
+    exp = ExperimentConfig(which="rewards", configs=("velocity",), seeds=2, steps=1000)
+    saved = tmp_path / "experiment.json"
+    saved.write_text(json.dumps(asdict(exp)))
+    args = experiment_parser(exp).parse_args(["--config", str(saved)])
+    assert (args.which, args.rewards, args.seeds, args.steps) == ("rewards", ["velocity"], 2, 1000)
+
+
+@pytest.mark.parametrize("script, flags", [
+    ("gatevision-datagen", ("--n", "--config", "--camera.near")),
+    ("gatevision-train-yolo", ("--data", "--config", "--loss.lambda-coord")),
+    ("gatevision-export-onnx", ("--weights",)),
+    ("gatevision-pipeline", ("--train-n", "--config")),
+    ("gatevision-detect", ("--source", "--weights")),
+])
+def test_every_console_script_answers_help(script, flags):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name(script)
+    result = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    for flag in flags:
+        assert flag in result.stdout
+
+
+def test_nav_console_script_help_for_each_command():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("gatevision-nav")
+    assert subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120).returncode == 0
+    for command, flag in (("train", "--env.reward.w-v"), ("distill", "--student-log-std"), ("eval", "--suite"),
+                          ("experiment", "--table-only"), ("export", "--model"), ("features", "--detector")):
+        result = subprocess.run([str(exe), command, "--help"], capture_output=True, text=True, timeout=120)
+        assert result.returncode == 0 and flag in result.stdout, (command, result.stderr[-500:])

@@ -7,13 +7,13 @@ import json
 import sys
 from dataclasses import replace
 
-from gatevision import raykit
+from gatevision import cliconf, raykit
 from gatevision.datagen.config import IMAGE_FORMATS, RANDOMIZATIONS, DatagenConfig
 from gatevision.datagen.runner import Shard, generate
 from gatevision.datagen.layout import DatasetMismatchError
 from gatevision.datagen.preview import write_preview
 from gatevision.datagen.scene import LabelRuleError
-from gatevision.sim.camera import CAMERAS, CameraConfig
+from gatevision.sim.camera import CAMERAS
 from gatevision.sim.gate import GATE_PRESETS
 from gatevision.sim.water import WaterConfig
 
@@ -26,14 +26,17 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def build_parser() -> argparse.ArgumentParser:
-    d = DatagenConfig()
+def build_parser(base: DatagenConfig | None = None) -> argparse.ArgumentParser:
+    """The command's flags; their defaults are ``base``'s values (a ``--config`` file's, or
+    the paper's)."""
+    d = base or DatagenConfig()
     p = argparse.ArgumentParser(
         prog="gatevision-datagen",
         description="Render annotated images of a RoboSub-style gate in a simulated pool (Algorithm 1 of "
                     "Zielinski & Markowska-Kaczmar 2021) and write them in the YOLO layout. Defaults are the "
                     "paper's: 4000 training images (half positive, half noised with props) and 400 test images.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a dataset's dataset.json)")
     p.add_argument("--n", type=int, default=d.n, help="number of training images")
     p.add_argument("--test-n", type=int, default=d.test_n, help="number of test images (0: no test split)")
     p.add_argument("--out", default="datasets/gate", help="output folder")
@@ -45,22 +48,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
                    "z = up, origin at the opening's centre) used instead of --gate")
     p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
-    p.add_argument("--pool-texture", choices=("plain", "random"), default="plain",
+    p.add_argument("--pool-texture", choices=("plain", "random"), default=d.pool_texture,
                    help="random: tiled or painted walls, tiled or concrete floors, waterline band, depth marks, "
                         "stains, algae (per image)")
-    p.add_argument("--hard-negatives", action="store_true",
+    p.add_argument("--hard-negatives", action=argparse.BooleanOptionalAction, default=d.hard_negatives,
                    help="also scatter the pool's other objects: big and small buoys, a torpedo board, a bin, a lane "
                         "rope, a lone tube post and an L of tubes (what a gate is not)")
-    p.add_argument("--optics", choices=("fixed", "random"), default="fixed",
+    p.add_argument("--optics", choices=("fixed", "random"), default=d.optics,
                    help="random: per image a sensor aspect (1, 4:3, 16:9 squeezed to square), a vertical FOV of "
                         "50-75 deg and radial lens distortion, applied before the box is measured")
-    p.add_argument("--gate-family", default=None, help="draw a new gate per image from a family instead of --gate: "
+    p.add_argument("--gate-family", default=d.gate_family, help="draw a new gate per image from a family instead of --gate: "
                    "robosub (sizes, proportions, tube diameters, colours, bands, panel, divider, bar, weathering)")
     p.add_argument("--image-size", type=int, default=d.camera.width, help="output images are SIZE x SIZE")
-    p.add_argument("--render-size", type=_size, default=None,
+    render = f"{d.camera.render_width}x{d.camera.render_height}" if d.camera.render_width else None
+    p.add_argument("--render-size", type=_size, default=render,
                    help="render at WIDTHxHEIGHT (the paper: 1280x720) and rescale to --image-size")
     p.add_argument("--vfov", type=float, default=d.camera.vfov_deg, help="vertical field of view, degrees")
-    p.add_argument("--camera", choices=tuple(CAMERAS), default="square",
+    camera = next((name for name, aspect in CAMERAS.items() if aspect == d.camera.sensor_aspect), None)
+    p.add_argument("--camera", choices=tuple(CAMERAS), default=camera,
                    help="square: a square view; paper: the paper's 16:9 sensor (93.8 deg horizontal at 62 vertical) "
                         "squeezed into the square image, as its 1280x720 frames rescaled to 416x416")
     p.add_argument("--distance", type=float, nargs=2, default=d.distance, metavar=("MIN", "MAX"),
@@ -79,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "vignetting, chromatic aberration, motion blur, marine snow, caustics, shot+read noise, "
                         "low resolution, JPEG artefacts); full: camera plus light from above (Snell's window, "
                         "sun glint, light shafts, depth dimming)")
-    p.add_argument("--camera-fx-off", nargs="+", default=[], metavar="EFFECT",
+    p.add_argument("--camera-fx-off", nargs="*", default=list(d.camera_fx_off), metavar="EFFECT",
                    help="with --randomization camera: effects switched off (exposure, white_balance, vignetting, "
                         "chromatic, motion_blur, snow, caustics, noise, low_res, jpeg)")
     raykit.add_argument(p, "render the images")
@@ -88,41 +93,73 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="replace a different dataset in --out (only the files this tool writes are removed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cliconf.add_config_flags(p, DatagenConfig, d, skip=("water.types",), title="DatagenConfig fields")
     return p
 
 
-def config_from_args(args: argparse.Namespace) -> DatagenConfig:
-    render_w, render_h = args.render_size if args.render_size else (None, None)
-    camera = CameraConfig(width=args.image_size, height=args.image_size, vfov_deg=args.vfov,
-                          render_width=render_w, render_height=render_h, sensor_aspect=CAMERAS[args.camera])
-    types = tuple(args.water_types)
-    if args.water_range == "full":
+def config_from_args(args: argparse.Namespace, base: DatagenConfig | None = None,
+                     given: set[str] | None = None) -> DatagenConfig:
+    """``base`` (default: the paper's config) with the flags in ``given`` (default: all the
+    hand-written ones) and every generated field flag applied."""
+    base = base or DatagenConfig()
+    given = set(vars(args)) if given is None else given
+    top = {k: getattr(args, k) for k in ("n", "test_n", "seed", "gate", "gate_mesh", "gate_mesh_scale", "min_box_px",
+                                         "image_format", "jpeg_quality", "randomization", "gate_family", "optics",
+                                         "hard_negatives", "pool_texture") if k in given}
+    for k in ("distance", "camera_fx_off"):
+        if k in given:
+            top[k] = tuple(getattr(args, k))
+    camera = {}
+    if "image_size" in given:
+        camera.update(width=args.image_size, height=args.image_size)
+    if "vfov" in given:
+        camera["vfov_deg"] = args.vfov
+    if "render_size" in given:
+        render_w, render_h = args.render_size if args.render_size else (None, None)
+        camera.update(render_width=render_w, render_height=render_h)
+    if "camera" in given and args.camera is not None:
+        camera["sensor_aspect"] = CAMERAS[args.camera]
+    water = {}
+    if "water_range" in given and args.water_range == "full":
         from gatevision.sim.water import JERLOV_FULL
 
-        types = JERLOV_FULL
-    elif args.water_range == "paper":
-        types = WaterConfig().types
-    water = replace(WaterConfig(), types=types)
-    return DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, gate=args.gate, gate_mesh=args.gate_mesh,
-                         gate_mesh_scale=args.gate_mesh_scale, distance=tuple(args.distance),
-                         min_box_px=args.min_box_px, image_format=args.image_format,
-                         jpeg_quality=args.jpeg_quality, camera=camera, water=water,
-                         randomization=args.randomization, camera_fx_off=tuple(args.camera_fx_off),
-                         gate_family=args.gate_family, optics=args.optics, hard_negatives=args.hard_negatives,
-                         pool_texture=args.pool_texture)
+        water["types"] = JERLOV_FULL
+    elif "water_range" in given and args.water_range == "paper":
+        water["types"] = WaterConfig().types
+    elif "water_types" in given:
+        water["types"] = tuple(args.water_types)
+    cfg = replace(base, **top, camera=replace(base.camera, **camera), water=replace(base.water, **water))
+    return cliconf.apply_config_flags(cfg, args)
+
+
+def load_config(path: str) -> DatagenConfig:
+    """A saved datagen config: a dataset's ``dataset.json`` (its ``config``) or a bare config
+    file (.json or .yaml)."""
+    data = cliconf.read_config_file(path)
+    if isinstance(data.get("config"), dict) and "format" in data:
+        data = data["config"]
+    return cliconf.config_from_dict(DatagenConfig, data)
+
+
+def parse(argv: list[str] | None) -> tuple[DatagenConfig, argparse.Namespace]:
+    """(config, parsed flags) of a command line."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    path = cliconf.config_path(argv)
+    base = load_config(path) if path else DatagenConfig()
+    parser = build_parser(base)
+    args = parser.parse_args(argv)
+    return config_from_args(args, base, cliconf.given_dests(parser, argv)), args
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        cfg = config_from_args(args)
+        cfg, args = parse(argv)
         shard = Shard.parse(args.shard)
         summary = generate(cfg, args.out, workers=args.workers, shard=shard, overwrite=args.overwrite,
                            progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries)
         if args.preview:
             summary["preview"] = str(write_preview(args.out))
-    except (ValueError, FileNotFoundError, DatasetMismatchError, LabelRuleError, raykit.RayUnavailableError,
+    except (ValueError, FileNotFoundError, DatasetMismatchError, cliconf.ConfigFileError, LabelRuleError, raykit.RayUnavailableError,
             raykit.RayTasksFailed) as exc:
         print(f"gatevision-datagen: error: {exc}", file=sys.stderr)
         return 2

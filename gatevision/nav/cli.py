@@ -6,32 +6,13 @@ import argparse
 import json
 import sys
 from dataclasses import replace
-from pathlib import Path
 
-from gatevision import raykit
+from gatevision import cliconf, raykit
 from gatevision.features.registry import FEATURES, get_feature
-from gatevision.nav.env import START_CHOICES, NavEnvConfig
+from gatevision.nav.env import START_CHOICES
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
-
-
-def _shipped_detector(features: str | None, detector: str | None) -> str | None:
-    """``--detector`` omitted for features that need one: the shipped detector, if any."""
-    if detector is None and features and get_feature(features).needs_detector:
-        from gatevision import weights
-
-        if "detector" in weights.available():
-            return str(weights.path("detector"))
-    return detector
-
-
-def _model_path(model: str | None) -> str | None:
-    """``--model`` may name a shipped controller (bbox, basic-bb, teacher) instead of a file."""
-    from gatevision import weights
-
-    if model and not Path(model).exists() and model in weights.SHIPPED:
-        return str(weights.path(model))
-    return model
+from gatevision.weights import detector_for, resolve_model
 
 
 def _features(argv) -> int:
@@ -55,27 +36,52 @@ def _features(argv) -> int:
     return 0
 
 
-def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--features", default=None, help=f"feature configuration: {', '.join(FEATURES)}")
-    p.add_argument("--detector", default=None, help="detector file (.onnx or .pt) for detector-based features "
-                   "(default: the shipped weights/detector.onnx)")
-    p.add_argument("--start", choices=START_CHOICES, default=None, help="start preset")
-    p.add_argument("--image-size", type=int, default=None, help="camera image size when images are needed")
-    p.add_argument("--camera", choices=("square", "paper"), default=None,
+def _add_common(p: argparse.ArgumentParser, base=None) -> None:
+    p.add_argument("--features", default=base and base.features, help=f"feature configuration: {', '.join(FEATURES)}")
+    p.add_argument("--detector", default=base and base.detector, help="detector file (.onnx or .pt) for "
+                   "detector-based features (default: the shipped weights/detector.onnx)")
+    p.add_argument("--start", choices=START_CHOICES, default=base and base.start, help="start preset")
+    p.add_argument("--image-size", type=int, default=base and base.image_size,
+                   help="camera image size when images are needed")
+    p.add_argument("--camera", choices=("square", "paper"), default=base and base.camera,
                    help="square: a square 62-deg view (default); paper: the paper's 16:9 sensor squeezed into the "
                         "square image (93.8 deg horizontal); the detector must have been trained on the same camera")
 
 
-def train_parser() -> argparse.ArgumentParser:
-    from gatevision.nav.train import PPO_PRESETS
+PPO_FLAGS = (("steps", "total_steps"), ("envs", "n_envs"), ("lstm", "lstm_hidden"), ("n_steps", "n_steps"),
+             ("minibatches", "n_minibatches"), ("epochs", "n_epochs"), ("lr", "learning_rate"),
+             ("ent_coef", "ent_coef"), ("gamma", "gamma"), ("max_minutes", "max_minutes"),
+             ("eval_every", "eval_every"), ("eval_episodes", "eval_episodes"))
+"""``gatevision-nav train`` flags of PPOConfig fields (flag dest, field)."""
+
+
+def load_train_config(path: str):
+    """A saved controller config: a run's ``nav_config.json``, a controller ``.zip`` (its
+    embedded config) or a bare config file."""
+    from gatevision.nav.train import NavTrainConfig
+
+    if str(path).endswith(".zip"):
+        from gatevision.nav.sb3 import read_meta
+
+        return NavTrainConfig.from_dict(read_meta(path)["config"])
+    return NavTrainConfig.from_dict(cliconf.read_config_file(path))
+
+
+def train_parser(base=None) -> argparse.ArgumentParser:
+    """The training flags; ``base`` (a ``--config`` file's config) supplies their defaults,
+    and a ``--preset`` given with it replaces its PPO settings."""
+    from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
 
     p = argparse.ArgumentParser(prog="gatevision-nav train", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                                 description="Train a RecurrentPPO (LSTM) controller with the chosen visual features.")
-    _add_common(p)
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help=cliconf.CONFIG_HELP + " (a run's nav_config.json or a controller .zip)")
+    _add_common(p, base)
+    d = base or NavTrainConfig()
     p.add_argument("--out", default=None, help="run folder (default runs/nav-<features>)")
-    p.add_argument("--preset", choices=sorted(PPO_PRESETS), default="paper",
+    p.add_argument("--preset", choices=sorted(PPO_PRESETS), default=None if base else "paper",
                    help="paper: Table 3; cpu: tuned for 2 cores (30 min); tiny: smoke tests")
-    p.add_argument("--reward", choices=FORMS, default="complex", help="training reward form (Eq. 28-32)")
+    p.add_argument("--reward", choices=FORMS, default=d.reward_form, help="training reward form (Eq. 28-32)")
     p.add_argument("--steps", type=int, help="total environment steps")
     p.add_argument("--envs", type=int, help="parallel environments")
     p.add_argument("--lstm", type=int, help="LSTM state size")
@@ -88,59 +94,80 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-minutes", type=float, help="stop after this many minutes")
     p.add_argument("--eval-every", type=int, help="steps between evaluations/checkpoints")
     p.add_argument("--eval-episodes", type=int, help="episodes per evaluation")
-    p.add_argument("--box-noise", choices=("none", "measured"), default="none",
+    from gatevision.features.adapter import BoxNoise
+
+    noise = {BoxNoise(): "none", BoxNoise.measured(): "measured"}.get(d.box_noise)
+    p.add_argument("--box-noise", choices=("none", "measured"), default=noise,
                    help="detector-error model on the oracle box (oracle-bb only)")
-    p.add_argument("--episode-steps", type=int, default=4000, help="L_episode in physics steps")
-    p.add_argument("--critic", choices=("shared", "privileged"), default="shared",
+    p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps")
+    p.add_argument("--critic", choices=("shared", "privileged"), default=d.critic,
                    help="privileged: asymmetric actor-critic, the critic reads the oracle box and the vehicle's "
                         "gate-frame state, the actor only its configuration's input")
-    p.add_argument("--init-from", default=None,
+    p.add_argument("--init-from", default=d.init_from,
                    help="controller .zip whose matching parameters start the model (e.g. a distilled student)")
     p.add_argument("--randomize", nargs="+", default=None, metavar="CONDITION",
                    help="domain randomization: each episode draws one of these robustness-suite conditions (or "
                         "none): current, current-varying, thruster-gain, latency, actuator-noise, imu, frame-drop, "
                         "murky, low-light, far-gate, obstacle")
-    p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",
+    p.add_argument("--protocol", choices=("seeded", "paper"), default=d.protocol,
                    help="model selection: seeded = --eval-episodes seeded episodes, best success rate; paper = "
                         "Sec. 4.2: 200 test decisions in each of 12 envs, best summed reward R_bar (Eq. 25), and "
                         "the best model run 5 times with forced resets at the end (final_paper.json)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
     p.add_argument("--no-progress", action="store_true")
+    covered = ("env.reward_form", "env.start", "env.image_size", "env.episode_steps", "env.camera",
+               *(f"ppo.{field}" for _, field in PPO_FLAGS))
+    cliconf.add_config_flags(p, NavTrainConfig, d, skip=covered, title="NavTrainConfig fields")
     return p
 
 
-def config_from_args(args):
+def config_from_args(args, base=None, given: set[str] | None = None):
+    """``base`` (default: ``NavTrainConfig()``, the paper's) with the flags in ``given``
+    (default: every hand-written flag not None) and the generated field flags applied."""
     from gatevision.features.adapter import BoxNoise
+    from gatevision.nav.robust import randomization
     from gatevision.nav.train import PPO_PRESETS, NavTrainConfig
 
-    ppo = PPO_PRESETS[args.preset]
-    kw = {k: v for k, v in (("total_steps", args.steps), ("n_envs", args.envs), ("lstm_hidden", args.lstm),
-                            ("n_steps", args.n_steps), ("n_minibatches", args.minibatches), ("n_epochs", args.epochs),
-                            ("learning_rate", args.lr), ("ent_coef", args.ent_coef), ("gamma", args.gamma),
-                            ("max_minutes", args.max_minutes), ("eval_every", args.eval_every),
-                            ("eval_episodes", args.eval_episodes)) if v is not None}
-    ppo = replace(ppo, **kw)
-    features = args.features or "bbox"
-    get_feature(features)
-    from gatevision.nav.robust import randomization
+    if given is None:
+        given = {k for k, v in vars(args).items() if v is not None}
+    cfg = base or NavTrainConfig()
+    ppo = PPO_PRESETS[args.preset] if "preset" in given and args.preset is not None else cfg.ppo
+    ppo = replace(ppo, **{field: getattr(args, flag) for flag, field in PPO_FLAGS
+                          if flag in given and getattr(args, flag) is not None})
+    top = {k: getattr(args, k) for k in ("features", "detector", "critic", "init_from", "protocol", "seed")
+           if k in given and (getattr(args, k) is not None or k in ("detector", "init_from"))}
+    if top.get("features") is None:
+        top.pop("features", None)
+    if "features" in top:
+        get_feature(top["features"])
+    if "box_noise" in given and args.box_noise is not None:
+        top["box_noise"] = BoxNoise.measured() if args.box_noise == "measured" else BoxNoise()
+    env = {field: getattr(args, flag) for flag, field in (("reward", "reward_form"), ("start", "start"),
+                                                         ("image_size", "image_size"),
+                                                         ("episode_steps", "episode_steps"), ("camera", "camera"))
+           if flag in given and getattr(args, flag) is not None}
+    if "randomize" in given and args.randomize is not None:
+        env["randomize"] = randomization(args.randomize)
+    cfg = replace(cfg, **top, ppo=ppo, env=replace(cfg.env, **env))
+    return cliconf.apply_config_flags(cfg, args)
 
-    env = NavEnvConfig(reward_form=args.reward, start=args.start or "unity", image_size=args.image_size or 416,
-                       episode_steps=args.episode_steps, camera=args.camera or "square",
-                       randomize=randomization(args.randomize) if args.randomize else ())
-    return NavTrainConfig(features=features, detector=args.detector, env=env,
-                          box_noise=BoxNoise.measured() if args.box_noise == "measured" else BoxNoise(),
-                          ppo=ppo, seed=args.seed, critic=args.critic, init_from=args.init_from, protocol=args.protocol)
+
+def parse_train(argv: list[str]):
+    """(NavTrainConfig, parsed flags) of a ``gatevision-nav train`` command line."""
+    path = cliconf.config_path(argv)
+    base = load_train_config(path) if path else None
+    parser = train_parser(base)
+    args = parser.parse_args(argv)
+    cfg = config_from_args(args, base, cliconf.given_dests(parser, argv))
+    return replace(cfg, detector=detector_for(cfg.features, cfg.detector), init_from=resolve_model(cfg.init_from)), args
 
 
 def _train(argv) -> int:
     from gatevision.nav.train import train_controller
 
-    args = train_parser().parse_args(argv)
-    args.detector = _shipped_detector(args.features or "bbox", args.detector)
-    args.init_from = _model_path(args.init_from)
-    cfg = config_from_args(args)
+    cfg, args = parse_train(argv)
     out = args.out or f"runs/nav-{cfg.features}"
     summary = train_controller(cfg, out, resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
     print(json.dumps(summary, indent=2, default=float))
@@ -179,148 +206,16 @@ def eval_parser() -> argparse.ArgumentParser:
     return p
 
 
-def run_eval(args) -> dict:
-    from gatevision.nav import plots
+def request_from_args(args):
+    """The ``EvalRequest`` of parsed ``gatevision-nav eval`` flags."""
+    from dataclasses import fields
 
-    args.episodes = 100 if args.episodes is None else args.episodes
-    args.seed = 1000 if args.seed is None else args.seed
-    from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray, model_policy, servo_policy
-    from gatevision.nav.train import NavTrainConfig
+    from gatevision.nav.evalrun import DEFAULT_EPISODES, DEFAULT_SEED, EvalRequest
 
-    args.model = _model_path(args.model)
-    if args.policy == "servo" or args.features:
-        args.detector = _shipped_detector(args.features or "oracle-bb", args.detector)
-    pilot = None
-    if args.pilot:
-        from gatevision.pilot import PilotPolicy
-
-        pilot = PilotPolicy(args.pilot)
-        cfg = NavTrainConfig.from_dict(pilot.config)
-    elif args.policy == "model":
-        from gatevision.nav.sb3 import load_controller
-
-        if not args.model:
-            raise ValueError("--model is required with --policy model")
-        model, cfg = load_controller(args.model, device="cpu")
-        if args.features:
-            trained, wanted = cfg.spec, get_feature(args.features)
-            if trained.dp_fc != wanted.dp_fc or trained.vision_fc != wanted.vision_fc or (
-                    trained.reads_pixels != wanted.reads_pixels):
-                raise ValueError(f"the model was trained on {cfg.features!r}, whose inputs differ from {args.features!r}")
-            cfg = replace(cfg, features=args.features)
-    else:
-        cfg = NavTrainConfig(features=args.features or "oracle-bb", detector=args.detector)
-    if args.camera and (pilot is not None or args.policy == "model") and args.camera != cfg.camera:
-        raise ValueError(f"camera mismatch: the controller was trained with the {cfg.camera!r} camera, not "
-                         f"--camera {args.camera}")
-    if args.detector is not None:
-        cfg = replace(cfg, detector=args.detector)
-    cfg = cfg.with_env(**{k: v for k, v in (("start", args.start), ("image_size", args.image_size),
-                                            ("camera", args.camera)) if v is not None})
-    if pilot is not None:
-        def make_policy(n):
-            pilot.state = None
-            return pilot.step
-    elif args.policy == "model":
-        make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
-    else:
-        make_policy = servo_policy
-    name = args.name or (f"pilot:{cfg.features}" if pilot else f"{args.policy}:{cfg.features}")
-    overrides = {"success_region": args.success_region} if args.success_region != "strict" else None
-    if args.protocol == "paper":
-        if args.ray is not None:
-            raise ValueError("--protocol paper runs its 12 envs in one process; leave out --ray")
-        from gatevision.nav.evaluate import evaluate_paper_protocol
-
-        result = evaluate_paper_protocol(make_policy, cfg, seed=args.seed, env_overrides=overrides)
-        name += " (paper protocol)"
-    elif args.ray is not None:
-        if overrides:
-            raise ValueError("--success-region paper is not available with --ray")
-        spec = PolicySpec("pilot", args.pilot) if pilot else PolicySpec(args.policy, args.model)
-        result = evaluate_ray(spec, cfg, episodes=args.episodes, seed=args.seed, actors=args.ray_actors,
-                              n_envs=args.envs, address=args.ray, progress=True)
-    else:
-        result = evaluate_policy(make_policy(args.envs), cfg, episodes=args.episodes, seed=args.seed,
-                                 n_envs=args.envs, env_overrides=overrides)
-    source = args.pilot or args.model
-    out = Path(args.out or (Path(source).parent if source else f"runs/eval-{args.policy}-{cfg.features}"))
-    out.mkdir(parents=True, exist_ok=True)
-    tag = name.replace(":", "_").replace("/", "_").replace(" (paper protocol)", "_paper-protocol")
-    if args.success_region != "strict":
-        tag += "_paper-region"
-    summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": args.success_region,
-               **result["summary"]}
-    (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
-        {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
-    plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")
-    plots.outcome_bars({name: summary}, out / f"outcomes_{tag}.png")
-    summary["files"] = {"json": str(out / f"eval_{tag}.json"), "paths": str(out / f"paths_{tag}.png")}
-    if args.video:
-        _video(cfg, make_policy(1), args.seed, args.video)
-        summary["files"]["video"] = args.video
-    return summary
-
-
-def _video(cfg, policy, seed: int, path: str) -> None:
-    import numpy as np
-
-    from gatevision.features.adapter import ObservationAdapter
-    from gatevision.nav.env import GateNavEnv
-    from gatevision.nav.render import write_video
-
-    env = GateNavEnv(cfg.env_config(), render_mode="rgb_array")
-    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector, camera=cfg.camera)
-    obs, _ = env.reset(seed=seed)
-    frames, start, done = [env.render()], np.array([True]), False
-    while not done:
-        batch = {k: v[None] for k, v in obs.items()}
-        action = policy(adapter(batch), start)[0]
-        start = np.array([False])
-        obs, _, terminated, truncated, _ = env.step(action)
-        frames.append(env.render())
-        done = terminated or truncated
-    env.close()
-    write_video(frames, path)
-
-
-def _suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None) -> dict:
-    """name -> (make_policy, NavTrainConfig) for the robustness suite; every controller reads
-    the real detector (the servo its box)."""
-    from gatevision import weights
-    from gatevision.nav.evaluate import model_policy, servo_policy
-    from gatevision.nav.sb3 import load_controller
-    from gatevision.nav.train import NavTrainConfig
-
-    if names is None:
-        names = ["servo"] + [n for n in ("bbox", "basic-bb") if n in weights.available()]
-    out = {}
-    for name in names:
-        if name == "servo":
-            det = _shipped_detector("bbox", detector)
-            if det is None:
-                raise ValueError("the servo needs a detector: pass --detector (no shipped detector found)")
-            if image_size is None:
-                from gatevision.tinyyolo.runtime import GateDetector
-
-                image_size = GateDetector(det).input_size
-            out[name] = (servo_policy, NavTrainConfig(features="bbox", detector=det,
-                                                      env=NavEnvConfig(image_size=image_size)))
-        elif name.endswith(".onnx"):
-            from gatevision.pilot import PilotPolicy
-
-            pilot = PilotPolicy(name)
-            cfg = NavTrainConfig.from_dict(pilot.config)
-            out[f"pilot:{Path(name).stem}"] = (lambda n, p=pilot: (setattr(p, "state", None), p.step)[1],
-                                               replace(cfg, detector=detector or cfg.detector))
-        else:
-            model, cfg = load_controller(_model_path(name), device="cpu")
-            if not cfg.spec.needs_detector:
-                raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
-                                 f"controllers (the oracle box is not available on a robot)")
-            out[Path(name).stem if name.endswith(".zip") else name] = (
-                lambda n, m=model: model_policy(m), replace(cfg, detector=detector or cfg.detector))
-    return out
+    kw = {f.name: getattr(args, f.name) for f in fields(EvalRequest) if hasattr(args, f.name)}
+    kw["episodes"] = DEFAULT_EPISODES if args.episodes is None else args.episodes
+    kw["seed"] = DEFAULT_SEED if args.seed is None else args.seed
+    return EvalRequest(**kw)
 
 
 def _eval(argv) -> int:
@@ -328,29 +223,36 @@ def _eval(argv) -> int:
     if args.suite:
         from gatevision.nav.robust import run_suite
 
-        controllers = _suite_controllers(args.controllers, args.detector, args.image_size)
+        from gatevision.nav.evalrun import suite_controllers
+
+        controllers = suite_controllers(args.controllers, args.detector, args.image_size)
         result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,
                            episodes=args.episodes or 30, seed=300_000 if args.seed is None else args.seed,
                            n_envs=args.envs, progress=True)
         print(result["table"])
         print(f"report: {result['report']}")
         return 0
-    summary = run_eval(args)
+    from gatevision.nav.evalrun import run_eval
+
+    summary = run_eval(request_from_args(args))
     print(format_table([summary]))
     print(json.dumps(summary["files"], indent=2))
     return 0
 
 
-def _experiment(argv) -> int:
-    from gatevision.nav.experiments import CPU_FEATURES, ExperimentConfig, run_experiment, summarize
+def experiment_parser(base=None) -> argparse.ArgumentParser:
+    """The experiment flags; ``base`` (a saved ``experiment.json``) supplies their defaults."""
+    from gatevision.nav.experiments import CPU_FEATURES, ExperimentConfig
 
-    d = ExperimentConfig()
+    d = base or ExperimentConfig()
     p = argparse.ArgumentParser(prog="gatevision-nav experiment", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                                 description="Exp. 1 (rewards: the four reward forms) or Exp. 2 (features: Table 6 "
                                             "configurations) over several seeds: one table (mean and spread) and plots. "
                                             "Every (configuration, seed) run has its own folder and resumes; rerun the "
                                             "same command to finish a killed grid, or --table-only to rebuild the table.")
-    p.add_argument("which", choices=("rewards", "features"))
+    p.add_argument("which", choices=("rewards", "features"), nargs="?" if base else None,
+                   default=base.which if base else None)
+    p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (an experiment.json)")
     p.add_argument("--method", choices=("ppo", "distill"), default=d.method,
                    help="ppo: RecurrentPPO per run; distill: DAgger students of one shared --teacher (features only)")
     p.add_argument("--teacher", default=d.teacher, help="teacher of --method distill: a controller .zip or 'servo'")
@@ -358,16 +260,19 @@ def _experiment(argv) -> int:
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round,
                    help="DAgger episodes per round (--method distill)")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps (--method distill)")
-    p.add_argument("--features", nargs="+", default=list(CPU_FEATURES), help="configurations for 'features'")
-    p.add_argument("--rewards", nargs="+", default=list(FORMS), choices=FORMS, help="forms for 'rewards'")
-    p.add_argument("--detector", default=None, help="detector for detector-based features")
+    configs = list(d.configs) if base else None
+    p.add_argument("--features", nargs="+", default=configs if base and base.which == "features" else list(CPU_FEATURES),
+                   help="configurations for 'features'")
+    p.add_argument("--rewards", nargs="+", default=configs if base and base.which == "rewards" else list(FORMS),
+                   choices=FORMS, help="forms for 'rewards'")
+    p.add_argument("--detector", default=d.detector, help="detector for detector-based features")
     p.add_argument("--seeds", type=int, default=d.seeds, help="training seeds per configuration")
     p.add_argument("--preset", default=d.preset, help="PPO preset of every run")
     p.add_argument("--steps", type=int, default=d.steps, help="environment steps per run")
-    p.add_argument("--max-minutes", type=float, default=None, help="wall-time limit per run")
+    p.add_argument("--max-minutes", type=float, default=d.max_minutes, help="wall-time limit per run")
     p.add_argument("--episodes", type=int, default=d.episodes, help="evaluation episodes per run")
     p.add_argument("--eval-seed", type=int, default=d.eval_seed, help="first evaluation episode seed")
-    p.add_argument("--image-size", type=int, default=None, help="camera size for image-based features")
+    p.add_argument("--image-size", type=int, default=d.image_size, help="camera size for image-based features")
     p.add_argument("--out", default=None, help="experiment folder (default runs/exp-<which>)")
     p.add_argument("--table-only", action="store_true",
                    help="only rebuild the table, plots and report from the run folders in --out")
@@ -376,13 +281,21 @@ def _experiment(argv) -> int:
     p.add_argument("--cpus-per-run", type=int, default=None, help="CPUs Ray reserves per run (default: 1 for ppo, 2 "
                    "for distill)")
     p.add_argument("--no-progress", action="store_true")
-    args = p.parse_args(argv)
+    return p
+
+
+def _experiment(argv) -> int:
+    from gatevision.nav.experiments import ExperimentConfig, run_experiment, summarize
+
+    path = cliconf.config_path(argv)
+    base = cliconf.config_from_dict(ExperimentConfig, cliconf.read_config_file(path)) if path else None
+    args = experiment_parser(base).parse_args(argv)
     out = args.out or f"runs/exp-{args.which}"
     if args.table_only:
         result = summarize(out)
     else:
-        detector = _shipped_detector("bbox" if args.which == "features" else None, args.detector)
-        teacher = args.teacher if args.teacher == "servo" else _model_path(args.teacher)
+        detector = detector_for("bbox" if args.which == "features" else None, args.detector)
+        teacher = args.teacher if args.teacher == "servo" else resolve_model(args.teacher)
         cfg = ExperimentConfig(which=args.which, method=args.method,
                                configs=tuple(args.rewards if args.which == "rewards" else args.features),
                                seeds=args.seeds, preset=args.preset, steps=args.steps, max_minutes=args.max_minutes,
@@ -414,7 +327,7 @@ def _export(argv) -> int:
     from gatevision.nav.export import check_parity
     from gatevision.nav.sb3 import export_pilot
 
-    args.model = _model_path(args.model)
+    args.model = resolve_model(args.model)
     info = export_pilot(args.model, args.out)
     info["parity"] = check_parity(args.model, args.out, seed=args.seed, detector=args.detector)
     print(json.dumps(info, indent=2))
@@ -425,18 +338,21 @@ def _export(argv) -> int:
     return 0
 
 
-def distill_parser() -> argparse.ArgumentParser:
+def distill_parser(base=None) -> argparse.ArgumentParser:
+    """The distillation flags; their defaults are ``base``'s values (a ``--config`` file's, or
+    ``DistillConfig()``)."""
     from gatevision.nav.distill import DistillConfig
 
-    d = DistillConfig()
+    d = base or DistillConfig()
     p = argparse.ArgumentParser(prog="gatevision-nav distill", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                                 description="DAgger: distill a privileged teacher (a controller .zip reading the oracle "
                                             "box, or 'servo') into a vision student for --features, on the student's "
                                             "own rollouts with the real detector in the loop. Writes student.zip, a "
                                             "normal controller for eval, train --init-from and export.")
+    p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a run's distill_config.json)")
     p.add_argument("--features", default=d.features, help=f"the student's configuration: {', '.join(FEATURES)}")
     p.add_argument("--teacher", default=d.teacher, help="controller .zip (e.g. an oracle-bb policy) or 'servo'")
-    p.add_argument("--detector", default=None, help="detector .onnx the student reads (sets the camera size)")
+    p.add_argument("--detector", default=d.detector, help="detector .onnx the student reads (sets the camera size)")
     p.add_argument("--out", default=None, help="run folder (default runs/distill-<features>)")
     p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds")
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round, help="episodes rolled out per round")
@@ -450,15 +366,16 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=d.learning_rate, help="Adam learning rate")
     p.add_argument("--lstm", type=int, default=d.lstm_hidden, help="student LSTM size")
     p.add_argument("--envs", type=int, default=d.n_envs, help="envs rolled out side by side (subprocesses)")
-    p.add_argument("--minutes", type=float, default=None, help="safety cap on wall time")
+    p.add_argument("--minutes", type=float, default=d.minutes, help="safety cap on wall time")
     p.add_argument("--start", choices=START_CHOICES, default=d.start, help="start preset of the rollouts")
-    p.add_argument("--image-size", type=int, default=None, help="camera size (default: the detector's input size)")
+    p.add_argument("--image-size", type=int, default=d.image_size,
+                   help="camera size (None: the detector's input size)")
     p.add_argument("--camera", choices=("square", "paper"), default=d.camera,
                    help="the env's camera; the detector must have been trained on the same camera")
     p.add_argument("--validation-episodes", type=int, default=d.validation_episodes,
                    help="after each round, the student alone on this many seeded episodes; the best round is kept "
                         "as best_student.zip (0: off)")
-    p.add_argument("--randomize", nargs="+", default=list(d.randomize), metavar="CONDITION",
+    p.add_argument("--randomize", nargs="*", default=list(d.randomize), metavar="CONDITION",
                    help="domain randomization of the rollouts: each episode draws one of these robustness-suite "
                         "conditions (or none), e.g. current latency murky")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps")
@@ -466,23 +383,33 @@ def distill_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --out (finished rounds are kept)")
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
     p.add_argument("--no-progress", action="store_true")
+    cliconf.add_config_flags(p, DistillConfig, d, title="DistillConfig fields")
     return p
 
 
-def _distill(argv) -> int:
-    from gatevision.nav.distill import DistillConfig, distill
+def parse_distill(argv: list[str]):
+    """(DistillConfig, parsed flags) of a ``gatevision-nav distill`` command line."""
+    from gatevision.nav.distill import DistillConfig
 
-    args = distill_parser().parse_args(argv)
-    args.detector = _shipped_detector(args.features, args.detector)
-    if args.teacher != "servo":
-        args.teacher = _model_path(args.teacher)
-    cfg = DistillConfig(features=args.features, teacher=args.teacher, detector=args.detector, rounds=args.rounds,
-                        episodes_per_round=args.episodes_per_round, beta_first=args.beta_first,
-                        beta_last=args.beta_last, beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
-                        tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
-                        minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
-                        episode_steps=args.episode_steps, camera=args.camera, randomize=tuple(args.randomize),
-                        validation_episodes=args.validation_episodes)
+    path = cliconf.config_path(argv)
+    base = cliconf.config_from_dict(DistillConfig, cliconf.read_config_file(path)) if path else DistillConfig()
+    args = distill_parser(base).parse_args(argv)
+    detector = detector_for(args.features, args.detector)
+    teacher = args.teacher if args.teacher == "servo" else resolve_model(args.teacher)
+    cfg = replace(base, features=args.features, teacher=teacher, detector=detector, rounds=args.rounds,
+                  episodes_per_round=args.episodes_per_round, beta_first=args.beta_first, beta_last=args.beta_last,
+                  beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
+                  tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
+                  minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
+                  episode_steps=args.episode_steps, camera=args.camera, randomize=tuple(args.randomize),
+                  validation_episodes=args.validation_episodes)
+    return cliconf.apply_config_flags(cfg, args), args
+
+
+def _distill(argv) -> int:
+    from gatevision.nav.distill import distill
+
+    cfg, args = parse_distill(argv)
     summary = distill(cfg, args.out or f"runs/distill-{cfg.features}", resume=args.resume, overwrite=args.overwrite,
                       progress=not args.no_progress)
     print(json.dumps(summary, indent=2, default=float))

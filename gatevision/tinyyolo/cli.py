@@ -7,25 +7,45 @@ import json
 import sys
 from dataclasses import replace
 
+from gatevision import cliconf
 from gatevision.tinyyolo.checkpoint import CheckpointError
 from gatevision.tinyyolo.metrics import format_metrics
 from gatevision.tinyyolo.data import DatasetError
 from gatevision.tinyyolo.train import PRESETS, RunFolderError
 
-ERRORS = (ValueError, FileNotFoundError, DatasetError, CheckpointError, RunFolderError)
+ERRORS = (ValueError, FileNotFoundError, DatasetError, CheckpointError, RunFolderError, cliconf.ConfigFileError)
+RUN_KEYS = ("data", "eval_data", "ddp_processes")
+"""Keys of a run's ``train_config.json`` beside the config's own fields."""
 
 
-def train_parser() -> argparse.ArgumentParser:
+def load_config(path: str) -> tuple:
+    """(TrainConfig, run keys) of a saved ``train_config.json`` (or a bare config file)."""
+    from gatevision.tinyyolo.train import TrainConfig
+
+    data = cliconf.read_config_file(path)
+    run = {k: data.pop(k) for k in RUN_KEYS if k in data}
+    return TrainConfig.from_dict(data), run
+
+
+def train_parser(base=None, run: dict | None = None) -> argparse.ArgumentParser:
+    """The training flags. Without ``--config`` the preset's values are the base; with it, the
+    file's (``base``; ``run`` holds its data folders), and a ``--preset`` given with it
+    replaces them."""
+    from gatevision.tinyyolo.train import TrainConfig
+
+    run = run or {}
     p = argparse.ArgumentParser(
         prog="gatevision-train-yolo",
         description="Train the single-class TinyYOLO gate detector on a YOLO-layout dataset with the paper's loss "
                     "(Eq. 12-16). Subcommands: 'eval' (metrics of a checkpoint or ONNX file on any split), 'export' "
                     "(ONNX with the bbox/grid/basic/raw taps). Preset values are overridden by the flags given.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--data", required=True, help="dataset folder (YOLO layout: images/, labels/, data.yaml)")
-    p.add_argument("--eval-data", default=None, help="dataset whose test split is evaluated (default: --data)")
+    p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a run's train_config.json)")
+    p.add_argument("--data", required="data" not in run, default=run.get("data"),
+                   help="dataset folder (YOLO layout: images/, labels/, data.yaml)")
+    p.add_argument("--eval-data", default=run.get("eval_data"), help="dataset whose test split is evaluated (default: --data)")
     p.add_argument("--out", default="weights/tinyyolo", help="run folder: best.pt, last.pt, logs, plots")
-    p.add_argument("--preset", choices=sorted(PRESETS), default="paper",
+    p.add_argument("--preset", choices=sorted(PRESETS), default=None if base is not None else "paper",
                    help="paper: Table 1 (GPU-sized); cpu: the CPU preset (45 min on 2 cores); tiny: smoke tests")
     p.add_argument("--steps", type=int, help="optimizer steps")
     p.add_argument("--batch-size", type=int, help="mini-batch size")
@@ -36,8 +56,9 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--input-size", type=int, help="network input size (multiple of 32)")
     p.add_argument("--activation", choices=("relu", "leaky"), help="activation function")
     p.add_argument("--no-augment", action="store_true", help="train without online augmentation")
-    p.add_argument("--augment-strength", choices=("paper", "strong"), default="paper",
-                   help="strong: also fog, sun flare, ISO noise, motion blur, colour jitter, CLAHE (albumentations)")
+    p.add_argument("--augment-strength", choices=("paper", "strong"), default=None,
+                   help="paper (the default): Table 1's set; strong: also fog, sun flare, ISO noise, motion blur, colour "
+                        "jitter, CLAHE (albumentations)")
     p.add_argument("--max-minutes", type=float, help="stop after this many minutes (final checkpoint kept)")
     p.add_argument("--device", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, help="torch CPU threads")
@@ -45,11 +66,15 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from last.pt")
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cliconf.add_config_flags(p, TrainConfig, base or PRESETS["paper"], title="TrainConfig fields",
+                             skip=("model.width", "model.input_size", "model.activation", "augment"))
     return p
 
 
-def config_from_args(args):
-    cfg = PRESETS[args.preset]
+def config_from_args(args, base=None):
+    """The preset (or ``base``, a ``--config`` file's config, unless a ``--preset`` is given)
+    with the flags given."""
+    cfg = PRESETS[args.preset] if args.preset is not None or base is None else base
     model_kw = {k: v for k, v in (("width", args.width), ("input_size", args.input_size),
                                   ("activation", args.activation)) if v is not None}
     if model_kw:
@@ -58,9 +83,17 @@ def config_from_args(args):
                                          "max_minutes", "device", "threads", "seed") if getattr(args, k) is not None}
     if args.no_augment:
         kw["augment"] = False
-    if args.augment_strength != "paper":
+    if args.augment_strength is not None:
         kw["augment_strength"] = args.augment_strength
-    return replace(cfg, **kw)
+    return cliconf.apply_config_flags(replace(cfg, **kw), args)
+
+
+def parse_train(argv: list[str]):
+    """(TrainConfig, parsed flags) of a ``gatevision-train-yolo`` training command line."""
+    path = cliconf.config_path(argv)
+    base, run = load_config(path) if path else (None, {})
+    args = train_parser(base, run).parse_args(argv)
+    return config_from_args(args, base), args
 
 
 def eval_parser() -> argparse.ArgumentParser:
@@ -81,22 +114,13 @@ def eval_parser() -> argparse.ArgumentParser:
 
 
 def run_eval(argv) -> int:
-    import numpy as np
-
-    from gatevision.tinyyolo.data import YoloDataset
-    from gatevision.tinyyolo.metrics import detection_metrics
+    from gatevision.tinyyolo.evaluate import evaluate_detector
     from gatevision.tinyyolo.runtime import GateDetector
 
     args = eval_parser().parse_args(argv)
     detector = GateDetector(args.weights)
-    dataset = YoloDataset.load(args.data, args.split,
-                               missing_labels="negative" if args.unlabelled_negative else "error")
-    preds = []
-    for start in range(0, len(dataset), args.batch_size):
-        images = [dataset.read(i) for i in range(start, min(start + args.batch_size, len(dataset)))]
-        preds.append(detector(images, outputs=("bbox",))["bbox"])
-    threshold = detector.threshold if args.threshold is None else args.threshold
-    metrics = detection_metrics(np.concatenate(preds), dataset.boxes, threshold=threshold)
+    metrics = evaluate_detector(detector, args.data, args.split, threshold=args.threshold, batch=args.batch_size,
+                                missing_labels="negative" if args.unlabelled_negative else "error")
     metrics.update(weights=str(args.weights), data=str(args.data), split=args.split, backend=detector.backend)
     print(format_metrics(metrics))
     if args.json:
@@ -134,8 +158,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_export(argv[1:], prog="gatevision-train-yolo export")
         from gatevision.tinyyolo.train import train
 
-        args = train_parser().parse_args(argv)
-        summary = train(config_from_args(args), args.data, args.out, eval_data=args.eval_data, resume=args.resume,
+        cfg, args = parse_train(argv)
+        summary = train(cfg, args.data, args.out, eval_data=args.eval_data, resume=args.resume,
                         overwrite=args.overwrite, progress=not args.no_progress)
         print(json.dumps(summary, indent=2, default=float))
         return 0

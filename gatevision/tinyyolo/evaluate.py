@@ -20,9 +20,11 @@ def predict_split(detector: GateDetector, ds: YoloDataset, batch: int = 32) -> n
 
 
 def evaluate_detector(weights: str | Path | GateDetector, data: str | Path, split: str = "test",
-                      threshold: float | None = None, batch: int = 32) -> dict:
-    """Metrics of ``weights`` on ``data``'s ``split``; ``threshold`` None: the model's own."""
+                      threshold: float | None = None, batch: int = 32, missing_labels: str = "error") -> dict:
+    """Metrics of ``weights`` on ``data``'s ``split``; ``threshold`` None: the model's own;
+    ``missing_labels`` 'negative' reads an image without a label file as a negative (real
+    photos of other pool objects), 'error' (default) refuses it."""
     det = weights if isinstance(weights, GateDetector) else GateDetector(weights)
-    ds = YoloDataset.load(data, split)
+    ds = YoloDataset.load(data, split, missing_labels=missing_labels)
     return detection_metrics(predict_split(det, ds, batch), ds.boxes,
                              threshold=det.threshold if threshold is None else threshold)

@@ -1,0 +1,206 @@
+"""One evaluation run, as ``gatevision-nav eval`` does it: resolve what is evaluated (a
+controller ``.zip``, an exported pilot ``.onnx`` or the visual servo) into a policy and the
+config of the env it runs in, run the seeded episodes (locally, on Ray, or under the paper's
+protocol), and write the metrics JSON, the paths and outcome plots (and a video) into a
+folder. The CLI only turns flags into an ``EvalRequest``."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from gatevision.features.registry import get_feature
+from gatevision.nav.env import NavEnvConfig
+from gatevision.weights import detector_for, resolve_model
+
+DEFAULT_EPISODES = 100
+"""Seeded episodes of an evaluation unless told otherwise."""
+DEFAULT_SEED = 1000
+"""First episode seed of an evaluation unless told otherwise (disjoint from model
+selection's SELECTION_SEED range and the main job's EVAL_SEED range)."""
+
+
+@dataclass(frozen=True)
+class EvalRequest:
+    """What to evaluate and how (the fields of ``gatevision-nav eval``'s flags)."""
+
+    model: str | None = None
+    """Controller .zip (it carries its own features configuration) or a shipped name."""
+    pilot: str | None = None
+    """An exported pilot .onnx instead of ``model``."""
+    policy: str = "model"
+    """'model' (``model`` or ``pilot``) or 'servo' (the visual-servo baseline)."""
+    features: str | None = None
+    """Evaluate with another features configuration of the same inputs (e.g. a controller
+    trained on ``oracle-bb`` reading the real detector's ``bbox``); the servo's box source."""
+    detector: str | None = None
+    """Detector file for detector-based features (None: the controller's own, or the shipped one)."""
+    start: str | None = None
+    image_size: int | None = None
+    camera: str | None = None
+    """Env overrides (None: the controller's own); a camera other than the one it was trained
+    with is refused."""
+    episodes: int = DEFAULT_EPISODES
+    seed: int = DEFAULT_SEED
+    envs: int = 2
+    """Envs stepped side by side (one detector call per step)."""
+    protocol: str = "seeded"
+    """'seeded' (``episodes`` seeded episodes) or 'paper' (Sec. 4.2's final evaluation)."""
+    success_region: str = "strict"
+    """'strict' (the opening shrunk by 0.10 m) or 'paper' (the Unity 4.0 x 2.5 m target)."""
+    ray: str | None = None
+    """Ray address (None: local)."""
+    ray_actors: int = 2
+    name: str | None = None
+    """Label in tables and plots."""
+    out: str | None = None
+    """Folder for the metrics and plots (None: beside the model)."""
+    video: str | None = None
+    """Also write the first episode's top view here (.gif/.mp4)."""
+    progress: bool = True
+
+
+def run_eval(req: EvalRequest) -> dict:
+    """Run ``req``; returns the summary (the metrics, plus ``files`` written)."""
+    from gatevision.nav import plots
+    from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray, model_policy, servo_policy
+    from gatevision.nav.train import NavTrainConfig
+
+    model_path = resolve_model(req.model)
+    detector = req.detector
+    if req.policy == "servo" or req.features:
+        detector = detector_for(req.features or "oracle-bb", detector)
+    pilot = None
+    if req.pilot:
+        from gatevision.pilot import PilotPolicy
+
+        pilot = PilotPolicy(req.pilot)
+        cfg = NavTrainConfig.from_dict(pilot.config)
+    elif req.policy == "model":
+        from gatevision.nav.sb3 import load_controller
+
+        if not model_path:
+            raise ValueError("--model is required with --policy model")
+        model, cfg = load_controller(model_path, device="cpu")
+        if req.features:
+            trained, wanted = cfg.spec, get_feature(req.features)
+            if trained.dp_fc != wanted.dp_fc or trained.vision_fc != wanted.vision_fc or (
+                    trained.reads_pixels != wanted.reads_pixels):
+                raise ValueError(f"the model was trained on {cfg.features!r}, whose inputs differ from {req.features!r}")
+            cfg = replace(cfg, features=req.features)
+    else:
+        cfg = NavTrainConfig(features=req.features or "oracle-bb", detector=detector)
+    if req.camera and (pilot is not None or req.policy == "model") and req.camera != cfg.camera:
+        raise ValueError(f"camera mismatch: the controller was trained with the {cfg.camera!r} camera, not "
+                         f"--camera {req.camera}")
+    if req.detector is not None:
+        cfg = replace(cfg, detector=detector)
+    cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", req.image_size),
+                                            ("camera", req.camera)) if v is not None})
+    if pilot is not None:
+        def make_policy(n):
+            pilot.state = None
+            return pilot.step
+    elif req.policy == "model":
+        make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
+    else:
+        make_policy = servo_policy
+    name = req.name or (f"pilot:{cfg.features}" if pilot else f"{req.policy}:{cfg.features}")
+    overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
+    if req.protocol == "paper":
+        if req.ray is not None:
+            raise ValueError("--protocol paper runs its 12 envs in one process; leave out --ray")
+        from gatevision.nav.evaluate import evaluate_paper_protocol
+
+        result = evaluate_paper_protocol(make_policy, cfg, seed=req.seed, env_overrides=overrides)
+        name += " (paper protocol)"
+    elif req.ray is not None:
+        if overrides:
+            raise ValueError("--success-region paper is not available with --ray")
+        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path)
+        result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
+                              n_envs=req.envs, address=req.ray, progress=req.progress)
+    else:
+        result = evaluate_policy(make_policy(req.envs), cfg, episodes=req.episodes, seed=req.seed,
+                                 n_envs=req.envs, env_overrides=overrides)
+    source = req.pilot or model_path
+    out = Path(req.out or (Path(source).parent if source else f"runs/eval-{req.policy}-{cfg.features}"))
+    out.mkdir(parents=True, exist_ok=True)
+    tag = name.replace(":", "_").replace("/", "_").replace(" (paper protocol)", "_paper-protocol")
+    if req.success_region != "strict":
+        tag += "_paper-region"
+    summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": req.success_region,
+               **result["summary"]}
+    (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
+        {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
+    plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")
+    plots.outcome_bars({name: summary}, out / f"outcomes_{tag}.png")
+    summary["files"] = {"json": str(out / f"eval_{tag}.json"), "paths": str(out / f"paths_{tag}.png")}
+    if req.video:
+        write_episode_video(cfg, make_policy(1), req.seed, req.video)
+        summary["files"]["video"] = req.video
+    return summary
+
+
+def write_episode_video(cfg, policy, seed: int, path: str) -> None:
+    import numpy as np
+
+    from gatevision.features.adapter import ObservationAdapter
+    from gatevision.nav.env import GateNavEnv
+    from gatevision.nav.render import write_video
+
+    env = GateNavEnv(cfg.env_config(), render_mode="rgb_array")
+    adapter = ObservationAdapter(cfg.spec, env.observation_space, cfg.detector, camera=cfg.camera)
+    obs, _ = env.reset(seed=seed)
+    frames, start, done = [env.render()], np.array([True]), False
+    while not done:
+        batch = {k: v[None] for k, v in obs.items()}
+        action = policy(adapter(batch), start)[0]
+        start = np.array([False])
+        obs, _, terminated, truncated, _ = env.step(action)
+        frames.append(env.render())
+        done = terminated or truncated
+    env.close()
+    write_video(frames, path)
+
+
+def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None) -> dict:
+    """name -> (make_policy, NavTrainConfig) for the robustness suite; every controller reads
+    the real detector (the servo its box)."""
+    from gatevision import weights
+    from gatevision.nav.evaluate import model_policy, servo_policy
+    from gatevision.nav.sb3 import load_controller
+    from gatevision.nav.train import NavTrainConfig
+
+    if names is None:
+        names = ["servo"] + [n for n in ("bbox", "basic-bb") if n in weights.available()]
+    out = {}
+    for name in names:
+        if name == "servo":
+            det = detector_for("bbox", detector)
+            if det is None:
+                raise ValueError("the servo needs a detector: pass --detector (no shipped detector found)")
+            if image_size is None:
+                from gatevision.tinyyolo.runtime import GateDetector
+
+                image_size = GateDetector(det).input_size
+            out[name] = (servo_policy, NavTrainConfig(features="bbox", detector=det,
+                                                      env=NavEnvConfig(image_size=image_size)))
+        elif name.endswith(".onnx"):
+            from gatevision.pilot import PilotPolicy
+
+            pilot = PilotPolicy(name)
+            cfg = NavTrainConfig.from_dict(pilot.config)
+            out[f"pilot:{Path(name).stem}"] = (lambda n, p=pilot: (setattr(p, "state", None), p.step)[1],
+                                               replace(cfg, detector=detector or cfg.detector))
+        else:
+            model, cfg = load_controller(resolve_model(name), device="cpu")
+            if not cfg.spec.needs_detector:
+                raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
+                                 f"controllers (the oracle box is not available on a robot)")
+            out[Path(name).stem if name.endswith(".zip") else name] = (
+                lambda n, m=model: model_policy(m), replace(cfg, detector=detector or cfg.detector))
+    return out
+
+
