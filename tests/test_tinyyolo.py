@@ -310,3 +310,56 @@ def test_average_precision_and_threshold_by_hand():
     pred = np.array([[0.9, 0.5, 0.5, 0.144, 0.2], [0.8, 0.5, 0.5, 0.112, 0.2]])
     m = detection_metrics(pred, gt, threshold=0.5)
     assert m["ap_50"] == pytest.approx(1.0) and m["ap_50_95"] == pytest.approx(0.35)
+
+
+def test_ap_agrees_with_pycocotools_on_the_same_detections():
+    """Our AP is VOC's all-point interpolation; COCO's (pycocotools) samples precision at 101
+    recall points: on the same one-box-per-image detections they agree to the sampling's
+    resolution, and both rank a better detector higher."""
+    import contextlib
+    import io
+
+    pytest.importorskip("pycocotools")
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    from gatevision.tinyyolo.metrics import detection_metrics
+
+    rng = np.random.default_rng(7)
+    n, size = 300, 416.0
+    gt_boxes, pred = [], np.zeros((n, 5))
+    for i in range(n):
+        positive = i % 3 != 0
+        box = np.array([rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.7), rng.uniform(0.1, 0.4), rng.uniform(0.1, 0.4)])
+        gt_boxes.append(box[None] if positive else np.zeros((0, 4)))
+        jitter = rng.normal(0, 0.01 if rng.random() < 0.7 else 0.1, 4)
+        pred[i, 1:] = np.clip(box + jitter * np.array([1, 1, 0.5, 0.5]), 0.02, 0.98)
+        pred[i, 0] = np.clip(rng.normal(0.75 if positive else 0.35, 0.2), 0.0, 1.0)
+
+    def coco_ap(pred):
+        def xywh(b):  # normalized centre box -> COCO pixel [x0, y0, w, h]
+            return [float((b[0] - b[2] / 2) * size), float((b[1] - b[3] / 2) * size), float(b[2] * size),
+                    float(b[3] * size)]
+        images = [{"id": i, "width": size, "height": size} for i in range(n)]
+        anns = [{"id": i, "image_id": i, "category_id": 1, "bbox": xywh(g[0]), "area": g[0, 2] * g[0, 3] * size ** 2,
+                 "iscrowd": 0} for i, g in enumerate(gt_boxes) if len(g)]
+        with contextlib.redirect_stdout(io.StringIO()):
+            gt = COCO()
+            gt.dataset = {"images": images, "annotations": anns, "categories": [{"id": 1, "name": "gate"}]}
+            gt.createIndex()
+            dt = gt.loadRes([{"image_id": i, "category_id": 1, "bbox": xywh(p[1:]), "score": float(p[0])}
+                             for i, p in enumerate(pred)])
+            ev = COCOeval(gt, dt, "bbox")
+            ev.evaluate()
+            ev.accumulate()
+            ev.summarize()
+        return ev.stats[1], ev.stats[0]  # AP@0.5, AP@0.5:0.95
+
+    ours = detection_metrics(pred, gt_boxes, threshold=0.5)
+    coco_50, coco_50_95 = coco_ap(pred)
+    assert 0.3 < ours["ap_50"] < 0.95  # a case neither trivially perfect nor useless
+    assert abs(ours["ap_50"] - coco_50) < 0.01 and abs(ours["ap_50_95"] - coco_50_95) < 0.01
+    worse = pred.copy()
+    worse[:, 1:3] += rng.normal(0, 0.05, (n, 2))
+    assert detection_metrics(worse, gt_boxes, threshold=0.5)["ap_50_95"] < ours["ap_50_95"]
+    assert coco_ap(worse)[1] < coco_50_95
