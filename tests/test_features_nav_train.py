@@ -176,3 +176,19 @@ def test_experiment_commands_run_and_aggregate(tmp_path, detector, capsys):
                    "--out", str(tmp_path / "exp2"), "--no-progress"])
     assert rc == 0
     assert set(json.loads((tmp_path / "exp2" / "results.json").read_text())) == {"oracle-bb", "bbox"}
+
+
+def test_evaluation_takes_a_typed_target_and_a_training_config_alike():
+    from gatevision.features.registry import get_feature
+    from gatevision.nav.env import NavEnvConfig
+    from gatevision.nav.evaluate import EvalTarget, evaluate_policy, servo_policy
+    from gatevision.nav.train import NavTrainConfig
+
+    cfg = NavTrainConfig(features="oracle-bb").with_env(episode_steps=400)
+    target = EvalTarget(spec=get_feature("oracle-bb"), env=NavEnvConfig(image_size=None, oracle=True, episode_steps=400))
+    assert EvalTarget.of(cfg) == target and EvalTarget.of(target) is target
+    by_cfg = evaluate_policy(servo_policy(1), cfg, episodes=2, seed=11, n_envs=1)["episodes"]
+    by_target = evaluate_policy(servo_policy(1), target, episodes=2, seed=11, n_envs=1)["episodes"]
+    assert by_cfg == by_target and len(by_cfg) == 2
+    with pytest.raises(TypeError, match="EvalTarget or a NavTrainConfig"):
+        EvalTarget.of({"features": "bbox"})

@@ -9,6 +9,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gatevision.features.adapter import BoxNoise, ObservationAdapter
+from gatevision.features.registry import FeatureSpec
+from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
 from gatevision.nav.servo import ServoConfig, VisualServo
 
@@ -38,6 +40,28 @@ def servo_policy(n_envs: int, config: ServoConfig | None = None):
         return out
 
     return act
+
+
+@dataclass(frozen=True)
+class EvalTarget:
+    """What an evaluation runs a policy in: the features it reads (``spec``), the env
+    (``env``: as the policy was trained in it, with the image size its features need, or
+    None), and the detector file for detector-based features. Every evaluation function takes
+    one, or a controller's ``NavTrainConfig`` (read through ``EvalTarget.of``)."""
+
+    spec: FeatureSpec
+    env: NavEnvConfig
+    detector: str | None = None
+
+    @classmethod
+    def of(cls, cfg) -> "EvalTarget":
+        """``cfg`` itself if it is an EvalTarget; from a NavTrainConfig: its features, its
+        ``env_config()`` and its detector."""
+        if isinstance(cfg, cls):
+            return cfg
+        if not hasattr(cfg, "env_config"):
+            raise TypeError(f"expected an EvalTarget or a NavTrainConfig, got {type(cfg).__name__}")
+        return cls(spec=cfg.spec, env=cfg.env_config(), detector=cfg.detector)
 
 
 @dataclass(frozen=True)
@@ -131,21 +155,23 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
                     seeds: list[int] | None = None, env_overrides: dict | None = None,
                     detector_faults: BoxNoise | None = None) -> dict:
     """Run ``episodes`` seeded episodes (seeds seed, seed+1, ...; or exactly ``seeds``) of
-    ``policy`` with the features of ``cfg`` (a NavTrainConfig), ``n_envs`` envs side by
+    ``policy`` in ``cfg`` (an EvalTarget or a NavTrainConfig), ``n_envs`` envs side by
     side, the detector once per step on all their images. No detector-error noise. The envs
     go to subprocesses when they render images (``subprocess=None``); results are the same
     either way: each episode depends only on its seed. ``env_overrides`` replaces fields of
     the env config (e.g. ``disturb``, ``water``: the robustness suite); ``detector_faults``
     adds misses and false boxes to the detector's box."""
-    if start is not None or detector is not None:
-        cfg = replace(cfg, **({"detector": detector} if detector else {}))
-        cfg = cfg.with_env(start=start) if start else cfg
+    target = EvalTarget.of(cfg)
+    if detector is not None:
+        target = replace(target, detector=detector)
+    if start is not None:
+        target = replace(target, env=replace(target.env, start=start))
     if seeds is None:
         if episodes < 1:
             raise ValueError(f"episodes must be >= 1, got {episodes}")
         seeds = list(range(seed, seed + episodes))
     episodes = len(seeds)
-    env_cfg = cfg.env_config()
+    env_cfg = target.env
     if env_overrides:
         env_cfg = replace(env_cfg, **env_overrides)
     n_envs = max(1, min(n_envs, episodes))
@@ -154,7 +180,7 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     recorder = _EvalRecorder(env_cfg.vehicle.physics_dt)
     t0 = time.perf_counter()
     with EnvPool(env_cfg, n_envs, subprocess=subprocess) as pool:
-        adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(),
+        adapter = ObservationAdapter(target.spec, pool.observation_space, target.detector, box_noise=BoxNoise(),
                                      seed=seeds[0], detector_faults=detector_faults, camera=env_cfg.camera)
         run_episodes(pool, list(seeds), lambda obs, starts: policy(adapter(obs), starts), recorder)
     seconds = time.perf_counter() - t0
@@ -179,7 +205,8 @@ def evaluate_paper_protocol(make_policy, cfg, runs: int = 5, envs: int = 12, ste
     the episodes that ended inside a window (those cut by its end are outside |T|)."""
     if min(runs, envs, steps) < 1:
         raise ValueError(f"runs, envs and steps must be >= 1, got {runs}, {envs}, {steps}")
-    env_cfg = cfg.env_config()
+    target = EvalTarget.of(cfg)
+    env_cfg = target.env
     if env_overrides:
         env_cfg = replace(env_cfg, **env_overrides)
     if subprocess is None:
@@ -187,7 +214,7 @@ def evaluate_paper_protocol(make_policy, cfg, runs: int = 5, envs: int = 12, ste
     per_run, records = [], []
     t0 = time.perf_counter()
     with EnvPool(env_cfg, envs, subprocess=subprocess) as pool:
-        adapter = ObservationAdapter(cfg.spec, pool.observation_space, cfg.detector, box_noise=BoxNoise(),
+        adapter = ObservationAdapter(target.spec, pool.observation_space, target.detector, box_noise=BoxNoise(),
                                      seed=seed, detector_faults=detector_faults, camera=env_cfg.camera)
         for r in range(runs):
             recorder = _EvalRecorder(env_cfg.vehicle.physics_dt)
@@ -213,14 +240,12 @@ def evaluate_paper_protocol(make_policy, cfg, runs: int = 5, envs: int = 12, ste
 class _EvalActor:
     """One Ray actor: its own envs, detector session and policy."""
 
-    def __init__(self, spec: PolicySpec, cfg_dict: dict, n_envs: int) -> None:
-        from gatevision.nav.train import NavTrainConfig
-
-        self.spec, self.cfg, self.n_envs = spec, NavTrainConfig.from_dict(cfg_dict), n_envs
+    def __init__(self, spec: PolicySpec, target: EvalTarget, n_envs: int) -> None:
+        self.spec, self.target, self.n_envs = spec, target, n_envs
 
     def run(self, seeds: list[int]) -> list[dict]:
         policy = self.spec.build(self.n_envs)
-        return evaluate_policy(policy, self.cfg, seeds=seeds, n_envs=self.n_envs)["episodes"]
+        return evaluate_policy(policy, self.target, seeds=seeds, n_envs=self.n_envs)["episodes"]
 
 
 def evaluate_ray(spec: PolicySpec, cfg, episodes: int = 100, seed: int = 0, actors: int = 2, n_envs: int = 1,
@@ -242,7 +267,8 @@ def evaluate_ray(spec: PolicySpec, cfg, episodes: int = 100, seed: int = 0, acto
     t0 = time.perf_counter()
     with raykit.session(address) as ray:
         Actor = ray.remote(num_cpus=1, max_restarts=1, max_task_retries=2)(_EvalActor)
-        pool = [Actor.remote(spec, cfg.to_dict(), n_envs) for _ in range(min(actors, len(chunks)))]
+        target = EvalTarget.of(cfg)
+        pool = [Actor.remote(spec, target, n_envs) for _ in range(min(actors, len(chunks)))]
         futures = [pool[k % len(pool)].run.remote(c) for k, c in enumerate(chunks)]
         results, errors = raykit.wait_all(ray, futures, bar, {f: len(c) for f, c in zip(futures, chunks)})
     if bar:
