@@ -113,12 +113,11 @@ def table(results: dict[str, dict]) -> str:
 
 def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title: str) -> list[Path]:
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     names = list(results)
-    fig, ax = plt.subplots(figsize=(max(5, 1.3 * len(names) + 2), 4))
+    fig = Figure(figsize=(max(5, 1.3 * len(names) + 2), 4))
+    ax = fig.subplots()
     x = np.arange(len(names))
     for k, (metric, colour) in enumerate((("success_rate", "tab:green"), ("q_E", "tab:purple"), ("q_M", "tab:red"),
                                           ("q_C", "tab:gray"))):
@@ -131,9 +130,9 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
     fig.tight_layout()
     bars = out / "outcomes.png"
     fig.savefig(bars, dpi=110)
-    plt.close(fig)
-    fig, (ax, ax_r) = plt.subplots(1, 2, figsize=(11, 4))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = Figure(figsize=(11, 4))
+    ax, ax_r = fig.subplots(1, 2)
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, (name, runs) in enumerate(histories.items()):
         colour = colours[j % len(colours)]  # one colour per configuration, one line per seed
         for i, h in enumerate(runs):
@@ -160,7 +159,6 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
     fig.tight_layout()
     curves = out / "learning_curves.png"
     fig.savefig(curves, dpi=110)
-    plt.close(fig)
     return [bars, curves]
 
 

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure
 import numpy as np  # noqa: E402
 
 COLOURS = {"success": "tab:green", "missed": "tab:red", "emerged": "tab:purple", "timeout": "tab:gray"}
@@ -17,7 +14,8 @@ COLOURS = {"success": "tab:green", "missed": "tab:red", "emerged": "tab:purple",
 def paths(episodes: list[dict], out: Path, title: str, gate_width: float = 3.2, max_paths: int = 60) -> Path:
     """Top view in the gate frame (lateral X across, Z along the normal up the page), with
     velocity arrows every second."""
-    fig, ax = plt.subplots(figsize=(6.5, 7))
+    fig = Figure(figsize=(6.5, 7))
+    ax = fig.subplots()
     for e in episodes[:max_paths]:
         p = np.asarray(e["path"])
         v = np.asarray(e["velocity"])
@@ -38,14 +36,14 @@ def paths(episodes: list[dict], out: Path, title: str, gate_width: float = 3.2, 
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
 
 
 def outcome_bars(summaries: dict[str, dict], out: Path, title: str = "episode outcomes") -> Path:
     """Stacked bars of success / emerged / missed / timeout share per controller, with q_C."""
     names = list(summaries)
-    fig, ax = plt.subplots(figsize=(max(5, 1.2 * len(names) + 2), 4))
+    fig = Figure(figsize=(max(5, 1.2 * len(names) + 2), 4))
+    ax = fig.subplots()
     bottom = np.zeros(len(names))
     for key, colour in (("success", "tab:green"), ("emerged", "tab:purple"), ("missed", "tab:red"),
                         ("timeout", "tab:gray")):
@@ -65,8 +63,9 @@ def outcome_bars(summaries: dict[str, dict], out: Path, title: str = "episode ou
     ax.set_ylabel("share of episodes")
     ax.set_title(title)
     ax.legend(fontsize=8, loc="lower right")
-    plt.setp(ax.get_xticklabels(), rotation=20, ha="right")
+    for label in ax.get_xticklabels():
+        label.set_rotation(20)
+        label.set_ha("right")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out

@@ -174,15 +174,13 @@ def table(cells: dict[str, dict[str, dict]], controllers: list[str]) -> str:
 
 
 def plot(cells: dict[str, dict[str, dict]], controllers: list[str], path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     names = list(cells)
     x = np.arange(len(names))
     width = 0.8 / max(len(controllers), 1)
-    fig, ax = plt.subplots(figsize=(max(7.0, 0.75 * len(names) * max(len(controllers), 1) + 2), 4.2))
+    fig = Figure(figsize=(max(7.0, 0.75 * len(names) * max(len(controllers), 1) + 2), 4.2))
+    ax = fig.subplots()
     for k, c in enumerate(controllers):
         rates = np.array([cells[n][c]["success_rate"] for n in names])
         lo = np.array([cells[n][c]["ci95"][0] for n in names])
@@ -197,5 +195,4 @@ def plot(cells: dict[str, dict[str, dict]], controllers: list[str], path: Path) 
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

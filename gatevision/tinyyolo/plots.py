@@ -6,10 +6,7 @@ import csv
 from pathlib import Path
 
 import cv2
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure
 import numpy as np  # noqa: E402
 
 
@@ -20,7 +17,8 @@ def curves(train_csv: Path, history: list[dict], out: Path) -> None:
             for row in csv.DictReader(fh):
                 steps.append(int(row["step"]))
                 losses.append(float(row["loss"]))
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    fig = Figure(figsize=(11, 4))
+    ax1, ax2 = fig.subplots(1, 2)
     if steps:
         ax1.plot(steps, losses, lw=0.8, alpha=0.6, label="train (batch)")
     if history:
@@ -39,18 +37,17 @@ def curves(train_csv: Path, history: list[dict], out: Path) -> None:
     ax2.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
-    plt.close(fig)
 
 
 def iou_histogram(counts: list[int], edges: list[float], out: Path, title: str = "IoU on the test set") -> None:
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     ax.bar(edges[:-1], counts, width=np.diff(edges), align="edge", edgecolor="k")
     ax.set_xlabel("IoU of the predicted box with the ground truth (positives)")
     ax.set_ylabel("images")
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
-    plt.close(fig)
 
 
 def examples(images: list[np.ndarray], boxes: list[np.ndarray], pred: np.ndarray, out: Path, threshold: float,
