@@ -8,10 +8,11 @@ import numpy as np
 import torch
 
 from gatevision.tinyyolo.checkpoint import load_model
+from gatevision.tinyyolo.metrics import DEFAULT_THRESHOLD, saved_threshold
 from gatevision.tinyyolo.model import TAPS, TapOutputs, TinyYolo
 
 
-def export_onnx(model: TinyYolo, path: str | Path, threshold: float = 0.5, opset: int = 17) -> Path:
+def export_onnx(model: TinyYolo, path: str | Path, threshold: float = DEFAULT_THRESHOLD, opset: int = 17) -> Path:
     """Write ``model`` as ONNX: input ``images`` (N, 3, S, S) float in [0, 1], dynamic batch;
     outputs ``bbox``, ``grid``, ``basic``, ``raw``; checked with ``onnx.checker``."""
     import onnx
@@ -49,6 +50,7 @@ def parity(model: TinyYolo, onnx_path: str | Path, batch: int = 3, seed: int = 0
 
 def export_checkpoint(weights: str | Path, out: str | Path) -> dict:
     model, payload = load_model(weights)
-    path = export_onnx(model, out, threshold=float(payload.get("threshold", 0.5)))
+    threshold = saved_threshold(payload, str(weights))
+    path = export_onnx(model, out, threshold=threshold)
     diffs = parity(model, path)
-    return {"onnx": str(path), "max_abs_diff": diffs, "threshold": float(payload.get("threshold", 0.5))}
+    return {"onnx": str(path), "max_abs_diff": diffs, "threshold": threshold}

@@ -5,6 +5,23 @@ from __future__ import annotations
 import numpy as np
 
 IOU_THRESHOLDS = np.round(np.arange(0.5, 0.96, 0.05), 2)
+"""IoU thresholds of AP@0.5:0.95 (COCO's 0.50, 0.55, ..., 0.95)."""
+
+DEFAULT_THRESHOLD = 0.5
+"""Confidence threshold of a model that has no chosen one (the usual YOLO default; every
+training run chooses its own with ``choose_threshold`` and saves it with the weights), and
+the first candidate of that choice."""
+
+
+def saved_threshold(meta: dict, source: str) -> float:
+    """The operating threshold saved with a model (``meta``: a checkpoint payload or the ONNX
+    metadata); a model without one gets DEFAULT_THRESHOLD, with a warning naming ``source``."""
+    if "threshold" in meta:
+        return float(meta["threshold"])
+    import warnings
+
+    warnings.warn(f"{source!r} holds no chosen confidence threshold; using {DEFAULT_THRESHOLD}", stacklevel=3)
+    return DEFAULT_THRESHOLD
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -48,9 +65,9 @@ def average_precision(conf: np.ndarray, tp: np.ndarray, n_gt: int) -> float:
 
 def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray) -> float:
     """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data."""
-    candidates = np.unique(np.concatenate([conf, [0.5]]))
+    candidates = np.unique(np.concatenate([conf, [DEFAULT_THRESHOLD]]))
     n_gt = max(int(positive.sum()), 1)
-    best, best_f1 = 0.5, -1.0
+    best, best_f1 = DEFAULT_THRESHOLD, -1.0
     for t in candidates:
         det = conf >= t
         tp = np.sum(det & positive & (ious >= 0.5))

@@ -14,6 +14,7 @@ import torch
 
 from gatevision.tinyyolo.checkpoint import CheckpointError, load_model
 from gatevision.tinyyolo.data import preprocess
+from gatevision.tinyyolo.metrics import saved_threshold
 from gatevision.tinyyolo.model import TAPS, TinyYolo
 
 
@@ -55,7 +56,7 @@ class GateDetector:
             self.model.to(device)
             self.input_size = self.model.config.input_size
             self.camera = self.model.config.camera
-            self.threshold = float(payload.get("threshold", 0.5))
+            self.threshold = saved_threshold(payload, str(self.path))
             self.tap_shapes = self.model.tap_shapes
         else:
             self._init_onnx(threads)
@@ -75,7 +76,7 @@ class GateDetector:
                                   f"(export with gatevision-export-onnx)")
         dims = proto.graph.input[0].type.tensor_type.shape.dim
         self.input_size = int(dims[2].dim_value)
-        self.threshold = float(meta.get("threshold", 0.5))
+        self.threshold = saved_threshold(meta, str(self.path))
         try:  # written by export_onnx as str(dict); files from before the camera option: square
             self.camera = str(ast.literal_eval(meta.get("model_config", "{}")).get("camera", "square"))
         except (ValueError, SyntaxError) as exc:
