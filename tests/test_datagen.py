@@ -211,3 +211,38 @@ def test_camera_randomization_keeps_the_scene_and_labels_and_is_repeatable(tmp_p
         CameraEffects(p_snow=1.5)
     with pytest.raises(ValueError, match="randomization"):
         replace(tiny_cfg, randomization="photoreal")
+
+
+def test_gate_contrast_by_hand():
+    from gatevision.datagen.scene import gate_contrast
+
+    image = np.full((40, 40, 3), 110, np.uint8)
+    mask = np.zeros((40, 40), bool)
+    mask[10:30, 18:22] = True  # a post
+    image[mask] = (100, 110, 140)
+    assert gate_contrast(image, mask) == pytest.approx(30 / 255)  # the largest channel difference
+    big = np.repeat(np.repeat(mask, 2, 0), 2, 1)  # a render-size mask is resized to the image
+    assert gate_contrast(image, big) == pytest.approx(30 / 255)
+    assert gate_contrast(image, np.zeros_like(mask)) == 0.0
+
+
+def test_min_contrast_redraws_gates_lost_in_the_haze_and_old_datasets_resume(tmp_path, tiny_cfg):
+    from gatevision.sim.water import JERLOV_FULL, WaterConfig
+
+    murky = replace(tiny_cfg, n=12, test_n=0, water=WaterConfig(types=JERLOV_FULL))
+    rule = replace(murky, min_contrast=0.007)
+    generate(rule, tmp_path / "rule", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "rule" / "manifest.jsonl").read_text().splitlines()]
+    positives = [r for r in rows if r["positive"]]
+    assert positives and all(r["contrast"] >= 0.007 for r in positives)
+    assert all(r["contrast"] is None for r in rows if not r["positive"])
+    measured = replace(murky, min_contrast=1e-9)  # keeps ~all, records the contrast
+    generate(measured, tmp_path / "all", progress=False)
+    lost = [json.loads(line) for line in (tmp_path / "all" / "manifest.jsonl").read_text().splitlines()]
+    assert any(r["positive"] and r["contrast"] < 0.007 for r in lost)  # the full range has gates lost in the haze
+    assert any(r["tries"] > 1 for r in positives)  # ...and the rule redrew them
+    # off (the default): no contrast field and no min_contrast key, so datasets saved before
+    # the field existed are the same dataset (resume) and their images the same
+    generate(tiny_cfg, tmp_path / "old", progress=False)
+    assert "contrast" not in (tmp_path / "old" / "manifest.jsonl").read_text()
+    assert "min_contrast" not in json.loads((tmp_path / "old" / "dataset.json").read_text())["config"]

@@ -102,6 +102,59 @@ def in_view_fraction(world: PoolWorld, draw: Draw, cfg: DatagenConfig, camera=No
     return float(clipped / full) if full > 0 else None
 
 
+def _finish(frame, cfg: DatagenConfig, split: str, index: int, depth: float, water,
+            rng: np.random.Generator) -> np.ndarray:
+    """The rendered frame -> the finished image at the output size: pool texture, light from
+    above, water, bubbles, camera effects (each on its own stream but the water's and the
+    camera's, which continue the image's)."""
+    out_w, out_h = cfg.camera.width, cfg.camera.height
+    scale = cfg.camera.render_size[0] / REFERENCE_WIDTH
+    lit, ranges, mrng = frame.rgb, frame.range, None
+    if cfg.pool_texture == "random":  # own stream, like the light effects
+        from gatevision.sim.pool_texture import apply_pool_texture
+
+        trng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 11]))
+        lit = apply_pool_texture(lit, frame, trng)
+    if cfg.randomization == "full":  # own streams: the scene and the camera effects keep their draws
+        from gatevision.sim.medium import turbid_range
+        from gatevision.sim.surface import apply_surface_light
+
+        srng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 7]))
+        lit = apply_surface_light(lit, frame, depth, water.light_direction, srng)
+        mrng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 9]))
+        ranges = turbid_range(frame.range, mrng)
+    image = apply_water(lit, ranges, water, rng, scale=scale)
+    if mrng is not None:
+        from gatevision.sim.medium import add_bubbles
+
+        image = add_bubbles(image, mrng)
+    if (image.shape[1], image.shape[0]) != (out_w, out_h):
+        image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
+    fx = cfg.camera_effects()
+    if fx is not None:  # drawn after everything else: the scene of a seed does not change
+        image = apply_camera_effects(image, fx, rng)
+    return image
+
+
+def gate_contrast(image: np.ndarray, mask: np.ndarray, ring_px: int = 4) -> float:
+    """Apparent contrast of the gate in a finished image: the largest over channels of
+    |mean over the gate's pixels - mean over a ring ``ring_px`` output pixels wide around
+    them| / 255. ``mask`` is the gate's render-size mask (resized to the image here)."""
+    h, w = image.shape[:2]
+    m = mask.astype(np.uint8)
+    if m.shape != (h, w):
+        m = (cv2.resize(m.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA) >= 0.5).astype(np.uint8)
+    if not m.any():
+        return 0.0
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1, 2 * ring_px + 1))
+    ring = (cv2.dilate(m, kernel) > 0) & (m == 0)
+    if not ring.any():
+        return 0.0
+    img = image.astype(np.float64)
+    diff = np.abs(img[m > 0].mean(axis=0) - img[ring].mean(axis=0))
+    return float(diff.max() / 255.0)
+
+
 def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> tuple[np.ndarray, dict]:
     """Render and label image ``index`` of ``split``. Returns the RGB uint8 image at the
     output size and its manifest record (with ``box`` = [cx, cy, w, h] or None)."""
@@ -141,38 +194,21 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
             ok = box is None
         else:
             ok = True
-        if ok:
-            break
+        if not ok:
+            continue
+        image = _finish(frame, cfg, split, index, depth, water, rng)
+        contrast = None
+        if cfg.min_contrast > 0 and kind == "positive":
+            contrast = gate_contrast(image, mask)
+            if contrast < cfg.min_contrast:
+                continue
+        break
     else:
         raise LabelRuleError(
             f"{split} image {index} ({kind}): no draw in {cfg.max_tries} tries met its labelling rule "
-            f"(positives: visible gate >= {cfg.min_box_px} px each side; 'away' negatives: no gate pixel). "
+            f"(positives: visible gate >= {cfg.min_box_px} px each side"
+            f"{f' and contrast >= {cfg.min_contrast}' if cfg.min_contrast else ''}; 'away' negatives: no gate pixel). "
             f"Widen the sampling ranges or raise max_tries.")
-    scale = cfg.camera.render_size[0] / REFERENCE_WIDTH
-    lit, ranges, mrng = frame.rgb, frame.range, None
-    if cfg.pool_texture == "random":  # own stream, like the light effects
-        from gatevision.sim.pool_texture import apply_pool_texture
-
-        trng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 11]))
-        lit = apply_pool_texture(lit, frame, trng)
-    if cfg.randomization == "full":  # own streams: the scene and the camera effects keep their draws
-        from gatevision.sim.medium import turbid_range
-        from gatevision.sim.surface import apply_surface_light
-
-        srng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 7]))
-        lit = apply_surface_light(lit, frame, depth, water.light_direction, srng)
-        mrng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 9]))
-        ranges = turbid_range(frame.range, mrng)
-    image = apply_water(lit, ranges, water, rng, scale=scale)
-    if mrng is not None:
-        from gatevision.sim.medium import add_bubbles
-
-        image = add_bubbles(image, mrng)
-    if (image.shape[1], image.shape[0]) != (out_w, out_h):
-        image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
-    fx = cfg.camera_effects()
-    if fx is not None:  # drawn after everything else: the scene of a seed does not change
-        image = apply_camera_effects(image, fx, rng)
     positive = kind == "positive"
     record = {
         "split": split, "index": index, "seed": cfg.seed, "kind": kind, "positive": positive, "noised": noised,
@@ -187,6 +223,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         **({"optics": optics.to_dict()} if optics is not None else {}),
         "mask_pixels": int(mask.sum()) if positive else 0,
         "visible_fraction": None,
+        **({"contrast": None if contrast is None else round(contrast, 4)} if cfg.min_contrast > 0 else {}),
     }
     if positive:
         x0, y0, x1, y1 = box

@@ -1,0 +1,68 @@
+"""Positives of the full Jerlov range ranked by their apparent contrast (the labelling rule
+``DatagenConfig.min_contrast``): renders a small dataset with every positive's contrast in
+its manifest and writes a grid, faintest first, each tile marked kept or redrawn at the
+threshold. Used to choose the threshold by eye (README, ``--min-contrast``).
+
+    python scripts/visibility_grid.py --out docs/visibility_labels.png --threshold 0.01
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from gatevision.datagen import DatagenConfig, generate
+from gatevision.sim.water import JERLOV_FULL, WaterConfig
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="docs/visibility_labels.png", help="grid PNG to write")
+    p.add_argument("--threshold", type=float, default=0.01, help="min_contrast to mark")
+    p.add_argument("--images", type=int, default=160, help="images to render (half are positives)")
+    p.add_argument("--tiles", type=int, default=24, help="tiles in the grid (the faintest positives first)")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = DatagenConfig(n=args.images, test_n=0, seed=args.seed, water=WaterConfig(types=JERLOV_FULL),
+                            min_contrast=1e-6)  # ~every positive kept, its contrast recorded
+        generate(cfg, tmp, progress=False)
+        rows = [json.loads(line) for line in (Path(tmp) / "manifest.jsonl").read_text().splitlines()]
+        pos = sorted((r for r in rows if r["positive"]), key=lambda r: r["contrast"])
+        below = sum(r["contrast"] < args.threshold for r in pos)
+        # the faintest tiles and the ones around the threshold
+        pick = pos[: args.tiles // 2] + pos[max(0, below - args.tiles // 4): below + args.tiles // 4]
+        pick = sorted({r["index"]: r for r in pick}.values(), key=lambda r: r["contrast"])[: args.tiles]
+        tiles = []
+        for r in pick:
+            im = cv2.resize(cv2.imread(str(Path(tmp) / "images" / "train" / f"{r['index']:06d}.jpg")), (208, 208))
+            kept = r["contrast"] >= args.threshold
+            colour = (0, 200, 0) if kept else (0, 0, 255)
+            x0, y0, x1, y1 = (np.array(r["box_xyxy"]) * 208).astype(int)
+            cv2.rectangle(im, (x0, y0), (x1, y1), colour, 1)
+            cv2.putText(im, f"{r['contrast']:.4f} {r['water']['water_type'].split(':')[1]}", (4, 16),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
+            cv2.putText(im, "kept" if kept else "redrawn", (4, 200), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
+                        cv2.LINE_AA)
+            tiles.append(im)
+        while len(tiles) % 6:
+            tiles.append(np.zeros_like(tiles[0]))
+        grid = np.vstack([np.hstack(tiles[i:i + 6]) for i in range(0, len(tiles), 6)])
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(args.out, grid)
+        summary = {"positives": len(pos), "below_threshold": below, "threshold": args.threshold,
+                   "by_type": {t: [sum(r["contrast"] < args.threshold for r in pos if r["water"]["water_type"] == t),
+                                   sum(r["water"]["water_type"] == t for r in pos)]
+                               for t in sorted({r["water"]["water_type"] for r in pos})},
+                   "out": args.out}
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
