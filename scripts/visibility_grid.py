@@ -33,7 +33,7 @@ def main(argv=None) -> int:
                             min_contrast=1e-6)  # ~every positive kept, its contrast recorded
         generate(cfg, tmp, progress=False)
         rows = [json.loads(line) for line in (Path(tmp) / "manifest.jsonl").read_text().splitlines()]
-        pos = sorted((r for r in rows if r["positive"]), key=lambda r: r["contrast"])
+        pos = sorted((r for r in rows if r["kind"] == "positive"), key=lambda r: r["contrast"])
         below = sum(r["contrast"] < args.threshold for r in pos)
         # the faintest tiles and the ones around the threshold
         pick = pos[: args.tiles // 2] + pos[max(0, below - args.tiles // 4): below + args.tiles // 4]

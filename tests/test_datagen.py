@@ -226,21 +226,28 @@ def test_gate_contrast_by_hand():
     assert gate_contrast(image, np.zeros_like(mask)) == 0.0
 
 
-def test_min_contrast_redraws_gates_lost_in_the_haze_and_old_datasets_resume(tmp_path, tiny_cfg):
+def test_min_contrast_labels_gates_lost_in_the_haze_as_negatives_or_redraws_them(tmp_path, tiny_cfg):
     from gatevision.sim.water import JERLOV_FULL, WaterConfig
 
-    murky = replace(tiny_cfg, n=12, test_n=0, water=WaterConfig(types=JERLOV_FULL))
-    rule = replace(murky, min_contrast=0.007)
-    generate(rule, tmp_path / "rule", progress=False)
-    rows = [json.loads(line) for line in (tmp_path / "rule" / "manifest.jsonl").read_text().splitlines()]
-    positives = [r for r in rows if r["positive"]]
-    assert positives and all(r["contrast"] >= 0.007 for r in positives)
-    assert all(r["contrast"] is None for r in rows if not r["positive"])
-    measured = replace(murky, min_contrast=1e-9)  # keeps ~all, records the contrast
-    generate(measured, tmp_path / "all", progress=False)
-    lost = [json.loads(line) for line in (tmp_path / "all" / "manifest.jsonl").read_text().splitlines()]
-    assert any(r["positive"] and r["contrast"] < 0.007 for r in lost)  # the full range has gates lost in the haze
-    assert any(r["tries"] > 1 for r in positives)  # ...and the rule redrew them
+    murky = replace(tiny_cfg, n=12, test_n=0, water=WaterConfig(types=JERLOV_FULL), min_contrast=0.007)
+    generate(murky, tmp_path / "neg", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "neg" / "manifest.jsonl").read_text().splitlines()]
+    drawn = [r for r in rows if r["kind"] == "positive"]
+    lost = [r for r in drawn if r["invisible"]]
+    assert lost, "the full Jerlov range has gates lost in the haze"
+    for r in drawn:
+        assert r["invisible"] == (r["contrast"] < 0.007) and r["positive"] == (not r["invisible"])
+        label = (tmp_path / "neg" / r["label"]).read_text()
+        assert (label == "") == r["invisible"] and (r["box"] is None) == r["invisible"]
+    assert all(r["gate_pose"] is not None for r in lost)  # the scene is kept, only the label says "no gate"
+    redraw = replace(murky, invisible_gates="redraw")
+    generate(redraw, tmp_path / "redraw", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "redraw" / "manifest.jsonl").read_text().splitlines()]
+    positives = [r for r in rows if r["kind"] == "positive"]
+    assert all(r["positive"] and r["contrast"] >= 0.007 for r in positives)
+    assert any(r["tries"] > 1 for r in positives)
+    with pytest.raises(ValueError, match="invisible_gates"):
+        replace(murky, invisible_gates="drop")
     # off (the default): no contrast field and no min_contrast key, so datasets saved before
     # the field existed are the same dataset (resume) and their images the same
     generate(tiny_cfg, tmp_path / "old", progress=False)

@@ -10,6 +10,8 @@ from gatevision.sim.gate import GateSpec, gate_preset
 from gatevision.sim.pool import PoolSpec
 from gatevision.sim.water import WaterConfig
 
+INVISIBLE_GATES = ("negative", "redraw")
+"""What ``DatagenConfig.invisible_gates`` does with a positive below ``min_contrast``."""
 RANDOMIZATIONS = ("paper", "camera", "full")
 IMAGE_FORMATS = ("jpg", "png")
 
@@ -58,14 +60,21 @@ class DatagenConfig:
     """Labelling rule: a positive's visible gate (mask box) must be at least this many output
     pixels wide AND high; smaller draws are redrawn (same random stream), never labelled."""
     min_contrast: float = 0.0
-    """Labelling rule (off at 0, the paper's geometric labels): a positive whose gate is not
-    visible in the finished image, i.e. whose apparent contrast (the largest over channels of
-    |mean over the gate's pixels - mean over a ring around them| / 255, after water, noise and
-    camera effects) is below this, is redrawn like a too-small one. In murky water (coastal
-    Jerlov 5C-7C, oceanic III) a gate 6-9 m away is otherwise labelled where the image shows
-    only haze. 0.007 is the value chosen by eye on ``docs/visibility_labels.png``
-    (``scripts/visibility_grid.py``): the gates lost in the haze measure <= 0.0003, the faint
-    ones a person can make out from about 0.004 up, and between them the measure is noisy."""
+    """Labelling rule for murky water (off at 0: the paper's geometric labels): a positive whose
+    gate is not visible in the finished image, i.e. whose apparent contrast (the largest over
+    channels of |mean over the gate's pixels - mean over a ring around them| / 255, after
+    water, noise and camera effects) is below this, is handled by ``invisible_gates``. In
+    murky water (coastal Jerlov 3C-7C, oceanic III) a gate 6-9 m away is otherwise labelled
+    where the image shows only haze. 0.007 is the value chosen by eye on
+    ``docs/visibility_labels.png`` (``scripts/visibility_grid.py``): the gates lost in the
+    haze measure <= 0.0003, the faint ones a person can make out from about 0.004 up, and
+    between them the measure is noisy."""
+    invisible_gates: str = "negative"
+    """With ``min_contrast``: 'negative' writes an invisible gate's image as a negative (empty
+    label; the manifest keeps the gate's pose and ``invisible: true``), so the water types keep
+    their share of the images and the detector learns that haze holds no box; 'redraw' draws
+    the scene again like a too-small positive (water included, so murky types become rarer
+    among the positives)."""
     max_tries: int = 50
     """Redraws allowed per image before generation stops with an error naming the image."""
     image_format: str = "jpg"
@@ -126,6 +135,8 @@ class DatagenConfig:
             raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
         if not 0.0 <= self.min_contrast < 1.0:
             raise ValueError(f"min_contrast must lie in [0, 1), got {self.min_contrast}")
+        if self.invisible_gates not in INVISIBLE_GATES:
+            raise ValueError(f"invisible_gates must be one of {INVISIBLE_GATES}, got {self.invisible_gates!r}")
         if self.image_format not in IMAGE_FORMATS:
             raise ValueError(f"image_format must be one of {IMAGE_FORMATS}, got {self.image_format!r}")
         if not 1 <= self.jpeg_quality <= 100:
@@ -175,7 +186,7 @@ class DatagenConfig:
         d = dataclasses.asdict(self)
         for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None),
                              ("optics", "fixed"), ("hard_negatives", False), ("pool_texture", "plain"),
-                             ("min_contrast", 0.0)):
+                             ("min_contrast", 0.0), ("invisible_gates", "negative")):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:

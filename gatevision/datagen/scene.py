@@ -197,19 +197,21 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         if not ok:
             continue
         image = _finish(frame, cfg, split, index, depth, water, rng)
-        contrast = None
+        contrast, invisible = None, False
         if cfg.min_contrast > 0 and kind == "positive":
             contrast = gate_contrast(image, mask)
-            if contrast < cfg.min_contrast:
+            invisible = contrast < cfg.min_contrast
+            if invisible and cfg.invisible_gates == "redraw":
                 continue
         break
     else:
         raise LabelRuleError(
             f"{split} image {index} ({kind}): no draw in {cfg.max_tries} tries met its labelling rule "
             f"(positives: visible gate >= {cfg.min_box_px} px each side"
-            f"{f' and contrast >= {cfg.min_contrast}' if cfg.min_contrast else ''}; 'away' negatives: no gate pixel). "
+            f"{f' and contrast >= {cfg.min_contrast}' if cfg.min_contrast and cfg.invisible_gates == 'redraw' else ''}"
+            f"; 'away' negatives: no gate pixel). "
             f"Widen the sampling ranges or raise max_tries.")
-    positive = kind == "positive"
+    positive = kind == "positive" and not invisible
     record = {
         "split": split, "index": index, "seed": cfg.seed, "kind": kind, "positive": positive, "noised": noised,
         "tries": tries, "quarter": draw.quarter,
@@ -221,9 +223,10 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         **({"gate_spec": {k: v for k, v in gate_spec.__dict__.items() if not k.startswith("mesh")}}
            if gate_spec is not None else {}),
         **({"optics": optics.to_dict()} if optics is not None else {}),
-        "mask_pixels": int(mask.sum()) if positive else 0,
+        "mask_pixels": int(mask.sum()) if kind == "positive" else 0,
         "visible_fraction": None,
-        **({"contrast": None if contrast is None else round(contrast, 4)} if cfg.min_contrast > 0 else {}),
+        **({"contrast": None if contrast is None else round(contrast, 4), "invisible": invisible}
+           if cfg.min_contrast > 0 else {}),
     }
     if positive:
         x0, y0, x1, y1 = box
