@@ -363,3 +363,20 @@ def test_ap_agrees_with_pycocotools_on_the_same_detections():
     worse[:, 1:3] += rng.normal(0, 0.05, (n, 2))
     assert detection_metrics(worse, gt_boxes, threshold=0.5)["ap_50_95"] < ours["ap_50_95"]
     assert coco_ap(worse)[1] < coco_50_95
+
+
+def test_an_interrupted_and_resumed_run_ends_with_the_weights_of_a_straight_one(tmp_path, tiny_data, monkeypatch):
+    """Resume restores the weights, the optimizer, the buffer and every random stream
+    (augmentation included), so 10 steps + --resume to 20 == 20 steps."""
+    cfg = replace(PRESETS["tiny"], steps=20, checkpoint_every=10, buffer_size=16)
+    train(cfg, tiny_data, tmp_path / "straight", progress=False)
+    train(replace(cfg, steps=10), tiny_data, tmp_path / "resumed", progress=False)
+    steps, real_step = [], torch.optim.Adam.step
+    monkeypatch.setattr(torch.optim.Adam, "step", lambda self, *a, **k: (steps.append(1), real_step(self, *a, **k))[1])
+    train(cfg, tiny_data, tmp_path / "resumed", resume=True, progress=False)
+    assert len(steps) == 10  # it continued from step 10, it did not start again
+    w1 = torch.load(tmp_path / "straight" / "last.pt", weights_only=False)["state_dict"]
+    w2 = torch.load(tmp_path / "resumed" / "last.pt", weights_only=False)["state_dict"]
+    assert set(w1) == set(w2)
+    for k in w1:
+        torch.testing.assert_close(w2[k], w1[k], rtol=1e-5, atol=1e-6)
