@@ -175,6 +175,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
 def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[dict, list[Path]]:
     from gatevision.nav import plots as nav_plots
     from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
+    from gatevision.nav.distill import chosen_student
     from gatevision.nav.sb3 import load_controller
     from gatevision.tinyyolo.runtime import GateDetector
 
@@ -183,7 +184,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     with_detector = replace(tcfg, features="bbox", detector=str(detector)).with_env(image_size=size)
     runs = {}
     for features in cfg.students:
-        model, scfg = load_controller(out / f"student_{features}" / "student.zip")
+        model, scfg = load_controller(chosen_student(out / f"student_{features}"))
         runs[f"{features} (DAgger student), detector"] = (lambda m=model: model_policy(m), scfg)
     runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector)
     runs["servo, detector box"] = (lambda: servo_policy(cfg.workers), with_detector)

@@ -3,7 +3,7 @@ metrics, onboard pilots, a model card and checksums.
 
     python scripts/ship_weights.py runs/main [--controller FEATURES=MODEL.zip=EVAL.json ...]
 
-Without --controller, the run's students (runs/main/student_<f>/student.zip) are shipped with
+Without --controller, the run's students (runs/main/student_<f>/best_student.zip, else student.zip) are shipped with
 their evaluation rows from runs/main/eval/. With it, the given controllers (a `.zip` that
 reads the `bbox` layout, e.g. the teacher evaluated on the detector's box, or a student of
 another run) are shipped with the given `gatevision-nav eval` JSON (100 seeded episodes).
@@ -96,6 +96,7 @@ MIT, like the code. Trained by this project; no third-party weights or data.
 
 def main(argv: list[str]) -> int:
     from gatevision import weights
+    from gatevision.nav.distill import chosen_student
     from gatevision.nav.sb3 import SHIPPED_PREFIX, export_pilot, rewrite_meta
 
     import argparse
@@ -122,7 +123,7 @@ def main(argv: list[str]) -> int:
     if not chosen:
         for features in cfg["students"]:
             row = run / "eval" / f"{features}_DAgger_student_detector.json"
-            chosen[features] = (run / f"student_{features}" / "student.zip", json.loads(row.read_text())["summary"])
+            chosen[features] = (chosen_student(run / f"student_{features}"), json.loads(row.read_text())["summary"])
     for features, (model, summary) in chosen.items():
         shutil.copy(model, out / f"controller_{features}.zip")
         rewrite_meta(out / f"controller_{features}.zip", detector=f"{SHIPPED_PREFIX}detector")

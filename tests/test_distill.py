@@ -216,3 +216,25 @@ def test_distill_validation_keeps_the_best_round_and_randomizes(tmp_path, detect
     assert json.loads((out / "distill_config.json").read_text())["randomize"] == ["current"]
     model, cfg = load_controller(out / "best_student.zip")
     assert cfg.features == "bbox"
+
+
+def test_pure_student_rounds_score_the_previous_student_for_free(tmp_path, detector, capsys):
+    from gatevision.nav.distill import chosen_student
+
+    out = tmp_path / "free"
+    rc = nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "3",
+                   "--beta-rounds", "1", "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16",
+                   "--out", str(out), "--no-progress"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert [r["beta"] for r in rounds] == [1.0, 0.0, 0.0]
+    # round 1's rollouts were round 0's student alone, round 2's were round 1's; the last is unscored
+    assert [r.get("student_rollout", {}).get("success_rate") for r in rounds] == [
+        rounds[1]["success_rate"], rounds[2]["success_rate"], None]
+    best = summary["best_round"]
+    assert summary["best_by"].startswith("next round") and best in (0, 1)
+    assert (out / "best_student.zip").read_bytes() == (out / f"student_round_{best:03d}.zip").read_bytes()
+    assert chosen_student(out) == out / "best_student.zip"
+    (out / "best_student.zip").unlink()
+    assert chosen_student(out) == out / "student.zip"

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -98,7 +99,10 @@ class DistillConfig:
     """After each round, run the student alone (deterministic) on this many seeded episodes
     (seeds from VALIDATION_SEED, apart from every rollout seed) and keep the best round as
     ``best_student.zip`` (by success, then SPL): late DAgger rounds can be worse than earlier
-    ones. 0: no validation, ``student.zip`` (the last round) only."""
+    ones. 0: no extra episodes; the rounds after the beta decay (beta 0) still score the
+    previous round's student for free (their rollouts are that student alone, deterministic,
+    on fresh seeded episodes: ``student_rollout`` in rounds.json), and the best of those is
+    kept as ``best_student.zip`` (the last round's student is scored only by validation)."""
     randomize: tuple[str, ...] = ()
     """Domain randomization of the rollouts: robustness-suite condition names
     (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none."""
@@ -443,8 +447,8 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
                              f"its own settings (see distill_config.json) or start a new run")
     if overwrite and not resume:
-        for p in [*out.glob("student*.zip"), *(out / "data").glob("round_*.npz"), out / "rounds.json",
-                  out / "summary.json"]:
+        for p in [*out.glob("student*.zip"), out / "best_student.zip", *(out / "data").glob("round_*.npz"),
+                  out / "rounds.json", out / "summary.json"]:
             p.unlink(missing_ok=True)
     if cfg.detector is None:
         raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
@@ -513,6 +517,14 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 row["validation"] = validation
                 if _better(validation, [h.get("validation") for h in history]):
                     sb3.save_controller(student, out / "best_student.zip", train_cfg, extra=meta)
+            elif beta == 0.0 and history:
+                # a pure-student round's rollouts were the previous round's student alone,
+                # deterministic, on fresh seeded episodes: its validation, for free
+                score = {"success_rate": outcomes, "episodes": row["episodes"]}
+                history[-1]["student_rollout"] = score
+                earlier = [h.get("student_rollout") for h in history[:-1]]
+                if all(e is None or outcomes > e["success_rate"] for e in earlier):
+                    shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
             history.append(row)
             (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
             for key in ("beta", "success_rate", "total_frames", "teacher_student_gap"):
@@ -531,9 +543,15 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                "student": str(out / "student.zip") if history else None, "image_size": image_size,
                "teacher": cfg.teacher, "features": cfg.features, "last_round": history[-1] if history else None}
     scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
+    rolled = [(h["round"], h["student_rollout"]) for h in history if h.get("student_rollout")]
     if scored:
         best_round, best = max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], -rv[0]))
-        summary.update(best_round=best_round, best_validation=best, best_student=str(out / "best_student.zip"))
+        summary.update(best_round=best_round, best_validation=best, best_by="validation",
+                       best_student=str(out / "best_student.zip"))
+    elif rolled:
+        best_round, best = max(rolled, key=lambda rv: (rv[1]["success_rate"], -rv[0]))
+        summary.update(best_round=best_round, best_validation=best, best_by="next round's student-only rollouts",
+                       best_student=str(out / "best_student.zip"))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
@@ -541,6 +559,14 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
 VALIDATION_SEED = 900_000
 """First seed of the per-round validation episodes (no rollout, selection or evaluation range
 of this project reaches it)."""
+
+
+def chosen_student(run: str | Path) -> Path:
+    """The student a distillation run offers: ``best_student.zip`` (the best validated round)
+    when the run has one, else ``student.zip`` (the last round)."""
+    run = Path(run)
+    best = run / "best_student.zip"
+    return best if best.is_file() else run / "student.zip"
 
 
 def _validate(student, train_cfg, cfg: DistillConfig) -> dict:

@@ -179,13 +179,13 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
     if done.exists():
         return json.loads(done.read_text())
     if cfg.method == "distill":
-        from gatevision.nav.distill import DistillConfig, distill
+        from gatevision.nav.distill import DistillConfig, chosen_student, distill
 
         dcfg = DistillConfig(features=name, teacher=cfg.teacher, detector=cfg.detector, rounds=cfg.rounds,
                              episodes_per_round=cfg.episodes_per_round, seed=seed, minutes=cfg.max_minutes,
                              image_size=cfg.image_size, episode_steps=cfg.episode_steps)
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
-        model, scfg = load_controller(folder / "student.zip")
+        model, scfg = load_controller(chosen_student(folder))
         rate = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
     else:
         from gatevision.nav.train import PPO_PRESETS, NavTrainConfig, train_controller
