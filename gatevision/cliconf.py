@@ -249,10 +249,13 @@ def add_config_flags(parser, cls, base, *, skip: tuple[str, ...] = (), title: st
     Only flags given on the command line are applied (``apply_config_flags``)."""
     import argparse
 
-    group = parser.add_argument_group(title or f"{cls.__name__} fields",
-                                      "every other config field (nested ones by their dotted path); a tuple "
-                                      "field takes its values space-separated")
-    for dotted, kind, value, doc in config_leaves(cls, base):
+    leaves = config_leaves(cls, base)
+    file_only = [d for d, kind, _, _ in leaves if _flag_spec(kind) is None]
+    group = parser.add_argument_group(
+        title or f"{cls.__name__} fields",
+        "every other config field (nested ones by their dotted path); a tuple field takes its values "
+        "space-separated" + (f"; set through --config only: {', '.join(file_only)}" if file_only else ""))
+    for dotted, kind, value, doc in leaves:
         option = "--" + dotted.replace("_", "-")
         if dotted in skip or option in parser._option_string_actions:
             continue
@@ -286,6 +289,8 @@ def set_fields(cfg: T, values: dict[str, Any]) -> T:
         else:
             if isinstance(value, list) and value and all(v is None for v in value):
                 value = None  # an optional tuple given as 'none'
+            elif isinstance(value, list) and any(v is None for v in value):
+                raise ValueError(f"--{dotted.replace('_', '-')}: 'none' stands alone (None), not among values: {value}")
             direct[head] = _convert(hints.get(head), value)
     for head, sub in nested.items():
         direct[head] = set_fields(getattr(cfg, head), sub)

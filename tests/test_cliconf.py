@@ -73,19 +73,28 @@ def test_datagen_flags_config_file_and_generated_fields(tmp_path):
     assert (cfg.n, cfg.camera.width, cfg.camera.height, cfg.camera.near) == (12, 96, 96, 0.5)
     assert cfg.camera.sensor_aspect == 16 / 9 and len(cfg.water.types) > 4 and cfg.hard_negatives
     assert cfg.pool.gate_site == (18.0, 9.0) and cfg.water.colour_cast == 0.2
-    saved = tmp_path / "dataset.json"  # the file a dataset folder holds
-    saved.write_text(json.dumps({"config": asdict(cfg), "format": {"layout": "yolo"}}))
+    saved = tmp_path / "dataset.json"  # the file a dataset folder holds (to_dict leaves late fields out at default)
+    saved.write_text(json.dumps({"config": cfg.to_dict(), "format": {"layout": "yolo"}}))
     again, _ = datagen_parse(["--config", str(saved)])
     assert again == cfg
     override, _ = datagen_parse(["--config", str(saved), "--seed", "4", "--no-hard-negatives"])
     assert override.seed == 4 and not override.hard_negatives and override.camera == cfg.camera
     with pytest.raises(SystemExit):  # a tuple field takes exactly its length
         datagen_parse(["--pool.gate-site", "18"])
+    family, _ = datagen_parse(["--gate-family", "robosub", "--render-size", "320x180"])
+    saved.write_text(json.dumps({"config": family.to_dict(), "format": {"layout": "yolo"}}))
+    cleared, _ = datagen_parse(["--config", str(saved), "--gate-family", "none", "--render-size", "none"])
+    assert cleared.gate_family is None and cleared.camera.render_width is None  # a file's value can be cleared
 
 
 def test_train_yolo_config_file_keeps_its_data_and_preset_replaces(tmp_path):
     from gatevision.tinyyolo.cli import parse_train
     from gatevision.tinyyolo.train import PRESETS
+
+    off, _ = parse_train(["--data", "d", "--preset", "tiny", "--no-augment"])
+    saved_off = tmp_path / "off.json"
+    saved_off.write_text(json.dumps({**off.to_dict(), "data": "d"}))
+    assert not off.augment and parse_train(["--config", str(saved_off), "--augment"])[0].augment
 
     cfg, args = parse_train(["--data", "d", "--preset", "cpu", "--steps", "50", "--loss.lambda-coord", "2"])
     assert cfg.steps == 50 and cfg.model == PRESETS["cpu"].model and cfg.loss.lambda_coord == 2.0
@@ -124,6 +133,8 @@ def test_nav_train_flags_match_the_config_and_every_field_is_reachable(tmp_path,
     assert again == cfg
     changed, _ = parse_train(["--config", str(saved), "--lr", "0.001", "--dp-fc", "none"])
     assert changed.ppo.learning_rate == 0.001 and changed.dp_fc is None and changed.ppo.total_steps == 200
+    with pytest.raises(ValueError, match="stands alone"):
+        parse_train(["--dp-fc", "none", "5"])
     assert nav_main(["train", "--features", "oracle-bb", "--envs", "0", "--out", str(tmp_path / "x")]) == 2
     assert "n_envs must be >= 1" in capsys.readouterr().err
     with pytest.raises(SystemExit):

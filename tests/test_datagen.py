@@ -235,8 +235,9 @@ def test_min_contrast_labels_gates_lost_in_the_haze_as_negatives_or_redraws_them
     drawn = [r for r in rows if r["kind"] == "positive"]
     lost = [r for r in drawn if r["invisible"]]
     assert lost, "the full Jerlov range has gates lost in the haze"
-    for r in drawn:
-        assert r["invisible"] == (r["contrast"] < 0.007) and r["positive"] == (not r["invisible"])
+    for r in drawn:  # contrast is recorded to 4 decimals, the rule uses the exact value
+        assert (r["contrast"] <= 0.007) if r["invisible"] else (r["contrast"] >= 0.007 - 5e-5)
+        assert r["positive"] == (not r["invisible"])
         label = (tmp_path / "neg" / r["label"]).read_text()
         assert (label == "") == r["invisible"] and (r["box"] is None) == r["invisible"]
     assert all(r["gate_pose"] is not None for r in lost)  # the scene is kept, only the label says "no gate"

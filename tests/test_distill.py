@@ -218,8 +218,12 @@ def test_distill_validation_keeps_the_best_round_and_randomizes(tmp_path, detect
     assert cfg.features == "bbox"
 
 
-def test_pure_student_rounds_score_the_previous_student_for_free(tmp_path, detector, capsys):
+def test_pure_student_rounds_score_the_previous_student_for_free(tmp_path, detector, capsys, monkeypatch):
+    from gatevision.nav import distill as distill_module
     from gatevision.nav.distill import chosen_student
+
+    scores = iter([1.0, 0.5, 1.0])  # round 0 (teacher-mixed), then round 0's student 0.5, round 1's 1.0
+    monkeypatch.setattr(distill_module, "_outcomes", lambda data: next(scores))
 
     out = tmp_path / "free"
     rc = nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "3",
@@ -230,10 +234,9 @@ def test_pure_student_rounds_score_the_previous_student_for_free(tmp_path, detec
     rounds = json.loads((out / "rounds.json").read_text())
     assert [r["beta"] for r in rounds] == [1.0, 0.0, 0.0]
     # round 1's rollouts were round 0's student alone, round 2's were round 1's; the last is unscored
-    assert [r.get("student_rollout", {}).get("success_rate") for r in rounds] == [
-        rounds[1]["success_rate"], rounds[2]["success_rate"], None]
+    assert [r.get("student_rollout", {}).get("success_rate") for r in rounds] == [0.5, 1.0, None]
     best = summary["best_round"]
-    assert summary["best_by"].startswith("next round") and best in (0, 1)
+    assert summary["best_by"].startswith("next round") and best == 1  # the later, better student
     assert (out / "best_student.zip").read_bytes() == (out / f"student_round_{best:03d}.zip").read_bytes()
     assert chosen_student(out) == out / "best_student.zip"
     (out / "best_student.zip").unlink()

@@ -71,3 +71,19 @@ def test_gate_pilot_from_a_frame_and_eval_agreement(tmp_path, detector, capsys):
 
         GatePilot(tmp_path / "pilot.onnx", detector=detector)(np.zeros((64, 64, 3), np.uint8), [np.nan] * 9, 1.0)
     assert nav_main(["eval", "--pilot", str(tmp_path / "nope.onnx")]) == 2
+
+
+def test_eval_with_other_features_falls_back_to_the_shipped_detector():
+    """`eval --model teacher --features bbox` without --detector reads the shipped detector's
+    box (the teacher's own config has none: it was trained on the oracle box)."""
+    from gatevision import weights
+    from gatevision.nav.evalrun import EvalRequest, resolve
+
+    if not {"teacher", "detector"} <= set(weights.available()):
+        pytest.skip("no shipped teacher/detector")
+    r = resolve(EvalRequest(model="teacher", features="bbox"))
+    assert r.cfg.features == "bbox" and r.cfg.detector == str(weights.path("detector"))
+    servo = resolve(EvalRequest(policy="servo", features="bbox"))
+    assert servo.cfg.detector == str(weights.path("detector"))
+    own = resolve(EvalRequest(model="teacher"))
+    assert own.cfg.features == "oracle-bb"

@@ -4,9 +4,9 @@ recorded metrics (weights/metrics.json) on a small freshly generated split / fre
 Tolerances: the recorded detector metrics come from 400 images; on 80 fresh images the
 standard error of a mean IoU with per-image spread ~0.15 is ~0.02 and of a recall near 0.95
 ~0.025, so 0.08 (IoU) and 0.10 (recall) are ~4 standard errors. Controllers: 12 fresh
-episodes vs a recorded success p; the bound p - 0.3 is more than 3 standard errors for
-p >= 0.8 (sqrt(0.8 * 0.2 / 12) = 0.115... 0.3 / 0.115 = 2.6 at p = 0.8, 3.5 at p = 0.9, and
-any failure at all is caught for p = 1 when more than 3 of 12 fail)."""
+episodes vs a recorded success p; the bound p - 0.3 is 2.6 standard errors at p = 0.8
+(sqrt(0.8 * 0.2 / 12) = 0.115), 3.5 at p = 0.9; at p = 1 (both shipped controllers) it fails
+when 4 or more of the 12 episodes fail."""
 
 import json
 

@@ -18,7 +18,14 @@ from gatevision.sim.gate import GATE_PRESETS
 from gatevision.sim.water import WaterConfig
 
 
-def _size(text: str) -> tuple[int, int]:
+def _optional(text: str) -> str | None:
+    """A flag value where 'none' means None (to clear a value a --config file set)."""
+    return None if text.lower() in ("none", "null") else text
+
+
+def _size(text: str) -> tuple[int, int] | None:
+    if text.lower() in ("none", "null"):
+        return None
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -45,7 +52,7 @@ def build_parser(base: DatagenConfig | None = None) -> argparse.ArgumentParser:
     p.add_argument("--shard", default="0/1", help="i/N: write only the images with index %% N == i "
                    "(N machines with i = 0..N-1 together write exactly one full run)")
     p.add_argument("--gate", default=d.gate, help=f"gate preset: {', '.join(GATE_PRESETS)}")
-    p.add_argument("--gate-mesh", default=None, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
+    p.add_argument("--gate-mesh", type=_optional, default=d.gate_mesh, help="mesh file (OBJ/STL/GLB/PLY; metres, x = normal, y = width, "
                    "z = up, origin at the opening's centre) used instead of --gate")
     p.add_argument("--gate-mesh-scale", type=float, default=d.gate_mesh_scale, help="scale of the mesh to metres")
     p.add_argument("--pool-texture", choices=("plain", "random"), default=d.pool_texture,
@@ -57,12 +64,13 @@ def build_parser(base: DatagenConfig | None = None) -> argparse.ArgumentParser:
     p.add_argument("--optics", choices=("fixed", "random"), default=d.optics,
                    help="random: per image a sensor aspect (1, 4:3, 16:9 squeezed to square), a vertical FOV of "
                         "50-75 deg and radial lens distortion, applied before the box is measured")
-    p.add_argument("--gate-family", default=d.gate_family, help="draw a new gate per image from a family instead of --gate: "
+    p.add_argument("--gate-family", type=_optional, default=d.gate_family, help="draw a new gate per image from a family instead of --gate: "
                    "robosub (sizes, proportions, tube diameters, colours, bands, panel, divider, bar, weathering)")
     p.add_argument("--image-size", type=int, default=d.camera.width, help="output images are SIZE x SIZE")
     render = f"{d.camera.render_width}x{d.camera.render_height}" if d.camera.render_width else None
     p.add_argument("--render-size", type=_size, default=render,
-                   help="render at WIDTHxHEIGHT (the paper: 1280x720) and rescale to --image-size")
+                   help="render at WIDTHxHEIGHT (the paper: 1280x720) and rescale to --image-size ('none': at "
+                        "--image-size)")
     p.add_argument("--vfov", type=float, default=d.camera.vfov_deg, help="vertical field of view, degrees")
     camera = next((name for name, aspect in CAMERAS.items() if aspect == d.camera.sensor_aspect), None)
     p.add_argument("--camera", choices=tuple(CAMERAS), default=camera,

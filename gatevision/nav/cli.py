@@ -103,7 +103,7 @@ def train_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--critic", choices=("shared", "privileged"), default=d.critic,
                    help="privileged: asymmetric actor-critic, the critic reads the oracle box and the vehicle's "
                         "gate-frame state, the actor only its configuration's input")
-    p.add_argument("--init-from", default=d.init_from,
+    p.add_argument("--init-from", default=d.init_from, type=lambda t: None if t.lower() in ("none", "null") else t,
                    help="controller .zip whose matching parameters start the model (e.g. a distilled student)")
     p.add_argument("--randomize", nargs="+", default=None, metavar="CONDITION",
                    help="domain randomization: each episode draws one of these robustness-suite conditions (or "
@@ -118,6 +118,7 @@ def train_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
     p.add_argument("--no-progress", action="store_true")
     covered = ("env.reward_form", "env.start", "env.image_size", "env.episode_steps", "env.camera",
+               "env.oracle", "env.privileged",  # set from the features and the critic (env_config)
                *(f"ppo.{field}" for _, field in PPO_FLAGS))
     cliconf.add_config_flags(p, NavTrainConfig, d, skip=covered, title="NavTrainConfig fields")
     return p
@@ -383,7 +384,8 @@ def distill_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --out (finished rounds are kept)")
     p.add_argument("--overwrite", action="store_true", help="start again in a folder holding a run")
     p.add_argument("--no-progress", action="store_true")
-    cliconf.add_config_flags(p, DistillConfig, d, title="DistillConfig fields")
+    cliconf.add_config_flags(p, DistillConfig, d, title="DistillConfig fields",
+                             skip=("learning_rate", "lstm_hidden", "n_envs"))  # --lr, --lstm, --envs
     return p
 
 

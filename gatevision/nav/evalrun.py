@@ -61,10 +61,22 @@ class EvalRequest:
     progress: bool = True
 
 
-def run_eval(req: EvalRequest) -> dict:
-    """Run ``req``; returns the summary (the metrics, plus ``files`` written)."""
-    from gatevision.nav import plots
-    from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray, model_policy, servo_policy
+@dataclass(frozen=True)
+class Resolved:
+    """What an ``EvalRequest`` names: the env config it runs in, a ``make_policy(n_envs)``
+    (fresh recurrent state per call), the controller file and the pilot, if any."""
+
+    cfg: object
+    make_policy: object
+    model_path: str | None
+    pilot: object
+
+
+def resolve(req: EvalRequest) -> Resolved:
+    """The controller and env config of ``req``: the model's own config (or the pilot's, or the
+    servo's), with ``features``, ``detector`` (given, else the shipped one where the features or
+    the servo need one) and the env overrides applied; a camera mismatch is refused."""
+    from gatevision.nav.evaluate import model_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
     model_path = resolve_model(req.model)
@@ -94,7 +106,7 @@ def run_eval(req: EvalRequest) -> dict:
     if req.camera and (pilot is not None or req.policy == "model") and req.camera != cfg.camera:
         raise ValueError(f"camera mismatch: the controller was trained with the {cfg.camera!r} camera, not "
                          f"--camera {req.camera}")
-    if req.detector is not None:
+    if detector is not None:  # the one given, or the shipped one for --features / the servo
         cfg = replace(cfg, detector=detector)
     cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", req.image_size),
                                             ("camera", req.camera)) if v is not None})
@@ -106,6 +118,16 @@ def run_eval(req: EvalRequest) -> dict:
         make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         make_policy = servo_policy
+    return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
+
+
+def run_eval(req: EvalRequest) -> dict:
+    """Run ``req``; returns the summary (the metrics, plus ``files`` written)."""
+    from gatevision.nav import plots
+    from gatevision.nav.evaluate import PolicySpec, evaluate_policy, evaluate_ray
+
+    r = resolve(req)
+    cfg, make_policy, model_path, pilot = r.cfg, r.make_policy, r.model_path, r.pilot
     name = req.name or (f"pilot:{cfg.features}" if pilot else f"{req.policy}:{cfg.features}")
     overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
     if req.protocol == "paper":

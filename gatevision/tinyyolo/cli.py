@@ -55,7 +55,8 @@ def train_parser(base=None, run: dict | None = None) -> argparse.ArgumentParser:
     p.add_argument("--width", type=float, help="channel multiplier of the network")
     p.add_argument("--input-size", type=int, help="network input size (multiple of 32)")
     p.add_argument("--activation", choices=("relu", "leaky"), help="activation function")
-    p.add_argument("--no-augment", action="store_true", help="train without online augmentation")
+    p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None,
+                   help="online augmentation on (the presets) or off (--no-augment)")
     p.add_argument("--augment-strength", choices=("paper", "strong"), default=None,
                    help="paper (the default): Table 1's set; strong: also fog, sun flare, ISO noise, motion blur, colour "
                         "jitter, CLAHE (albumentations)")
@@ -81,8 +82,8 @@ def config_from_args(args, base=None):
         cfg = replace(cfg, model=replace(cfg.model, **model_kw))
     kw = {k: getattr(args, k) for k in ("steps", "batch_size", "lr", "checkpoint_every", "buffer_size",
                                          "max_minutes", "device", "threads", "seed") if getattr(args, k) is not None}
-    if args.no_augment:
-        kw["augment"] = False
+    if args.augment is not None:
+        kw["augment"] = args.augment
     if args.augment_strength is not None:
         kw["augment_strength"] = args.augment_strength
     return cliconf.apply_config_flags(replace(cfg, **kw), args)
