@@ -186,14 +186,17 @@ def test_every_console_script_answers_help(script, flags):
         assert flag in result.stdout
 
 
-def test_nav_console_script_help_for_each_command():
+def test_nav_console_script_help_for_each_command(capsys):
     import subprocess
     import sys
     from pathlib import Path
+
+    from gatevision.nav.cli import main as nav_main
 
     exe = Path(sys.executable).with_name("gatevision-nav")
     assert subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120).returncode == 0
     for command, flag in (("train", "--env.reward.w-v"), ("distill", "--student-log-std"), ("eval", "--suite"),
                           ("experiment", "--table-only"), ("export", "--model"), ("features", "--detector")):
-        result = subprocess.run([str(exe), command, "--help"], capture_output=True, text=True, timeout=120)
-        assert result.returncode == 0 and flag in result.stdout, (command, result.stderr[-500:])
+        with pytest.raises(SystemExit) as exit_info:  # in-process: the entry point itself is the line above
+            nav_main([command, "--help"])
+        assert exit_info.value.code == 0 and flag in capsys.readouterr().out, command
