@@ -5,9 +5,10 @@
 
 Trains the detector (``--preset``) on datasets generated with each variant: ``paper`` (the
 paper's look), ``camera`` (every camera effect on), ``full`` (camera effects and light from
-above), ``all`` (``full`` plus the gate family, hard negatives and random optics) and
-``no-<group>`` (``all`` but one group: a camera effect, ``surface``, ``gate-family``,
-``hard-negatives``, ``optics`` or ``pool-texture``), and evaluates each on one held-out test split rendered
+above), ``all`` (``full`` plus the gate family, hard negatives, random optics, random pool
+textures and the full Jerlov range with visibility-aware labels) and ``no-<group>`` (``all``
+but one group: a camera effect, ``surface``, ``gate-family``, ``hard-negatives``, ``optics``,
+``pool-texture`` or ``water``), and evaluates each on one held-out test split rendered
 with ``all`` (seed ``--seed + 1``) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
@@ -31,13 +32,16 @@ from gatevision.tinyyolo.evaluate import predict_split
 from gatevision.tinyyolo.metrics import detection_metrics
 from gatevision.tinyyolo.runtime import GateDetector
 from gatevision.tinyyolo.train import PRESETS, train
+from gatevision.sim.water import JERLOV_FULL, WaterConfig
 
 GROUPS = {"surface": {"randomization": "camera"}, "gate-family": {"gate_family": None},
           "hard-negatives": {"hard_negatives": False}, "optics": {"optics": "fixed"},
-          "pool-texture": {"pool_texture": "plain"}}
+          "pool-texture": {"pool_texture": "plain"}, "water": {"water": WaterConfig(), "min_contrast": 0.0}}
 """What switching a group off means, relative to ``all``."""
 ALL = {"randomization": "full", "gate_family": "robosub", "hard_negatives": True, "optics": "random",
-       "pool_texture": "random"}
+       "pool_texture": "random", "water": WaterConfig(types=JERLOV_FULL), "min_contrast": 0.007}
+"""Everything on: ``water`` is the full Jerlov range with visibility-aware labels (a gate lost
+in the haze is a negative, ``DatagenConfig.min_contrast``)."""
 VARIANTS = ("paper", "camera", "full", "all", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 
