@@ -227,8 +227,6 @@ def _flag_spec(kind) -> dict | None:
         optional, kind = True, members[0]
         origin, args = typing.get_origin(kind), typing.get_args(kind)
     scalars = {int: int, float: float, str: str, bool: _parse_bool}
-    if origin is typing.Literal:
-        return {"choices": list(args)}
     if kind in scalars:
         parse = scalars[kind]
         return {"type": _none_or(parse) if optional else parse,

@@ -61,7 +61,6 @@ def test_help_comes_from_the_field_docstrings(capsys):
 # --- the argparse commands: hand-written flags kept, every other field generated, --config ---
 
 def test_datagen_flags_config_file_and_generated_fields(tmp_path):
-    from dataclasses import asdict
 
     from gatevision.datagen.cli import parse as datagen_parse
     from gatevision.datagen.config import DatagenConfig

@@ -79,8 +79,7 @@ def test_eval_with_other_features_falls_back_to_the_shipped_detector():
     from gatevision import weights
     from gatevision.nav.evalrun import EvalRequest, resolve
 
-    if not {"teacher", "detector"} <= set(weights.available()):
-        pytest.skip("no shipped teacher/detector")
+    assert {"teacher", "detector"} <= set(weights.available()), "the checkout ships the teacher and the detector"
     r = resolve(EvalRequest(model="teacher", features="bbox"))
     assert r.cfg.features == "bbox" and r.cfg.detector == str(weights.path("detector"))
     servo = resolve(EvalRequest(policy="servo", features="bbox"))

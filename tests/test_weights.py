@@ -42,8 +42,7 @@ def test_shipped_controller_reaches_its_recorded_success(features):
     from gatevision.nav.sb3 import load_controller
 
     recorded = json.loads((weights.root() / "metrics.json").read_text())["controllers"]
-    if features not in recorded:
-        pytest.skip(f"no {features} controller shipped")
+    assert features in recorded, f"no {features} controller shipped"  # both are (weights/MODEL_CARD.md)
     row = recorded[features]
     model, cfg = load_controller(weights.path(features))
     assert cfg.detector == str(weights.path("detector"))  # a shipped controller reads the shipped detector
