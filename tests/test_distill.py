@@ -194,6 +194,13 @@ def test_experiment_features_by_distillation(tmp_path, detector, capsys):
     assert set(results) == {"bbox", "basic-bb"} and results["basic-bb"]["seeds"] == 2
     assert "| basic-bb | 2 |" in capsys.readouterr().out
     assert (out / "bbox" / "seed1" / "student.zip").is_file() and (out / "outcomes.png").is_file()
+    # every run has its own row (the spread behind the means), its minutes from its rounds' times
+    runs = json.loads((out / "runs.json").read_text())
+    assert [(r["configuration"], r["seed"]) for r in runs] == [("bbox", 0), ("bbox", 1), ("basic-bb", 0), ("basic-bb", 1)]
+    rounds = json.loads((out / "basic-bb" / "seed1" / "rounds.json").read_text())
+    assert runs[3]["minutes"] == pytest.approx(sum(r["rollout_s"] + r["train_s"] for r in rounds) / 60)
+    assert (runs[2]["success_rate"] + runs[3]["success_rate"]) / 2 == pytest.approx(results["basic-bb"]["success_rate"])
+    assert "| basic-bb | 1 | " in (out / "report.md").read_text()
     mtime = (out / "bbox" / "seed0" / "final_eval.json").stat().st_mtime_ns
     assert nav_main(args) == 0  # resumable: finished runs are kept
     assert (out / "bbox" / "seed0" / "final_eval.json").stat().st_mtime_ns == mtime

@@ -269,7 +269,7 @@ def summarize(out: str | Path) -> dict:
         raise FileNotFoundError(f"{str(meta)!r} does not exist: {str(out)!r} is not an experiment folder")
     d = json.loads(meta.read_text())
     cfg = config_from_dict(ExperimentConfig, d)
-    results, histories, missing = {}, {}, []
+    results, histories, missing, per_run = {}, {}, [], []
     for name in cfg.configs:
         rows, hist = [], []
         for seed in range(cfg.seeds):
@@ -278,6 +278,7 @@ def summarize(out: str | Path) -> dict:
                 missing.append(f"{name}/seed{seed}")
                 continue
             rows.append(json.loads((folder / "final_eval.json").read_text()))
+            per_run.append(run_row(folder, name, seed, rows[-1]))
             h = folder / "eval_history.json"
             hist.append(json.loads(h.read_text()) if h.exists() else [])
         if rows:
@@ -303,7 +304,43 @@ def summarize(out: str | Path) -> dict:
     if failures:
         notes += "\n\nFailed (rerun the command to resume them):\n" + "\n".join(
             f"- {f['name']}/seed{f['seed']}: {f['error']}" for f in failures)
+    runs_text = ("\n\nEvery run (the spread behind the means):\n\n" + runs_table(per_run)) if per_run else ""
     report = out / "report.md"
-    report.write_text(f"{intro}\n\n{text}{notes}\n\n" + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
+    report.write_text(f"{intro}\n\n{text}{notes}{runs_text}\n\n"
+                      + "\n".join(f"![{f.stem}]({f.name})" for f in figures) + "\n")
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    return {"table": text, "report": str(report), "results": results, "missing": missing}
+    (out / "runs.json").write_text(json.dumps(per_run, indent=2) + "\n")
+    return {"table": text, "report": str(report), "results": results, "missing": missing, "runs": per_run}
+
+
+def run_row(folder: Path, name: str, seed: int, row: dict) -> dict:
+    """One finished run's line of the per-run table: its evaluation and what its folder says
+    about the training (minutes; the chosen DAgger round or the PPO run's steps)."""
+    summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").is_file() else {}
+    minutes = summary.get("minutes")
+    if "rounds_done" in summary:  # a distillation run
+        best = summary.get("best_round")
+        chosen = (f"round {best} of {summary['rounds_done']}" if best is not None
+                  else f"last round ({summary['rounds_done']})")
+        rounds_file = folder / "rounds.json"
+        if rounds_file.is_file():  # this process's clock restarts on --resume; the rounds' own times add up
+            rounds = json.loads(rounds_file.read_text())
+            minutes = sum(r["rollout_s"] + r["train_s"] for r in rounds) / 60
+            if best is not None:
+                upto = sum(r["rollout_s"] + r["train_s"] for r in rounds if r["round"] <= best) / 60
+                chosen += f" (trained after {upto:.1f} min)"
+    else:
+        chosen = f"best of {summary['steps']} steps" if "steps" in summary else "?"
+    return {"configuration": name, "seed": seed, "success_rate": row["success_rate"], "spl": row["spl"],
+            "timeouts": row.get("timeouts"), "q_C": row["q_C"], "episodes": row["episodes"],
+            "minutes": minutes, "chosen": chosen}
+
+
+def runs_table(per_run: list[dict]) -> str:
+    lines = ["| configuration | seed | success | SPL | timeouts | q_C | training minutes | model |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in per_run:
+        minutes = f"{r['minutes']:.1f}" if r["minutes"] is not None else "?"
+        lines.append(f"| {r['configuration']} | {r['seed']} | {r['success_rate']:.2f} ({r['episodes']} episodes) | "
+                     f"{r['spl']:.2f} | {r['timeouts']} | {r['q_C']:.2f} | {minutes} | {r['chosen']} |")
+    return "\n".join(lines)
