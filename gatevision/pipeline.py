@@ -61,9 +61,10 @@ class PipelineConfig:
     students: tuple[str, ...] = ("bbox", "basic-bb")
     """Configurations distilled from the teacher."""
     distill_teacher: str = "servo"
-    """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3) or
-    'servo' (the visual servo on the oracle box; measured with the same detector and seeds:
-    the bbox student reached 88% from the servo, 43% from the PPO teacher)."""
+    """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3), 'servo'
+    (the visual servo on the oracle box; measured with the same detector and seeds: the bbox
+    student reached 88% from the servo, 43% from the PPO teacher) or 'servo-detector' (the
+    servo on the real detector's box, ``nav.distill.SERVO_TEACHERS``)."""
     distill_beta_rounds: int | None = 4
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4
@@ -91,8 +92,8 @@ class PipelineConfig:
 
         object.__setattr__(self, "start", canonical_start(self.start))
         camera_aspect(self.camera)
-        if self.distill_teacher not in ("ppo", "servo"):
-            raise ValueError(f"distill_teacher must be 'ppo' or 'servo', got {self.distill_teacher!r}")
+        if self.distill_teacher not in ("ppo", "servo", "servo-detector"):
+            raise ValueError(f"distill_teacher must be 'ppo', 'servo' or 'servo-detector', got {self.distill_teacher!r}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:
@@ -161,7 +162,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
         run_dir = out / f"student_{features}"
         if not (run_dir / "summary.json").exists() or json.loads((run_dir / "summary.json").read_text())[
                 "rounds_done"] < cfg.distill_rounds:
-            teacher = "servo" if cfg.distill_teacher == "servo" else str(out / "teacher" / "best.zip")
+            teacher = str(out / "teacher" / "best.zip") if cfg.distill_teacher == "ppo" else cfg.distill_teacher
             dcfg = DistillConfig(features=features, teacher=teacher, detector=str(detector),
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,
                                  beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,

@@ -248,3 +248,33 @@ def test_pure_student_rounds_score_the_previous_student_for_free(tmp_path, detec
     assert chosen_student(out) == out / "best_student.zip"
     (out / "best_student.zip").unlink()
     assert chosen_student(out) == out / "student.zip"
+
+
+def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
+    """'servo-detector' acts as the servo on the real detector's box (what a bbox student reads),
+    'servo' on the oracle box: on the same observations they differ where the two boxes do."""
+    from gatevision.features.batch import DetectorFeaturizer
+    from gatevision.nav.distill import Teacher
+    from gatevision.nav.evaluate import servo_policy
+
+    env_cfg = NavEnvConfig(image_size=64, oracle=True, privileged=True)
+    space = GateNavEnv.observation_space_for(env_cfg)
+    env = GateNavEnv(env_cfg)
+    obs, _ = env.reset(seed=5)
+    batch = {k: v[None] for k, v in obs.items()}
+    starts = np.array([True])
+    box = DetectorFeaturizer(get_feature("bbox"), detector, 64)(batch["image"])["bbox"]
+    expected = servo_policy(1)({"bbox": box, "depth": batch["depth"]}, starts)
+    teacher = Teacher("servo-detector", space, 1, detector)
+    np.testing.assert_allclose(teacher(batch, starts), expected, atol=1e-6)
+    oracle = servo_policy(1)({"bbox": batch["oracle"], "depth": batch["depth"]}, starts)
+    np.testing.assert_allclose(Teacher("servo", space, 1, detector)(batch, starts), oracle, atol=1e-6)
+    assert np.abs(expected - oracle).max() > 0.1  # the two boxes lead to different actions here
+    env.close()
+    with pytest.raises(ValueError, match="servo-detector"):
+        DistillConfig(features="bbox", teacher="servo-detectr", detector=detector)
+    out = tmp_path / "sd"
+    assert nav_main(["distill", "--features", "bbox", "--teacher", "servo-detector", "--detector", detector,
+                     "--rounds", "1", "--episodes-per-round", "1", "--episode-steps", "200", "--lstm", "16",
+                     "--out", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "distill_config.json").read_text())["teacher"] == "servo-detector"

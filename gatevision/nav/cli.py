@@ -256,7 +256,8 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (an experiment.json)")
     p.add_argument("--method", choices=("ppo", "distill"), default=d.method,
                    help="ppo: RecurrentPPO per run; distill: DAgger students of one shared --teacher (features only)")
-    p.add_argument("--teacher", default=d.teacher, help="teacher of --method distill: a controller .zip or 'servo'")
+    p.add_argument("--teacher", default=d.teacher, help="teacher of --method distill: a controller .zip, 'servo' (on the oracle box) or "
+                        "'servo-detector' (on the real detector's box)")
     p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds per run (--method distill)")
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round,
                    help="DAgger episodes per round (--method distill)")
@@ -296,7 +297,9 @@ def _experiment(argv) -> int:
         result = summarize(out)
     else:
         detector = detector_for("bbox" if args.which == "features" else None, args.detector)
-        teacher = args.teacher if args.teacher == "servo" else resolve_model(args.teacher)
+        from gatevision.nav.distill import SERVO_TEACHERS
+
+        teacher = args.teacher if args.teacher in SERVO_TEACHERS else resolve_model(args.teacher)
         cfg = ExperimentConfig(which=args.which, method=args.method,
                                configs=tuple(args.rewards if args.which == "rewards" else args.features),
                                seeds=args.seeds, preset=args.preset, steps=args.steps, max_minutes=args.max_minutes,
@@ -352,7 +355,8 @@ def distill_parser(base=None) -> argparse.ArgumentParser:
                                             "normal controller for eval, train --init-from and export.")
     p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a run's distill_config.json)")
     p.add_argument("--features", default=d.features, help=f"the student's configuration: {', '.join(FEATURES)}")
-    p.add_argument("--teacher", default=d.teacher, help="controller .zip (e.g. an oracle-bb policy) or 'servo'")
+    p.add_argument("--teacher", default=d.teacher, help="controller .zip (e.g. an oracle-bb policy), 'servo' (the servo on the oracle "
+                   "box) or 'servo-detector' (the servo on the real detector's box: labels the student can infer)")
     p.add_argument("--detector", default=d.detector, help="detector .onnx the student reads (sets the camera size)")
     p.add_argument("--out", default=None, help="run folder (default runs/distill-<features>)")
     p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds")
@@ -397,7 +401,9 @@ def parse_distill(argv: list[str]):
     base = cliconf.config_from_dict(DistillConfig, cliconf.read_config_file(path)) if path else DistillConfig()
     args = distill_parser(base).parse_args(argv)
     detector = detector_for(args.features, args.detector)
-    teacher = args.teacher if args.teacher == "servo" else resolve_model(args.teacher)
+    from gatevision.nav.distill import SERVO_TEACHERS
+
+    teacher = args.teacher if args.teacher in SERVO_TEACHERS else resolve_model(args.teacher)
     cfg = replace(base, features=args.features, teacher=teacher, detector=detector, rounds=args.rounds,
                   episodes_per_round=args.episodes_per_round, beta_first=args.beta_first, beta_last=args.beta_last,
                   beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,

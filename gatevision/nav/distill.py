@@ -40,6 +40,18 @@ from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
+SERVO_TEACHERS = ("servo", "servo-detector")
+"""The hand-written teachers. ``servo`` reads the oracle box: it sees the gate wherever the
+oracle does (up to ``oracle_max_range``), also where the detector does not, and its search
+turns towards the side the *oracle* last saw the gate. Measured on session 3's basic-bb run
+(``runs/exp/servo_basicbb_scaled``, 10 rounds): once a student loops far from the gate (round
+6: 71% of the frames are the teacher searching, a median 137 decisions after the detector last
+saw the gate), the teacher's search direction agrees with the side the detector last saw the
+gate in only 18% of those frames, so the labels cannot be inferred from the student's input and
+the imitation loss rises from 0.008 to 0.071 (about what an unpredictable +-0.5 yaw label in
+that share of frames costs). ``servo-detector`` reads the real detector's box instead (one
+more detector call per decision): a teacher the student can copy exactly."""
+
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
 evaluation ranges (1000.., 10 000.., 100 000..) for any seed >= 1, and from one another."""
@@ -52,8 +64,10 @@ class DistillConfig:
     features: str = "basic-bb"
     """The student's feature configuration (Table 6)."""
     teacher: str = "servo"
-    """A trained controller .zip (its own privileged inputs, e.g. ``oracle-bb``) or 'servo'
-    (the visual servo on the oracle box)."""
+    """A trained controller .zip (its own privileged inputs, e.g. ``oracle-bb``), 'servo' (the
+    visual servo on the oracle box) or 'servo-detector' (the servo on the real detector's box:
+    the box every detector-based student reads, so every label is a function of what the
+    student saw; see :data:`SERVO_TEACHERS`)."""
     detector: str | None = None
     """The detector the student reads (.onnx); its input size sets the camera size."""
     rounds: int = 12
@@ -127,8 +141,9 @@ class DistillConfig:
         for name in ("beta_first", "beta_last"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"DistillConfig.{name} must be in [0, 1], got {getattr(self, name)}")
-        if self.teacher != "servo" and not self.teacher.endswith(".zip"):
-            raise ValueError(f"teacher must be a controller .zip or 'servo', got {self.teacher!r}")
+        if self.teacher not in SERVO_TEACHERS and not self.teacher.endswith(".zip"):
+            raise ValueError(f"teacher must be a controller .zip or one of {', '.join(SERVO_TEACHERS)}, "
+                             f"got {self.teacher!r}")
         if not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         if self.beta_rounds is not None and self.beta_rounds < 1:
@@ -167,6 +182,12 @@ class Teacher:
             servo = servo_policy(n_envs)
             self.adapter = None
             self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"]}, starts)
+        elif spec == "servo-detector":
+            if detector is None:
+                raise ValueError("teacher 'servo-detector' needs the detector (.onnx) whose box it reads")
+            servo = servo_policy(n_envs)
+            self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
+            self.act = lambda obs, starts: servo(self.adapter(obs), starts)
         else:
             from gatevision.nav.sb3 import load_controller
 
@@ -452,8 +473,9 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             p.unlink(missing_ok=True)
     if cfg.detector is None:
         raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
-    if teacher is None and cfg.teacher != "servo" and not Path(cfg.teacher).is_file():
-        raise FileNotFoundError(f"teacher {cfg.teacher!r} does not exist (a controller .zip, or 'servo')")
+    if teacher is None and cfg.teacher not in SERVO_TEACHERS and not Path(cfg.teacher).is_file():
+        raise FileNotFoundError(f"teacher {cfg.teacher!r} does not exist (a controller .zip, or one of "
+                                f"{', '.join(SERVO_TEACHERS)})")
     image_size = cfg.image_size or GateDetector(cfg.detector).input_size
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
