@@ -8,6 +8,8 @@
 #
 #   bash scripts/far_detector.sh            (after the main job: needs runs/main)
 #   MAIN=runs/main OUT=runs/far bash scripts/far_detector.sh
+#   SKIP_MAIN=1 ...   skips the main detector's hard-start evals (the README's start-preset table
+#                     has them: same seeds, same detector)
 # ~45 minutes on 2 cores (datagen 4400 images, 3000 detector steps, 5 x 50 episodes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -51,6 +53,7 @@ run() {  # name start detector args...
     --out "$OUT/$name" && touch "$OUT/$name/DONE"
 }
 for det in main far; do
+  [ $det = main ] && [ "${SKIP_MAIN:-0}" = 1 ] && continue
   onnx="$MAIN/detector/detector.onnx"; [ $det = far ] && onnx="$OUT/detector/detector.onnx"
   run "servo_hard_$det" hard "$onnx" --policy servo --features bbox
   run "bbox_hard_$det" hard "$onnx" --model weights/controller_bbox.zip
