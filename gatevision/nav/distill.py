@@ -44,13 +44,14 @@ SERVO_TEACHERS = ("servo", "servo-detector")
 """The hand-written teachers. ``servo`` reads the oracle box: it sees the gate wherever the
 oracle does (up to ``oracle_max_range``), also where the detector does not, and its search
 turns towards the side the *oracle* last saw the gate. Measured on session 3's basic-bb run
-(``runs/exp/servo_basicbb_scaled``, 10 rounds): once a student loops far from the gate (round
-6: 71% of the frames are the teacher searching, a median 137 decisions after the detector last
-saw the gate), the teacher's search direction agrees with the side the detector last saw the
-gate in only 18% of those frames, so the labels cannot be inferred from the student's input and
-the imitation loss rises from 0.008 to 0.071 (about what an unpredictable +-0.5 yaw label in
-that share of frames costs). ``servo-detector`` reads the real detector's box instead (one
-more detector call per decision): a teacher the student can copy exactly."""
+(``runs/exp/servo_basicbb_scaled``, ``scripts/dagger_label_gap.py``): in rounds 0-4 (loss
+0.004-0.034) the teacher searches in 20-26% of the decisions and always turns to the side the
+detector last saw the gate; once the students fail (rounds 5-9) the searches fill 40-71% of
+the new data, in round 6 (loss 0.071) the teacher's turn agrees with the detector's last side
+in only 18% of them (a median 137 decisions after the detector last saw the gate), and in
+rounds 7-9 it agrees (93-96%) but 59-71% of the search decisions lie further back than the
+32-decision BPTT window. ``servo-detector`` reads the real detector's box instead (one more
+detector call per decision): its every label is a function of what the student saw."""
 
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
