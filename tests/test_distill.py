@@ -4,6 +4,7 @@ the student loads in eval / train --init-from, the privileged critic reads what 
 does not."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -278,3 +279,13 @@ def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
                      "--rounds", "1", "--episodes-per-round", "1", "--episode-steps", "200", "--lstm", "16",
                      "--out", str(out), "--no-progress"]) == 0
     assert json.loads((out / "distill_config.json").read_text())["teacher"] == "servo-detector"
+    # the label-gap analysis (scripts/dagger_label_gap.py) reads the run back, one row per round
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gap", Path(__file__).parents[1] / "scripts" / "dagger_label_gap.py")
+    gap = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gap)
+    assert gap.main([str(out), detector, "--json", str(tmp_path / "gap.json")]) == 0
+    rows = json.loads((tmp_path / "gap.json").read_text())
+    assert len(rows) == 1 and rows[0]["decisions"] == json.loads((out / "rounds.json").read_text())[0]["frames"]
+    assert 0.0 <= rows[0]["oracle_sees_detector_not"] + rows[0]["neither_sees"] <= 1.0
