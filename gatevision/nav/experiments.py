@@ -331,6 +331,8 @@ def run_row(folder: Path, name: str, seed: int, row: dict) -> dict:
                 chosen += f" (trained after {upto:.1f} min)"
     else:
         chosen = f"best of {summary['steps']} steps" if "steps" in summary else "?"
+        if summary.get("steps_per_s"):  # a resumed run's summary times only its last session
+            minutes = summary["steps"] / summary["steps_per_s"] / 60
     return {"configuration": name, "seed": seed, "success_rate": row["success_rate"], "spl": row["spl"],
             "timeouts": row.get("timeouts"), "q_C": row["q_C"], "episodes": row["episodes"],
             "minutes": minutes, "chosen": chosen}
@@ -343,4 +345,6 @@ def runs_table(per_run: list[dict]) -> str:
         minutes = f"{r['minutes']:.1f}" if r["minutes"] is not None else "?"
         lines.append(f"| {r['configuration']} | {r['seed']} | {r['success_rate']:.2f} ({r['episodes']} episodes) | "
                      f"{r['spl']:.2f} | {r['timeouts']} | {r['q_C']:.2f} | {minutes} | {r['chosen']} |")
+    lines.append("\nTraining minutes: a DAgger run's rounds' rollout and training times added up; a PPO run's "
+                 "steps at its last training session's steps/s (a resumed run's earlier sessions are not timed).")
     return "\n".join(lines)
