@@ -111,7 +111,20 @@ def table(results: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title: str) -> list[Path]:
+def run_history(folder: Path) -> list[dict]:
+    """A run's learning curve: PPO's periodic evaluations (``eval_history.json``), or one point
+    per DAgger round (``rounds.json``: recorded decisions so far, the success of the round's
+    rollouts, the final imitation loss)."""
+    if (folder / "eval_history.json").is_file():
+        return json.loads((folder / "eval_history.json").read_text())
+    if (folder / "rounds.json").is_file():
+        return [{"steps": r["total_frames"], "success_rate": r["success_rate"], "loss": r["losses"][-1] if r["losses"]
+                 else None} for r in json.loads((folder / "rounds.json").read_text())]
+    return []
+
+
+def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title: str,
+          distill: bool = False) -> list[Path]:
     import matplotlib
     from matplotlib.figure import Figure
 
@@ -140,22 +153,30 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
                 steps = [e["steps"] for e in h]
                 ax.plot(steps, [e["success_rate"] for e in h], "o-", ms=3, alpha=0.8, color=colour,
                         label=name if i == 0 else None)
-                reward = [e.get("mean_eval_reward_per_step", e.get("mean_eval_reward")) for e in h]
-                if all(r is not None for r in reward):
-                    ax_r.plot(steps, reward, "o-", ms=3, alpha=0.8, color=colour, label=name if i == 0 else None)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("success rate during training (eval episodes)")
+                key = "loss" if distill else "mean_eval_reward_per_step"
+                right = [e.get(key, None if distill else e.get("mean_eval_reward")) for e in h]
+                if all(r is not None for r in right):
+                    ax_r.plot(steps, right, "o-", ms=3, alpha=0.8, color=colour, label=name if i == 0 else None)
+    unit = "recorded decisions (one point per DAgger round)" if distill else "environment steps"
+    ax.set_xlabel(unit)
+    ax.set_ylabel("success of the round's rollouts" if distill else "success rate during training (eval episodes)")
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax_r.set_xlabel("environment steps")
-    ax_r.set_ylabel("Eq. 33 reward per step (eval episodes)")
+    if histories:
+        ax.legend(fontsize=8)
+    ax_r.set_xlabel(unit)
     ax_r.grid(alpha=0.3)
-    ax_r.set_title("the common yardstick of all forms (cf. Fig. 13)", fontsize=9)
+    if distill:
+        ax_r.set_ylabel("imitation loss after the round's training")
+        ax_r.set_yscale("log")
+        ax_r.set_title("rollouts: teacher-mixed while beta > 0, then the previous student alone", fontsize=9)
+    else:
+        ax_r.set_ylabel("Eq. 33 reward per step (eval episodes)")
+        ax_r.set_title("the common yardstick of all forms (cf. Fig. 13)", fontsize=9)
     from matplotlib.ticker import FuncFormatter
 
     for a in (ax, ax_r):
-        a.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:.0f}k"))
+        a.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v / 1000:g}k"))
     fig.tight_layout()
     curves = out / "learning_curves.png"
     fig.savefig(curves, dpi=110)
@@ -279,8 +300,7 @@ def summarize(out: str | Path) -> dict:
                 continue
             rows.append(json.loads((folder / "final_eval.json").read_text()))
             per_run.append(run_row(folder, name, seed, rows[-1]))
-            h = folder / "eval_history.json"
-            hist.append(json.loads(h.read_text()) if h.exists() else [])
+            hist.append(run_history(folder))
         if rows:
             results[name] = {**aggregate(rows), "train_steps_per_s": float(np.mean([r["train_steps_per_s"]
                                                                                    for r in rows]))}
@@ -297,7 +317,7 @@ def summarize(out: str | Path) -> dict:
         title = f"Exp. {'1: reward forms' if cfg.which == 'rewards' else '2: features'}"
         intro = (f"# Experiment: {cfg.which}\n\n{cfg.seeds} seeds x {cfg.steps} steps ({cfg.preset} preset), "
                  f"{cfg.episodes} evaluation episodes per run (seeds {cfg.eval_seed}...; mean ± std over seeds).")
-    figures = _plot(results, histories, out, title) if results else []
+    figures = _plot(results, histories, out, title, distill=cfg.method == "distill") if results else []
     notes = ""
     if missing:
         notes += f"\n\nNot finished ({len(missing)}): {', '.join(missing)}."
