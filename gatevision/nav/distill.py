@@ -51,7 +51,10 @@ the new data, in round 6 (loss 0.071) the teacher's turn agrees with the detecto
 in only 18% of them (a median 137 decisions after the detector last saw the gate), and in
 rounds 7-9 it agrees (93-96%) but 59-71% of the search decisions lie further back than the
 32-decision BPTT window. ``servo-detector`` reads the real detector's box instead (one more
-detector call per decision): its every label is a function of what the student saw."""
+detector call per decision): its every label is a function of what the student saw. Measured
+worse (one seed, README): the detector box's frame-to-frame jitter, through the servo's
+switches, makes its labels noisier (loss 0.028 vs 0.005 after round 2; round 2's student
+alone passed 8 of 40 vs 35-40 of 40), so ``servo`` stays the default."""
 
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
