@@ -64,7 +64,7 @@ class PipelineConfig:
     """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3), 'servo'
     (the visual servo on the oracle box; measured with the same detector and seeds: the bbox
     student reached 88% from the servo, 43% from the PPO teacher) or 'servo-detector' (the
-    servo on the real detector's box, ``nav.distill.SERVO_TEACHERS``)."""
+    servo on the real detector's box, ``nav.servo.SERVO_TEACHERS``)."""
     distill_beta_rounds: int | None = 4
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4
@@ -92,8 +92,11 @@ class PipelineConfig:
 
         object.__setattr__(self, "start", canonical_start(self.start))
         camera_aspect(self.camera)
-        if self.distill_teacher not in ("ppo", "servo", "servo-detector"):
-            raise ValueError(f"distill_teacher must be 'ppo', 'servo' or 'servo-detector', got {self.distill_teacher!r}")
+        from gatevision.nav.servo import SERVO_TEACHERS
+
+        if self.distill_teacher not in ("ppo", *SERVO_TEACHERS):
+            raise ValueError(f"distill_teacher must be one of ppo, {', '.join(SERVO_TEACHERS)}; "
+                             f"got {self.distill_teacher!r}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:

@@ -12,6 +12,7 @@ from gatevision.features.registry import FEATURES, get_feature
 from gatevision.nav.env import START_CHOICES
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
+from gatevision.nav.servo import SERVO_TEACHERS
 from gatevision.weights import detector_for, resolve_model
 
 
@@ -297,8 +298,6 @@ def _experiment(argv) -> int:
         result = summarize(out)
     else:
         detector = detector_for("bbox" if args.which == "features" else None, args.detector)
-        from gatevision.nav.distill import SERVO_TEACHERS
-
         teacher = args.teacher if args.teacher in SERVO_TEACHERS else resolve_model(args.teacher)
         cfg = ExperimentConfig(which=args.which, method=args.method,
                                configs=tuple(args.rewards if args.which == "rewards" else args.features),
@@ -401,8 +400,6 @@ def parse_distill(argv: list[str]):
     base = cliconf.config_from_dict(DistillConfig, cliconf.read_config_file(path)) if path else DistillConfig()
     args = distill_parser(base).parse_args(argv)
     detector = detector_for(args.features, args.detector)
-    from gatevision.nav.distill import SERVO_TEACHERS
-
     teacher = args.teacher if args.teacher in SERVO_TEACHERS else resolve_model(args.teacher)
     cfg = replace(base, features=args.features, teacher=teacher, detector=detector, rounds=args.rounds,
                   episodes_per_round=args.episodes_per_round, beta_first=args.beta_first, beta_last=args.beta_last,

@@ -17,6 +17,23 @@ from dataclasses import dataclass
 import numpy as np
 
 
+SERVO_TEACHERS = ("servo", "servo-detector")
+"""The hand-written teachers. ``servo`` reads the oracle box: it sees the gate wherever the
+oracle does (up to ``oracle_max_range``), also where the detector does not, and its search
+turns towards the side the *oracle* last saw the gate. Measured on session 3's basic-bb run
+(``runs/exp/servo_basicbb_scaled``, ``scripts/dagger_label_gap.py``): in rounds 0-4 (loss
+0.004-0.034) the teacher searches in 20-26% of the decisions and always turns to the side the
+detector last saw the gate; once the students fail (rounds 5-9) the searches fill 40-71% of
+the new data, in round 6 (loss 0.071) the teacher's turn agrees with the detector's last side
+in only 18% of them (a median 137 decisions after the detector last saw the gate), and in
+rounds 7-9 it agrees (93-96%) but 59-71% of the search decisions lie further back than the
+32-decision BPTT window. ``servo-detector`` (``nav.distill.Teacher``) reads the real detector's box instead (one more
+detector call per decision): its every label is a function of what the student saw. Measured
+worse (one seed, README): the detector box's frame-to-frame jitter, through the servo's
+switches, makes its labels noisier (loss 0.028 vs 0.005 after round 2; round 2's student
+alone passed 8 of 40 vs 35-40 of 40), so ``servo`` stays the default."""
+
+
 @dataclass(frozen=True)
 class ServoConfig:
     threshold: float = 0.5
