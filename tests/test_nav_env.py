@@ -8,7 +8,7 @@ import gatevision  # noqa: F401  (registers the env)
 from gatevision.nav import GateNavEnv, NavEnvConfig, VehicleParams, VehicleState
 from gatevision.nav import dynamics, rewards
 from gatevision.nav.render import write_video
-from gatevision.nav.servo import VisualServo, run_servo_episode
+from gatevision.nav.servo import ServoConfig, VisualServo, run_servo_episode
 
 
 def fast_env(**kw) -> GateNavEnv:
@@ -234,3 +234,17 @@ def test_servo_baseline_passes_with_the_oracle():
         servo = VisualServo()
         outcomes = [run_servo_episode(env, servo, seed=s)["outcome"] for s in range(10)]
         assert outcomes.count("success") >= 9, (start, outcomes)
+
+
+def test_sweep_search_finds_gates_beyond_sight_that_the_spin_never_reaches():
+    """With the oracle box cut to 8 m (a short-sighted detector), on the hard starts more than 10 m
+    from the gate: the spinning servo never sees the gate, the sweeping one (forward runs between
+    turns) reaches it in some (2 of these 6; the oracle box has no sub-threshold confidence, so
+    every run here is blind: straight on)."""
+    env = fast_env(start="hard", oracle_max_range=8.0)
+    spin, sweep = VisualServo(), VisualServo(ServoConfig(search="sweep"))
+    far = [s for s in range(40) if -env.reset(seed=s)[1]["gate_coords"][2] > 10.0][:6]
+    assert len(far) == 6
+    got = {name: [run_servo_episode(env, servo, seed=s)["outcome"] for s in far]
+           for name, servo in (("spin", spin), ("sweep", sweep))}
+    assert got["spin"].count("success") == 0 and got["sweep"].count("success") >= 2, got

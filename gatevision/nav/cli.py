@@ -12,6 +12,7 @@ from gatevision.features.registry import FEATURES, get_feature
 from gatevision.nav.env import START_CHOICES
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
+from gatevision.nav.servo import SERVO_POLICIES
 from gatevision.nav.servo import SERVO_TEACHERS
 from gatevision.weights import detector_for, resolve_model
 
@@ -184,7 +185,9 @@ def eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None, help="controller .zip (it carries its own features configuration) or a "
                    "shipped name: bbox, basic-bb, teacher")
     p.add_argument("--pilot", default=None, help="an exported pilot .onnx (gatevision-nav export) instead of --model")
-    p.add_argument("--policy", choices=("model", "servo"), default="model")
+    p.add_argument("--policy", choices=("model", *SERVO_POLICIES), default="model",
+                   help="model (--model or --pilot), servo (the visual-servo baseline: spins while searching) or "
+                        "servo-sweep (the servo, driving forward along the likeliest bearing after each full turn)")
     p.add_argument("--episodes", type=int, default=None, help="episodes (default 100; --suite: 30 per cell)")
     p.add_argument("--seed", type=int, default=None, help="first episode seed (default 1000; --suite: 300000)")
     p.add_argument("--envs", type=int, default=2, help="envs stepped side by side (one detector call per step)")
@@ -197,7 +200,7 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="robust: every --controllers on every named condition of the robustness suite "
                         "(currents, latency, murky water, detector faults, ...; see gatevision.nav.robust)")
     p.add_argument("--controllers", nargs="+", default=None,
-                   help="--suite: controllers to compare: 'servo', shipped names (bbox, basic-bb, teacher), "
+                   help="--suite: controllers to compare: 'servo', 'servo-sweep', shipped names (bbox, basic-bb, teacher), "
                         "controller .zip files or pilot .onnx files (default: servo and the shipped students)")
     p.add_argument("--conditions", nargs="+", default=None, help="--suite: a subset of the conditions (default: all)")
     p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",

@@ -30,7 +30,8 @@ class EvalRequest:
     pilot: str | None = None
     """An exported pilot .onnx instead of ``model``."""
     policy: str = "model"
-    """'model' (``model`` or ``pilot``) or 'servo' (the visual-servo baseline)."""
+    """'model' (``model`` or ``pilot``), 'servo' (the visual-servo baseline) or 'servo-sweep'
+    (the servo with a search that moves between turns: ``nav.servo.SERVO_POLICIES``)."""
     features: str | None = None
     """Evaluate with another features configuration of the same inputs (e.g. a controller
     trained on ``oracle-bb`` reading the real detector's ``bbox``); the servo's box source."""
@@ -81,7 +82,11 @@ def resolve(req: EvalRequest) -> Resolved:
 
     model_path = resolve_model(req.model)
     detector = req.detector
-    if req.policy == "servo" or req.features:
+    from gatevision.nav.servo import SERVO_POLICIES
+
+    if req.policy not in ("model", *SERVO_POLICIES):
+        raise ValueError(f"policy must be one of {('model', *SERVO_POLICIES)}, got {req.policy!r}")
+    if req.policy in SERVO_POLICIES or req.features:
         detector = detector_for(req.features or "oracle-bb", detector)
     pilot = None
     if req.pilot:
@@ -117,7 +122,7 @@ def resolve(req: EvalRequest) -> Resolved:
     elif req.policy == "model":
         make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
-        make_policy = servo_policy
+        make_policy = lambda n: servo_policy(n, SERVO_POLICIES[req.policy])  # noqa: E731
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
 
 
@@ -193,13 +198,14 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
     from gatevision import weights
     from gatevision.nav.evaluate import model_policy, servo_policy
     from gatevision.nav.sb3 import load_controller
+    from gatevision.nav.servo import SERVO_POLICIES
     from gatevision.nav.train import NavTrainConfig
 
     if names is None:
         names = ["servo"] + [n for n in ("bbox", "basic-bb") if n in weights.available()]
     out = {}
     for name in names:
-        if name == "servo":
+        if name in SERVO_POLICIES:
             det = detector_for("bbox", detector)
             if det is None:
                 raise ValueError("the servo needs a detector: pass --detector (no shipped detector found)")
@@ -207,7 +213,8 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
                 from gatevision.tinyyolo.runtime import GateDetector
 
                 image_size = GateDetector(det).input_size
-            out[name] = (servo_policy, NavTrainConfig(features="bbox", detector=det,
+            out[name] = (lambda n, c=SERVO_POLICIES[name]: servo_policy(n, c),
+                         NavTrainConfig(features="bbox", detector=det,
                                                       env=NavEnvConfig(image_size=image_size)))
         elif name.endswith(".onnx"):
             from gatevision.pilot import PilotPolicy

@@ -12,7 +12,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import FeatureSpec
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
-from gatevision.nav.servo import ServoConfig, VisualServo
+from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo
 
 
 def model_policy(model, deterministic: bool = True):
@@ -28,15 +28,20 @@ def model_policy(model, deterministic: bool = True):
 
 
 def servo_policy(n_envs: int, config: ServoConfig | None = None):
-    """The visual-servo baseline on the ``bbox`` key (detector or oracle box)."""
+    """The visual-servo baseline on the ``bbox`` key (detector or oracle box); the IMU's yaw
+    angle (``imu[8]``) goes with it where the observation has one (``search='sweep'``)."""
     servos = [VisualServo(config) for _ in range(n_envs)]
 
     def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:
-        out = np.zeros((len(servos), 4), dtype=np.float32)
-        for i, servo in enumerate(servos):
+        n = len(obs["bbox"])  # an evaluation may step fewer envs than built (episodes < envs)
+        if n > len(servos):
+            raise ValueError(f"the servo policy was built for {len(servos)} envs, got observations of {n}")
+        out = np.zeros((n, 4), dtype=np.float32)
+        imu = obs.get("imu")
+        for i, servo in enumerate(servos[:n]):
             if episode_start[i]:
                 servo.reset()
-            out[i] = servo(obs["bbox"][i], float(obs["depth"][i, 0]))
+            out[i] = servo(obs["bbox"][i], float(obs["depth"][i, 0]), None if imu is None else float(imu[i, 8]))
         return out
 
     return act
@@ -66,22 +71,23 @@ class EvalTarget:
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """A controller by name, so another process (a Ray actor) can build it: ``servo``, a
+    """A controller by name, so another process (a Ray actor) can build it: a servo
+    (``servo``, ``servo-sweep``: ``nav.servo.SERVO_POLICIES``), a
     controller ``.zip`` (``model``) or an exported ``.onnx`` pilot (``pilot``)."""
 
     kind: str = "servo"
     path: str | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("servo", "model", "pilot"):
-            raise ValueError(f"policy kind must be servo, model or pilot, got {self.kind!r}")
-        if self.kind != "servo" and not self.path:
+        if self.kind not in (*SERVO_POLICIES, "model", "pilot"):
+            raise ValueError(f"policy kind must be one of {(*SERVO_POLICIES, 'model', 'pilot')}, got {self.kind!r}")
+        if self.kind not in SERVO_POLICIES and not self.path:
             raise ValueError(f"a {self.kind} policy needs a path")
 
     def build(self, n_envs: int):
         """A fresh ``policy(obs, episode_start)`` for ``n_envs`` envs (fresh recurrent state)."""
-        if self.kind == "servo":
-            return servo_policy(n_envs)
+        if self.kind in SERVO_POLICIES:
+            return servo_policy(n_envs, SERVO_POLICIES[self.kind])
         if self.kind == "pilot":
             from gatevision.pilot import PilotPolicy
 

@@ -3,7 +3,10 @@ reference the learned policies must beat.
 
 Behaviour, from a box [C, x, y, w, h] (oracle or detector) and the depth sensor:
 - search: no confident box -> turn on the spot (towards the side the gate was last seen)
-  while holding a search depth;
+  while holding a search depth; with ``search='sweep'`` (and the IMU's yaw angle given), a
+  full turn without a confident box is followed by a run forward along the heading where the
+  box's confidence peaked (even below the threshold: a far gate reads 0.2-0.3), or straight
+  on when nothing showed, then another turn;
 - centre and approach: yaw rate and vertical set points proportional to the box's offset
   from the image centre; forward speed falls as the box grows;
 - commit: once the box is wide and centred, drive straight ahead (heading and depth held)
@@ -16,6 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+
+SEARCHES = ("spin", "sweep")
+"""The servo's search behaviours (``ServoConfig.search``)."""
 
 SERVO_TEACHERS = ("servo", "servo-detector")
 """The hand-written teachers. ``servo`` reads the oracle box: it sees the gate wherever the
@@ -56,6 +62,30 @@ class ServoConfig:
     """Largest offset of the box centre from the image centre to commit."""
     commit_decisions: int = 25
     """Decisions driven straight after committing (25 x 0.2 s = 5 s, about 6 m)."""
+    search: str = "spin"
+    """'spin': turn on the spot until the gate shows (the classical baseline); 'sweep': after
+    each full turn without a confident box, drive ``sweep_decisions`` along the heading of the
+    turn's highest box confidence (if it reached ``cue_confidence``; else straight on), then
+    turn again. Needs the IMU's yaw angle (``imu[8]``); without it 'sweep' spins."""
+    sweep_decisions: int = 20
+    """Decisions driven forward between two search turns (20 x 0.2 s = 4 s, about 4.5 m)."""
+    cue_confidence: float = 0.1
+    """Lowest peak confidence of a turn that is followed as the gate's bearing."""
+    sweep_speed: float = 1.0
+    """Forward set point of the run between two search turns."""
+
+    def __post_init__(self) -> None:
+        if self.search not in SEARCHES:
+            raise ValueError(f"ServoConfig.search must be one of {SEARCHES}, got {self.search!r}")
+        for name in ("sweep_decisions", "commit_decisions"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"ServoConfig.{name} must be >= 1, got {getattr(self, name)}")
+
+
+SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep")}
+"""The servo baselines by name (``gatevision-nav eval --policy``, the robustness suite's
+``--controllers``): ``servo`` spins on the spot while it searches (the classical baseline the
+README's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``)."""
 
 
 class VisualServo:
@@ -68,16 +98,51 @@ class VisualServo:
     def reset(self) -> None:
         self.last_side = 1.0
         self.commit_left = 0
+        self._new_turn(None)
 
-    def __call__(self, bbox: np.ndarray, depth: float) -> np.ndarray:
+    def _new_turn(self, yaw: float | None) -> None:
+        """Start a search turn at heading ``yaw`` (deg): nothing turned, no peak yet."""
+        self.turned, self.prev_yaw = 0.0, yaw
+        self.peak_conf, self.peak_yaw = 0.0, None
+        self.run_left, self.run_yaw = 0, None
+
+    def _search(self, conf: float, depth: float, yaw: float | None) -> np.ndarray:
+        c = self.config
+        vertical = float(np.clip(2.0 * (depth - c.search_depth), -1, 1))  # too deep -> go up
+        spin = np.array([0.0, 0.0, vertical, c.search_yaw * self.last_side], dtype=np.float32)
+        if c.search == "spin" or yaw is None:
+            return spin
+        if self.run_left > 0:  # the run between two turns: hold the chosen heading
+            self.run_left -= 1
+            if self.run_left == 0:
+                self._new_turn(yaw)
+            err = 0.0 if self.run_yaw is None else _wrap(yaw - self.run_yaw)
+            # imu[8] grows turning left (ccw) and the action's yaw is clockwise positive
+            return np.array([c.sweep_speed, 0.0, vertical, float(np.clip(err / 30.0, -1, 1))], dtype=np.float32)
+        if self.prev_yaw is not None:
+            self.turned += abs(_wrap(yaw - self.prev_yaw))
+        self.prev_yaw = yaw
+        if conf > self.peak_conf:
+            self.peak_conf, self.peak_yaw = conf, yaw
+        if self.turned < 360.0:
+            return spin
+        target = self.peak_yaw if self.peak_conf >= c.cue_confidence else None
+        self.run_left, self.run_yaw = c.sweep_decisions, target
+        return self._search(conf, depth, yaw)
+
+    def __call__(self, bbox: np.ndarray, depth: float, yaw: float | None = None) -> np.ndarray:
+        """Action for a box [C, x, y, w, h], the depth (m) and, for ``search='sweep'``, the
+        IMU's yaw angle in degrees (``imu[8]``, counter-clockwise positive)."""
         c = self.config
         conf, x, y, w, _ = (float(v) for v in bbox)
+        if not np.isfinite(conf) or not np.isfinite(depth):
+            raise ValueError(f"servo input must be finite: box confidence {conf}, depth {depth}")
         if self.commit_left > 0:
             self.commit_left -= 1
             return np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
         if conf < c.threshold:
-            vertical = float(np.clip(2.0 * (depth - c.search_depth), -1, 1))  # too deep -> go up
-            return np.array([0.0, 0.0, vertical, c.search_yaw * self.last_side], dtype=np.float32)
+            return self._search(conf, depth, None if yaw is None else float(yaw))
+        self._new_turn(None if yaw is None else float(yaw))
         dx, dy = x - 0.5, y - 0.5
         self.last_side = 1.0 if dx >= 0 else -1.0
         if w >= c.commit_width and abs(dx) <= c.commit_centre and abs(dy) <= c.commit_centre:
@@ -91,6 +156,11 @@ class VisualServo:
         return np.array([forward, 0.0, vertical, yaw], dtype=np.float32)
 
 
+def _wrap(deg: float) -> float:
+    """An angle difference in degrees wrapped to [-180, 180)."""
+    return (deg + 180.0) % 360.0 - 180.0
+
+
 def run_servo_episode(env, servo: VisualServo, seed: int | None = None, box_fn=None) -> dict:
     """One episode of the servo in ``env``; ``box_fn(obs)`` gives the box (default: the
     oracle key). Returns the final info plus ``return`` and ``decisions``."""
@@ -99,7 +169,8 @@ def run_servo_episode(env, servo: VisualServo, seed: int | None = None, box_fn=N
     box_fn = box_fn or (lambda o: o["oracle"])
     total, n, done = 0.0, 0, False
     while not done:
-        obs, r, terminated, truncated, info = env.step(servo(box_fn(obs), float(obs["depth"][0])))
+        obs, r, terminated, truncated, info = env.step(servo(box_fn(obs), float(obs["depth"][0]),
+                                                             float(obs["imu"][8])))
         total += r
         n += 1
         done = terminated or truncated

@@ -1,0 +1,81 @@
+"""The visual servo's search behaviours, on hand-made box sequences (no env)."""
+
+import numpy as np
+import pytest
+
+from gatevision.nav.servo import ServoConfig, VisualServo
+
+NOTHING = np.zeros(5, np.float32)
+
+
+def box(conf):
+    return np.array([conf, 0.5, 0.5, 0.1, 0.1], np.float32)
+
+
+def test_spin_search_turns_on_the_spot_forever():
+    servo = VisualServo()
+    for k in range(200):
+        a = servo(NOTHING, 1.8, yaw=-10.0 * k)
+        assert a[0] == 0.0 and a[3] == pytest.approx(0.5)
+
+
+def test_sweep_runs_forward_after_a_full_turn_towards_the_peak_confidence():
+    """Turning clockwise 10 deg per decision (imu[8] falls), the 36th step completes 360 deg;
+    the turn's best confidence (0.3) was at -90 deg, so the run holds that heading: from -20
+    deg (70 deg left of it) the yaw action turns right (clockwise, positive), from -160 deg it
+    turns left (negative), at -90 deg it is 0."""
+    c = ServoConfig(search="sweep", sweep_decisions=5)
+    servo = VisualServo(c)
+    for k in range(36):
+        a = servo(box(0.3 if k == 9 else 0.05), 1.8, yaw=-10.0 * k)
+        assert a[0] == 0.0 and a[3] > 0  # still turning on the spot
+    a = servo(NOTHING, 1.8, yaw=-360.0)  # 360 deg turned: the run starts
+    assert a[0] == c.sweep_speed and a[3] == pytest.approx(np.clip(((-360 + 90 + 180) % 360 - 180) / 30, -1, 1))
+    assert servo(NOTHING, 1.8, yaw=-20.0)[3] == pytest.approx(1.0)  # 70 deg left of -90: turn right
+    assert servo(NOTHING, 1.8, yaw=-100.0)[3] == pytest.approx(-10 / 30)  # 10 deg right of it: turn left
+    assert servo(NOTHING, 1.8, yaw=-90.0)[3] == pytest.approx(0.0)
+    a = servo(NOTHING, 1.8, yaw=-90.0)  # the 5th and last decision of the run
+    assert a[0] == c.sweep_speed
+    a = servo(NOTHING, 1.8, yaw=-90.0)  # a new turn
+    assert a[0] == 0.0 and a[3] > 0
+
+
+def test_sweep_without_a_cue_runs_straight_and_a_seen_gate_ends_the_search():
+    c = ServoConfig(search="sweep", sweep_decisions=3)
+    servo = VisualServo(c)
+    for k in range(37):
+        a = servo(NOTHING, 1.8, yaw=-10.0 * k)
+    assert a[0] == c.sweep_speed and a[3] == 0.0  # nothing reached cue_confidence: straight on
+    a = servo(box(0.9), 1.8, yaw=0.0)  # the gate shows: approach it
+    assert a[0] > 0 and a[3] == pytest.approx(0.0)
+    servo.reset()
+    for k in range(30):  # a fresh turn after reset: no run before another 360 deg
+        assert servo(NOTHING, 1.8, yaw=-10.0 * k)[0] == 0.0
+
+
+def test_sweep_without_yaw_spins_and_bad_config_or_input_is_refused():
+    servo = VisualServo(ServoConfig(search="sweep"))
+    assert all(servo(NOTHING, 1.8)[0] == 0.0 for _ in range(100))
+    with pytest.raises(ValueError, match="search"):
+        ServoConfig(search="zigzag")
+    with pytest.raises(ValueError, match="sweep_decisions"):
+        ServoConfig(sweep_decisions=0)
+    with pytest.raises(ValueError, match="finite"):
+        servo(np.array([np.nan, 0.5, 0.5, 0.1, 0.1]), 1.8)
+
+
+def test_servo_sweep_is_a_named_policy_of_eval_and_ray_specs(tmp_path):
+    import json
+
+    from gatevision.nav.cli import main as nav_main
+    from gatevision.nav.evaluate import PolicySpec
+
+    assert nav_main(["eval", "--policy", "servo-sweep", "--features", "oracle-bb", "--episodes", "1",
+                     "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "eval_servo-sweep_oracle-bb.json").read_text())
+    assert data["summary"]["episodes"] == 1
+    act = PolicySpec("servo-sweep").build(1)
+    out = act({"bbox": NOTHING[None], "depth": np.array([[1.8]]), "imu": np.zeros((1, 9))}, np.array([True]))
+    assert out.shape == (1, 4) and out[0, 0] == 0.0
+    with pytest.raises(ValueError, match="servo-sweep"):
+        PolicySpec("servo-zigzag")
