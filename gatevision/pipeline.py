@@ -63,8 +63,9 @@ class PipelineConfig:
     distill_teacher: str = "servo"
     """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3), 'servo'
     (the visual servo on the oracle box; measured with the same detector and seeds: the bbox
-    student reached 88% from the servo, 43% from the PPO teacher) or 'servo-detector' (the
-    servo on the real detector's box, ``nav.servo.SERVO_TEACHERS``)."""
+    student reached 88% from the servo, 43% from the PPO teacher), 'servo-detector' (the
+    servo on the real detector's box) or 'servo-gated' (the oracle box while the detector shows
+    the gate; ``nav.servo.SERVO_TEACHERS``)."""
     distill_beta_rounds: int | None = 4
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4

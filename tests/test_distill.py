@@ -289,3 +289,35 @@ def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
     rows = json.loads((tmp_path / "gap.json").read_text())
     assert len(rows) == 1 and rows[0]["decisions"] == json.loads((out / "rounds.json").read_text())[0]["frames"]
     assert 0.0 <= rows[0]["oracle_sees_detector_not"] + rows[0]["neither_sees"] <= 1.0
+
+
+def test_detection_gate_passes_the_oracle_box_only_after_a_detection():
+    """servo-gated's box: the oracle's while the detector fired within the last 3 decisions;
+    nothing before the first detection, after 3 decisions without one, at an episode start,
+    or for a detector box where the oracle sees no gate."""
+    from gatevision.nav.distill import DetectionGate
+
+    gate = DetectionGate(2, threshold=0.5, memory=3)
+    oracle = np.array([[1, 0.4, 0.5, 0.2, 0.1], [0, 0, 0, 0, 0]], np.float32)
+    det = lambda c0, c1: np.array([[c0, 0.6, 0.5, 0.3, 0.1], [c1, 0.5, 0.5, 0.2, 0.1]], np.float32)  # noqa: E731
+    no, go = np.array([False, False]), np.array([True, True])
+    assert not gate(oracle, det(0.3, 0.9), go).any()  # not yet detected; env 1's box is a false one
+    np.testing.assert_array_equal(gate(oracle, det(0.7, 0.9), no)[0], oracle[0])  # geometry is the oracle's
+    for k in range(2):  # two decisions without a detection: still approaching
+        np.testing.assert_array_equal(gate(oracle, det(0.1, 0.0), no)[0], oracle[0])
+    assert not gate(oracle, det(0.1, 0.0), no).any()  # the third: searching again
+    gate(oracle, det(0.8, 0.0), no)
+    assert not gate(oracle, det(0.1, 0.0), go).any()  # a new episode forgets the detection
+    with pytest.raises(ValueError, match="memory"):
+        DetectionGate(1, 0.5, 0)
+
+
+def test_servo_gated_teacher_distills_through_the_cli(tmp_path, detector):
+    out = tmp_path / "sg"
+    assert nav_main(["distill", "--features", "bbox", "--teacher", "servo-gated", "--detector", detector,
+                     "--rounds", "1", "--episodes-per-round", "1", "--episode-steps", "200", "--lstm", "16",
+                     "--out", str(out), "--no-progress"]) == 0
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert json.loads((out / "distill_config.json").read_text())["teacher"] == "servo-gated" and rounds[0]["frames"] > 0
+    with pytest.raises(ValueError, match="servo-gated"):
+        DistillConfig(features="bbox", teacher="servo-gatd", detector=detector)

@@ -260,8 +260,8 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (an experiment.json)")
     p.add_argument("--method", choices=("ppo", "distill"), default=d.method,
                    help="ppo: RecurrentPPO per run; distill: DAgger students of one shared --teacher (features only)")
-    p.add_argument("--teacher", default=d.teacher, help="teacher of --method distill: a controller .zip, 'servo' (on the oracle box) or "
-                        "'servo-detector' (on the real detector's box)")
+    p.add_argument("--teacher", default=d.teacher, help="teacher of --method distill: a controller .zip, 'servo' (on the oracle box), "
+                        "'servo-detector' (on the real detector's box) or 'servo-gated' (on the oracle box while the detector shows the gate)")
     p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds per run (--method distill)")
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round,
                    help="DAgger episodes per round (--method distill)")
@@ -358,7 +358,8 @@ def distill_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a run's distill_config.json)")
     p.add_argument("--features", default=d.features, help=f"the student's configuration: {', '.join(FEATURES)}")
     p.add_argument("--teacher", default=d.teacher, help="controller .zip (e.g. an oracle-bb policy), 'servo' (the servo on the oracle "
-                   "box) or 'servo-detector' (the servo on the real detector's box: labels the student can infer)")
+                   "box), 'servo-detector' (the servo on the real detector's box: labels the student can infer) or "
+                   "'servo-gated' (the oracle box, only while the real detector shows the gate)")
     p.add_argument("--detector", default=d.detector, help="detector .onnx the student reads (sets the camera size)")
     p.add_argument("--out", default=None, help="run folder (default runs/distill-<features>)")
     p.add_argument("--rounds", type=int, default=d.rounds, help="DAgger rounds")

@@ -38,7 +38,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
-from gatevision.nav.servo import SERVO_TEACHERS
+from gatevision.nav.servo import GATE_MEMORY, SERVO_TEACHERS, ServoConfig
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
 ROUND_SEED_STRIDE = 1_000_000
@@ -56,7 +56,8 @@ class DistillConfig:
     """A trained controller .zip (its own privileged inputs, e.g. ``oracle-bb``), 'servo' (the
     visual servo on the oracle box) or 'servo-detector' (the servo on the real detector's box:
     the box every detector-based student reads, so every label is a function of what the
-    student saw; see :data:`SERVO_TEACHERS`)."""
+    student saw) or 'servo-gated' (the servo on the oracle box, but only while the real detector
+    shows the gate); see :data:`SERVO_TEACHERS`."""
     detector: str | None = None
     """The detector the student reads (.onnx); its input size sets the camera size."""
     rounds: int = 12
@@ -160,6 +161,26 @@ class DistillConfig:
 # -- policies -------------------------------------------------------------------------
 
 
+class DetectionGate:
+    """The ``servo-gated`` teacher's box: the oracle box while the real detector has shown the
+    gate (confidence >= ``threshold``) within the last ``memory`` decisions of the episode,
+    else no box (the servo searches). A detector box where the oracle sees no gate (a false
+    box) gives no box either."""
+
+    def __init__(self, n_envs: int, threshold: float, memory: int) -> None:
+        if memory < 1:
+            raise ValueError(f"the detection gate's memory must be >= 1 decision, got {memory}")
+        self.threshold, self.memory = threshold, memory
+        self.since = np.full(n_envs, np.inf)
+
+    def __call__(self, oracle: np.ndarray, detected: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        self.since[np.asarray(starts, bool)] = np.inf
+        seen = detected[:, 0] >= self.threshold
+        self.since = np.where(seen, 0.0, self.since + 1.0)
+        keep = (self.since < self.memory) & (oracle[:, 0] > 0)
+        return np.where(keep[:, None], oracle, 0.0).astype(np.float32)
+
+
 class Teacher:
     """The teacher's action for a batch of env observations (its own privileged inputs)."""
 
@@ -177,6 +198,14 @@ class Teacher:
             servo = servo_policy(n_envs)
             self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
             self.act = lambda obs, starts: servo(self.adapter(obs), starts)
+        elif spec == "servo-gated":
+            if detector is None:
+                raise ValueError("teacher 'servo-gated' needs the detector (.onnx) whose detections gate it")
+            servo = servo_policy(n_envs)
+            self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
+            self.gate = DetectionGate(n_envs, ServoConfig().threshold, GATE_MEMORY)
+            self.act = lambda obs, starts: servo(
+                {"bbox": self.gate(obs["oracle"], self.adapter(obs)["bbox"], starts), "depth": obs["depth"]}, starts)
         else:
             from gatevision.nav.sb3 import load_controller
 

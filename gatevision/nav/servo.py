@@ -23,7 +23,7 @@ import numpy as np
 SEARCHES = ("spin", "sweep")
 """The servo's search behaviours (``ServoConfig.search``)."""
 
-SERVO_TEACHERS = ("servo", "servo-detector")
+SERVO_TEACHERS = ("servo", "servo-detector", "servo-gated")
 """The hand-written teachers. ``servo`` reads the oracle box: it sees the gate wherever the
 oracle does (up to ``oracle_max_range``), also where the detector does not, and its search
 turns towards the side the *oracle* last saw the gate. Measured on session 3's basic-bb run
@@ -37,7 +37,14 @@ rounds 7-9 it agrees (93-96%) but 59-71% of the search decisions lie further bac
 detector call per decision): its every label is a function of what the student saw. Measured
 worse (one seed, README): the detector box's frame-to-frame jitter, through the servo's
 switches, makes its labels noisier (loss 0.028 vs 0.005 after round 2; round 2's student
-alone passed 8 of 40 vs 35-40 of 40), so ``servo`` stays the default."""
+alone passed 8 of 40 vs 35-40 of 40), so ``servo`` stays the default. ``servo-gated``
+(``nav.distill.DetectionGate``) takes the oracle box's geometry (no jitter) but only while
+the real detector has seen the gate (confidence >= the servo's threshold) within the last
+``GATE_MEMORY`` decisions; otherwise the teacher searches: it never acts on a gate that the
+student's detector has not shown it."""
+
+GATE_MEMORY = 3
+"""Decisions a detection keeps the ``servo-gated`` teacher approaching (0.6 s)."""
 
 
 @dataclass(frozen=True)
