@@ -321,3 +321,27 @@ def test_servo_gated_teacher_distills_through_the_cli(tmp_path, detector):
     assert json.loads((out / "distill_config.json").read_text())["teacher"] == "servo-gated" and rounds[0]["frames"] > 0
     with pytest.raises(ValueError, match="servo-gated"):
         DistillConfig(features="bbox", teacher="servo-gatd", detector=detector)
+
+
+def test_episode_loss_weighting_gives_every_episode_the_same_weight(tmp_path, detector):
+    """Lengths 2 and 6, BPTT 4 (2 chunks), batch 2: steps of the short episode weigh
+    1/(2*2)*2 = 0.5, of the long one 1/(6*2)*2 = 1/6; each episode's weights sum to 1."""
+    import torch
+
+    from gatevision.nav.distill import episode_weights
+
+    mask = torch.zeros(6, 2)
+    mask[:2, 0] = 1.0
+    mask[:, 1] = 1.0
+    w = episode_weights(mask, 4)
+    np.testing.assert_allclose(w[:, 0].numpy(), [0.5, 0.5, 0, 0, 0, 0], atol=1e-7)
+    np.testing.assert_allclose(w[:, 1].numpy(), [1 / 6] * 6, atol=1e-7)
+    with pytest.raises(ValueError, match="loss_weighting"):
+        DistillConfig(features="bbox", detector=detector, loss_weighting="frames")
+    out = tmp_path / "ew"
+    assert nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "1",
+                     "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16", "--loss-weighting", "episode",
+                     "--out", str(out), "--no-progress"]) == 0
+    assert json.loads((out / "distill_config.json").read_text())["loss_weighting"] == "episode"
+    losses = json.loads((out / "rounds.json").read_text())[0]["losses"]
+    assert len(losses) > 0 and all(np.isfinite(losses)) and losses[-1] < losses[0]

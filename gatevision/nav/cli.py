@@ -371,6 +371,9 @@ def distill_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=d.epochs, help="passes over the aggregate per round")
     p.add_argument("--batch-episodes", type=int, default=d.batch_episodes, help="episodes per minibatch")
     p.add_argument("--tbptt", type=int, default=d.tbptt, help="decisions per truncated-BPTT chunk")
+    p.add_argument("--loss-weighting", choices=("chunk", "episode"), default=d.loss_weighting,
+                   help="chunk: every BPTT chunk is one equal step (long timeouts weigh most); episode: every "
+                        "recorded episode weighs the same")
     p.add_argument("--lr", type=float, default=d.learning_rate, help="Adam learning rate")
     p.add_argument("--lstm", type=int, default=d.lstm_hidden, help="student LSTM size")
     p.add_argument("--envs", type=int, default=d.n_envs, help="envs rolled out side by side (subprocesses)")
@@ -408,7 +411,7 @@ def parse_distill(argv: list[str]):
     cfg = replace(base, features=args.features, teacher=teacher, detector=detector, rounds=args.rounds,
                   episodes_per_round=args.episodes_per_round, beta_first=args.beta_first, beta_last=args.beta_last,
                   beta_rounds=args.beta_rounds, epochs=args.epochs, batch_episodes=args.batch_episodes,
-                  tbptt=args.tbptt, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
+                  tbptt=args.tbptt, loss_weighting=args.loss_weighting, learning_rate=args.lr, lstm_hidden=args.lstm, n_envs=args.envs,
                   minutes=args.minutes, seed=args.seed, start=args.start, image_size=args.image_size,
                   episode_steps=args.episode_steps, camera=args.camera, randomize=tuple(args.randomize),
                   validation_episodes=args.validation_episodes)

@@ -41,6 +41,13 @@ from gatevision.nav.rollout import EnvPool, run_episodes
 from gatevision.nav.servo import GATE_MEMORY, SERVO_TEACHERS, ServoConfig
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
+LOSS_WEIGHTINGS = ("chunk", "episode")
+"""``DistillConfig.loss_weighting``. Why 'episode' exists (session 7, raw-bb seed 0 of the grid
+at 987f805): the round-2 student, driving round 3 alone, passed 39/40 but dived to 7.8 m in a
+few long episodes (95th depth percentile), whose teacher labels say 'up' for hundreds of
+decisions; the round-3 student trained on that aggregate surfaced within 7-19 decisions in
+all 40 round-4 episodes (the teacher said 'down', -0.5 to -1.0), 0/40."""
+
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
 evaluation ranges (1000.., 10 000.., 100 000..) for any seed >= 1, and from one another."""
@@ -80,6 +87,12 @@ class DistillConfig:
     measured: 88% vs 43% success, with the servo vs the PPO teacher, see README)."""
     tbptt: int = 32
     """Decisions per truncated-BPTT chunk (the LSTM state is carried, the gradient cut)."""
+    loss_weighting: str = "chunk"
+    """'chunk': every BPTT chunk's masked mean error is one gradient step's loss, so a 400-
+    decision timeout weighs 13 chunks against a 60-decision pass's 2; 'episode': each step's
+    error is weighted by 1/(its episode's length), so every recorded episode weighs the same
+    in an epoch and a round of long failing episodes cannot flood the aggregate (see
+    ``LOSS_WEIGHTINGS``)."""
     learning_rate: float = 1e-3
     """Adam, a fresh optimizer each round."""
     lstm_hidden: int = 64
@@ -131,6 +144,8 @@ class DistillConfig:
         for name in ("beta_first", "beta_last"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"DistillConfig.{name} must be in [0, 1], got {getattr(self, name)}")
+        if self.loss_weighting not in LOSS_WEIGHTINGS:
+            raise ValueError(f"loss_weighting must be one of {LOSS_WEIGHTINGS}, got {self.loss_weighting!r}")
         if self.teacher not in SERVO_TEACHERS and not self.teacher.endswith(".zip"):
             raise ValueError(f"teacher must be a controller .zip or one of {', '.join(SERVO_TEACHERS)}, "
                              f"got {self.teacher!r}")
@@ -398,6 +413,15 @@ def _pad(episodes: list[dict[str, np.ndarray]]) -> tuple[dict[str, torch.Tensor]
     return out, mask
 
 
+def episode_weights(mask: torch.Tensor, tbptt: int) -> torch.Tensor:
+    """Per-step loss weights of ``loss_weighting='episode'`` for a (T, B) mask: 1 / (the
+    episode's length x B) x the batch's number of BPTT chunks, so each episode's weights sum
+    to chunks / B and the chunks' losses of a batch average to the mean over its episodes of
+    each episode's mean error, whatever their lengths."""
+    n_chunks = -(-mask.shape[0] // tbptt)
+    return mask / mask.sum(0, keepdim=True).clamp(min=1.0) / mask.shape[1] * n_chunks
+
+
 def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: DistillConfig, round_index: int,
                   deadline: float | None = None, progress=None) -> dict:
     """``cfg.epochs`` passes of truncated BPTT over all recorded episodes: masked MSE
@@ -421,6 +445,8 @@ def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: Distill
             obs, mask = _pad(featurize(data, batch))
             target = obs.pop("teacher_action")
             b = mask.shape[1]
+            n_chunks = -(-mask.shape[0] // cfg.tbptt)
+            weight = episode_weights(mask, cfg.tbptt) if cfg.loss_weighting == "episode" else None
             state = (torch.zeros(1, b, hidden), torch.zeros(1, b, hidden))
             for t0 in range(0, mask.shape[0], cfg.tbptt):
                 sl = slice(t0, t0 + cfg.tbptt)
@@ -429,14 +455,22 @@ def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: Distill
                     break
                 mean, state = action_mean_sequence(policy, {k: v[sl] for k, v in obs.items()}, state)
                 err = ((mean.reshape(*m.shape, -1) - target[sl]) ** 2).sum(-1)
-                loss = (err * m).sum() / m.sum() / 4.0
+                if weight is None:
+                    loss = (err * m).sum() / m.sum() / 4.0
+                else:
+                    loss = (err * weight[sl]).sum() / 4.0
                 opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
                 opt.step()
                 state = (state[0].detach(), state[1].detach())
-                total += loss.item() * float(m.sum())
-                count += float(m.sum())
+                if weight is None:  # the epoch's loss: the mean over steps, or over episodes
+                    total += loss.item() * float(m.sum())
+                    count += float(m.sum())
+                else:
+                    total += loss.item() / n_chunks * b
+            if weight is not None:
+                count += b
             if progress is not None:
                 progress.update(len(batch))
         losses.append(total / max(count, 1.0))
