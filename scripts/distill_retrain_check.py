@@ -2,7 +2,8 @@
 student on rounds 0..R (as the run did), with each ``loss_weighting``, and score each open-loop
 (masked MSE against the teacher, and the vertical action of the first 5 decisions) on round
 R+1's recorded states, the ones the run's own round-R student drove into; the run's own
-round-R student is scored the same way.
+round-R student is scored the same way, and the round-(R-1) student on rounds 0..R-1 (the fit
+each retraining starts from).
 
     python scripts/distill_retrain_check.py runs/exp2_gated/bbox/seed0 3
 
@@ -52,7 +53,10 @@ def open_loop(policy, data):
 
 train = D.DaggerData(run / "data"); [train.rounds.append(train.load(r)) for r in range(R + 1)]
 test = D.DaggerData(run / "data"); test.rounds.append(test.load(R + 1))
-out = {"run": str(run), "round": R, "run_student": open_loop(load_student(run / f"student_round_{R:03d}.zip").policy, test)}
+seen = D.DaggerData(run / "data"); [seen.rounds.append(seen.load(r)) for r in range(R)]
+out = {"run": str(run), "round": R, "run_student": open_loop(load_student(run / f"student_round_{R:03d}.zip").policy, test),
+       # the starting point: how well the round-(R-1) student fits the rounds it was trained on
+       "previous_student_on_rounds_before": open_loop(load_student(run / f"student_round_{R - 1:03d}.zip").policy, seen)}
 for w in ("chunk", "episode"):
     m = load_student(run / f"student_round_{R - 1:03d}.zip")
     fit = D.train_student(m.policy, train, feat, replace(cfg, loss_weighting=w), R)

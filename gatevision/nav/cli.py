@@ -12,8 +12,7 @@ from gatevision.features.registry import FEATURES, get_feature
 from gatevision.nav.env import START_CHOICES
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
-from gatevision.nav.servo import SERVO_POLICIES
-from gatevision.nav.servo import SERVO_TEACHERS
+from gatevision.nav.servo import SERVO_POLICIES, SERVO_TEACHERS
 from gatevision.weights import detector_for, resolve_model
 
 

@@ -207,20 +207,17 @@ class Teacher:
             servo = servo_policy(n_envs)
             self.adapter = None
             self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"]}, starts)
-        elif spec == "servo-detector":
+        elif spec in ("servo-detector", "servo-gated"):
             if detector is None:
-                raise ValueError("teacher 'servo-detector' needs the detector (.onnx) whose box it reads")
+                raise ValueError(f"teacher {spec!r} needs the detector (.onnx) whose box it reads")
             servo = servo_policy(n_envs)
             self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
-            self.act = lambda obs, starts: servo(self.adapter(obs), starts)
-        elif spec == "servo-gated":
-            if detector is None:
-                raise ValueError("teacher 'servo-gated' needs the detector (.onnx) whose detections gate it")
-            servo = servo_policy(n_envs)
-            self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
-            self.gate = DetectionGate(n_envs, ServoConfig().threshold, GATE_MEMORY)
-            self.act = lambda obs, starts: servo(
-                {"bbox": self.gate(obs["oracle"], self.adapter(obs)["bbox"], starts), "depth": obs["depth"]}, starts)
+            if spec == "servo-detector":
+                self.act = lambda obs, starts: servo(self.adapter(obs), starts)
+            else:
+                gate = DetectionGate(n_envs, ServoConfig().threshold, GATE_MEMORY)
+                self.act = lambda obs, starts: servo(
+                    {"bbox": gate(obs["oracle"], self.adapter(obs)["bbox"], starts), "depth": obs["depth"]}, starts)
         else:
             from gatevision.nav.sb3 import load_controller
 
