@@ -29,14 +29,13 @@ size = cfg.image_size or GateDetector(cfg.detector).input_size
 env_cfg = NavEnvConfig(image_size=size, oracle=True, privileged=True, start=cfg.start, camera=cfg.camera)
 space = GateNavEnv.observation_space_for(env_cfg)
 adapter = ObservationAdapter(get_feature(cfg.features), space, cfg.detector, spinning=False, camera=cfg.camera)
-feat = D._Featurizer(adapter)
 
 def load_student(path):
     m = sb3.build_model(D.student_train_config(cfg, size), D._SpaceEnv(adapter.observation_space, D._action_space()), device="cpu")
     m.policy.load_state_dict(sb3.RecurrentPPO.load(path, device="cpu").policy.state_dict())
     return m
 
-def open_loop(policy, data):
+def open_loop(policy, data, feat):
     """Masked MSE vs the teacher on every recorded episode of `data`, and the vertical action on the first 5 decisions."""
     from gatevision.nav.sb3 import action_mean_sequence
     errs, first_v, first_tv = [], [], []
@@ -53,14 +52,16 @@ def open_loop(policy, data):
 
 train = D.DaggerData(run / "data"); [train.rounds.append(train.load(r)) for r in range(R + 1)]
 test = D.DaggerData(run / "data"); test.rounds.append(test.load(R + 1))
+test_feat = D._Featurizer(adapter)  # test holds round R+1 as its round 0: never share a cache with train
 seen = D.DaggerData(run / "data"); [seen.rounds.append(seen.load(r)) for r in range(R)]
-out = {"run": str(run), "round": R, "run_student": open_loop(load_student(run / f"student_round_{R:03d}.zip").policy, test),
+out = {"run": str(run), "round": R, "run_student": open_loop(load_student(run / f"student_round_{R:03d}.zip").policy, test, test_feat),
        # the starting point: how well the round-(R-1) student fits the rounds it was trained on
-       "previous_student_on_rounds_before": open_loop(load_student(run / f"student_round_{R - 1:03d}.zip").policy, seen)}
+       "previous_student_on_rounds_before": open_loop(load_student(run / f"student_round_{R - 1:03d}.zip").policy, seen, D._Featurizer(adapter))}
 for w in ("chunk", "episode"):
     m = load_student(run / f"student_round_{R - 1:03d}.zip")
-    fit = D.train_student(m.policy, train, feat, replace(cfg, loss_weighting=w), R)
-    out[w] = {"losses": fit["losses"], **open_loop(m.policy, test)}
+    # a featurizer per DaggerData: its cache is keyed by (round index in that data, episode)
+    fit = D.train_student(m.policy, train, D._Featurizer(adapter), replace(cfg, loss_weighting=w), R)
+    out[w] = {"losses": fit["losses"], **open_loop(m.policy, test, test_feat)}
     print(w, out[w], flush=True)
 print(json.dumps(out, indent=1))
 (run / f"retrain_check_r{R}.json").write_text(json.dumps(out, indent=1) + "\n")
