@@ -265,6 +265,9 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round,
                    help="DAgger episodes per round (--method distill)")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps (--method distill)")
+    p.add_argument("--loss-weighting", choices=("chunk", "episode"), default=d.loss_weighting,
+                   help="--method distill: every 32-decision chunk (chunk) or every recorded episode (episode) "
+                        "weighs the same in the imitation loss")
     configs = list(d.configs) if base else None
     p.add_argument("--features", nargs="+", default=configs if base and base.which == "features" else list(CPU_FEATURES),
                    help="configurations for 'features'")
@@ -306,7 +309,8 @@ def _experiment(argv) -> int:
                                seeds=args.seeds, preset=args.preset, steps=args.steps, max_minutes=args.max_minutes,
                                episodes=args.episodes, eval_seed=args.eval_seed, detector=detector,
                                image_size=args.image_size, teacher=teacher, rounds=args.rounds,
-                               episodes_per_round=args.episodes_per_round, episode_steps=args.episode_steps)
+                               episodes_per_round=args.episodes_per_round, episode_steps=args.episode_steps,
+                               loss_weighting=args.loss_weighting)
         result = run_experiment(cfg, out, progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries,
                                 cpus_per_run=args.cpus_per_run)
     print(result["table"])

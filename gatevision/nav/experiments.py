@@ -49,6 +49,8 @@ class ExperimentConfig:
     rounds: int = 8
     episodes_per_round: int = 40
     episode_steps: int = 4000
+    loss_weighting: str = "chunk"
+    """``DistillConfig.loss_weighting`` of every distillation run (``chunk`` or ``episode``)."""
 
     def __post_init__(self) -> None:
         if self.which not in EXPERIMENTS:
@@ -59,6 +61,8 @@ class ExperimentConfig:
             raise ValueError("--method distill applies to 'features' (Exp. 2); the reward forms need RL")
         if self.method == "distill" and self.detector is None:
             raise ValueError("--method distill needs --detector (the students read the real detector)")
+        if self.loss_weighting not in ("chunk", "episode"):
+            raise ValueError(f"loss_weighting must be 'chunk' or 'episode', got {self.loss_weighting!r}")
         for name in ("seeds", "steps", "episodes", "rounds", "episodes_per_round", "episode_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -204,7 +208,8 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
 
         dcfg = DistillConfig(features=name, teacher=cfg.teacher, detector=cfg.detector, rounds=cfg.rounds,
                              episodes_per_round=cfg.episodes_per_round, seed=seed, minutes=cfg.max_minutes,
-                             image_size=cfg.image_size, episode_steps=cfg.episode_steps)
+                             image_size=cfg.image_size, episode_steps=cfg.episode_steps,
+                             loss_weighting=cfg.loss_weighting)
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
         model, scfg = load_controller(chosen_student(folder))
         rate = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
