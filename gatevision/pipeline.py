@@ -70,14 +70,18 @@ class PipelineConfig:
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4
     """Episodes per distillation minibatch."""
-    distill_rounds: int = 12
+    distill_rounds: int = 6
     """DAgger rounds per student."""
     distill_episodes: int = 40
     """Episodes rolled out per DAgger round."""
-    distill_epochs: int = 4
-    """Passes over the aggregated data per round."""
+    distill_epochs: int = 16
+    """Passes over the aggregated data per round (``DistillConfig.epochs``: 4 underfit and the
+    students collapsed once they drove; README, session 8)."""
     distill_minutes: float = 25.0
     """Safety cap per student."""
+    distill_loss_weighting: str = "chunk"
+    """``DistillConfig.loss_weighting``: every 32-decision chunk ('chunk') or every recorded
+    episode ('episode') weighs the same in the imitation loss."""
     eval_episodes: int = 100
     """Seeded episodes per evaluated controller (the same seeds for every row)."""
     start: str = "unity"
@@ -98,6 +102,8 @@ class PipelineConfig:
         if self.distill_teacher not in ("ppo", *SERVO_TEACHERS):
             raise ValueError(f"distill_teacher must be one of ppo, {', '.join(SERVO_TEACHERS)}; "
                              f"got {self.distill_teacher!r}")
+        if self.distill_loss_weighting not in ("chunk", "episode"):
+            raise ValueError(f"distill_loss_weighting must be 'chunk' or 'episode', got {self.distill_loss_weighting!r}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:
@@ -171,7 +177,8 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,
                                  beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,
                                  epochs=cfg.distill_epochs, minutes=cfg.distill_minutes, n_envs=cfg.workers,
-                                 seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera)
+                                 seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera,
+                                 loss_weighting=cfg.distill_loss_weighting)
             distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(), progress=progress)
         results[features] = json.loads((run_dir / "summary.json").read_text())
     return results

@@ -3,6 +3,8 @@ figures, a rerun reuses the finished stages."""
 
 import json
 
+import pytest
+
 from gatevision.pipeline import PipelineConfig, run
 
 
@@ -21,6 +23,13 @@ def test_pipeline_tiny(tmp_path):
               "student_basic-bb/student.zip", "pipeline_config.json"):
         assert (out / f).is_file(), f
     assert json.loads((out / "pipeline_config.json").read_text())["students"] == ["bbox", "basic-bb"]
+    distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
+    assert distilled["loss_weighting"] == cfg.distill_loss_weighting and distilled["rounds"] == 1
     before = (out / "teacher" / "best.zip").stat().st_mtime_ns
     run(cfg, out, progress=False)  # resumable: nothing is trained again
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
+
+
+def test_pipeline_config_refuses_an_unknown_loss_weighting():
+    with pytest.raises(ValueError, match="distill_loss_weighting must be 'chunk' or 'episode'"):
+        PipelineConfig(distill_loss_weighting="frames")

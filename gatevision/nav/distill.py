@@ -67,9 +67,10 @@ class DistillConfig:
     shows the gate); see :data:`SERVO_TEACHERS`."""
     detector: str | None = None
     """The detector the student reads (.onnx); its input size sets the camera size."""
-    rounds: int = 12
-    """DAgger rounds (rollouts + training on the aggregate); measured for bbox: 88% after 8
-    rounds, 100% after 12 (100 seeded episodes, README)."""
+    rounds: int = 6
+    """DAgger rounds (rollouts + training on the aggregate). With 4 epochs per round the bbox
+    student needed 12 (88% after 8, 100% after 12; 100 seeded episodes, README); with 16 every
+    student-driven round of two seeds passed 40/40, so 6 suffice (README, session 8)."""
     episodes_per_round: int = 40
     """Episodes rolled out per round."""
     beta_first: float = 1.0
@@ -80,8 +81,12 @@ class DistillConfig:
     """Rounds over which beta decays linearly from beta_first to beta_last (None: all of
     them); the rounds after it run at beta_last, on the student's own states (measured: the
     student's own-rollout success rose 13% -> 3% -> 45% -> 40% -> 73% over four such rounds)."""
-    epochs: int = 4
-    """Passes over the aggregated data after each round."""
+    epochs: int = 16
+    """Passes over the aggregated data after each round. Measured (bbox, servo teacher, 6 rounds,
+    seeds 0 and 1, 100 seeded episodes; README session 8): 4 epochs underfit (the round-3
+    student's MSE on its own training round 0.065; a memoryless probe on the same inputs fits it
+    at 0.017) and the students collapse once they drive (0.62 and 0.78 success); 16 epochs: no
+    collapse (every student-driven round 40/40), 0.98 and 1.00."""
     batch_episodes: int = 4
     """Episodes per minibatch (4 rather than 16: 4x the gradient steps for the same compute;
     measured: 88% vs 43% success, with the servo vs the PPO teacher, see README)."""

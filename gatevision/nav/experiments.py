@@ -46,7 +46,7 @@ class ExperimentConfig:
     detector: str | None = None
     image_size: int | None = None
     teacher: str = "servo"
-    rounds: int = 8
+    rounds: int = 6
     episodes_per_round: int = 40
     episode_steps: int = 4000
     loss_weighting: str = "chunk"
