@@ -36,7 +36,8 @@ the distillation rollouts' seed * 10^6 + round * 10^4 ranges)."""
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The CPU preset of the whole pipeline (about 70 minutes on a 2-core machine)."""
+    """The CPU preset of the whole pipeline (about 75-90 minutes on a 2-core machine, estimated
+    from its stages timed separately; README)."""
 
     train_n: int = 4000
     """Training images (the paper's 4000)."""

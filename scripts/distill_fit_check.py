@@ -7,7 +7,7 @@ feed-forward probe on the same inputs (no memory). A fit that stays poor on the
 training round itself however long it trains means labels the student's inputs cannot
 explain (privileged information or the teacher's memory), not too little training.
 
-    python scripts/distill_fit_check.py runs/exp2_episode/bbox/seed1 3 4 16
+    python scripts/distill_fit_check.py runs/exp2_episode/bbox/seed1 3 16   # epochs to retrain with (none: only the probe)
 
 Writes RUN/fit_check_rR.json. Needs the run's data/ folder and student_round_*.zip of a run
 with a servo teacher."""
@@ -103,7 +103,7 @@ def mlp_probe(train: tuple, tests: dict, seed: int = 0, steps: int = 6000) -> di
 
 
 def main() -> None:
-    run, R, epochs = Path(sys.argv[1]), int(sys.argv[2]), [int(e) for e in sys.argv[3:]] or [4]
+    run, R, epochs = Path(sys.argv[1]), int(sys.argv[2]), [int(e) for e in sys.argv[3:]]
     raw = json.loads((run / "distill_config.json").read_text())
     fields = {f.name for f in D.dataclasses.fields(D.DistillConfig)}
     cfg = D.DistillConfig(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in raw.items() if k in fields})
