@@ -78,8 +78,9 @@ class PipelineConfig:
     distill_epochs: int = 16
     """Passes over the aggregated data per round (``DistillConfig.epochs``: 4 underfit and the
     students collapsed once they drove; README, session 8)."""
-    distill_minutes: float = 25.0
-    """Safety cap per student."""
+    distill_minutes: float = 40.0
+    """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
+    from its rounds' times; a cap that binds would make reruns differ)."""
     distill_loss_weighting: str = "chunk"
     """``DistillConfig.loss_weighting``: every 32-decision chunk ('chunk') or every recorded
     episode ('episode') weighs the same in the imitation loss."""
