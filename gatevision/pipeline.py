@@ -104,8 +104,11 @@ class PipelineConfig:
         if self.distill_teacher not in ("ppo", *SERVO_TEACHERS):
             raise ValueError(f"distill_teacher must be one of ppo, {', '.join(SERVO_TEACHERS)}; "
                              f"got {self.distill_teacher!r}")
-        if self.distill_loss_weighting not in ("chunk", "episode"):
-            raise ValueError(f"distill_loss_weighting must be 'chunk' or 'episode', got {self.distill_loss_weighting!r}")
+        from gatevision.nav.distill import LOSS_WEIGHTINGS
+
+        if self.distill_loss_weighting not in LOSS_WEIGHTINGS:
+            raise ValueError(f"distill_loss_weighting must be {' or '.join(map(repr, LOSS_WEIGHTINGS))}, "
+                             f"got {self.distill_loss_weighting!r}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:

@@ -246,6 +246,7 @@ def _eval(argv) -> int:
 
 def experiment_parser(base=None) -> argparse.ArgumentParser:
     """The experiment flags; ``base`` (a saved ``experiment.json``) supplies their defaults."""
+    from gatevision.nav.distill import LOSS_WEIGHTINGS
     from gatevision.nav.experiments import CPU_FEATURES, ExperimentConfig
 
     d = base or ExperimentConfig()
@@ -265,7 +266,7 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--episodes-per-round", type=int, default=d.episodes_per_round,
                    help="DAgger episodes per round (--method distill)")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps (--method distill)")
-    p.add_argument("--loss-weighting", choices=("chunk", "episode"), default=d.loss_weighting,
+    p.add_argument("--loss-weighting", choices=LOSS_WEIGHTINGS, default=d.loss_weighting,
                    help="--method distill: every 32-decision chunk (chunk) or every recorded episode (episode) "
                         "weighs the same in the imitation loss")
     configs = list(d.configs) if base else None
@@ -350,7 +351,7 @@ def _export(argv) -> int:
 def distill_parser(base=None) -> argparse.ArgumentParser:
     """The distillation flags; their defaults are ``base``'s values (a ``--config`` file's, or
     ``DistillConfig()``)."""
-    from gatevision.nav.distill import DistillConfig
+    from gatevision.nav.distill import LOSS_WEIGHTINGS, DistillConfig
 
     d = base or DistillConfig()
     p = argparse.ArgumentParser(prog="gatevision-nav distill", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -374,7 +375,7 @@ def distill_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=d.epochs, help="passes over the aggregate per round")
     p.add_argument("--batch-episodes", type=int, default=d.batch_episodes, help="episodes per minibatch")
     p.add_argument("--tbptt", type=int, default=d.tbptt, help="decisions per truncated-BPTT chunk")
-    p.add_argument("--loss-weighting", choices=("chunk", "episode"), default=d.loss_weighting,
+    p.add_argument("--loss-weighting", choices=LOSS_WEIGHTINGS, default=d.loss_weighting,
                    help="chunk: every BPTT chunk is one equal step (long timeouts weigh most); episode: every "
                         "recorded episode weighs the same")
     p.add_argument("--lr", type=float, default=d.learning_rate, help="Adam learning rate")

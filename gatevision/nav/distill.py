@@ -46,7 +46,9 @@ LOSS_WEIGHTINGS = ("chunk", "episode")
 at 987f805): the round-2 student, driving round 3 alone, passed 39/40 but dived to 7.8 m in a
 few long episodes (95th depth percentile), whose teacher labels say 'up' for hundreds of
 decisions; the round-3 student trained on that aggregate surfaced within 7-19 decisions in
-all 40 round-4 episodes (the teacher said 'down', -0.5 to -1.0), 0/40."""
+all 40 round-4 episodes (the teacher said 'down', -0.5 to -1.0), 0/40. Measured closed loop
+(session 8, bbox, seeds 0 and 1): 'episode' 0.88 / 0.70 against 'chunk' 0.62 / 0.78, and it
+still collapsed; the cause was underfitting (see ``DistillConfig.epochs``)."""
 
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the

@@ -61,8 +61,11 @@ class ExperimentConfig:
             raise ValueError("--method distill applies to 'features' (Exp. 2); the reward forms need RL")
         if self.method == "distill" and self.detector is None:
             raise ValueError("--method distill needs --detector (the students read the real detector)")
-        if self.loss_weighting not in ("chunk", "episode"):
-            raise ValueError(f"loss_weighting must be 'chunk' or 'episode', got {self.loss_weighting!r}")
+        from gatevision.nav.distill import LOSS_WEIGHTINGS
+
+        if self.loss_weighting not in LOSS_WEIGHTINGS:
+            raise ValueError(f"loss_weighting must be {' or '.join(map(repr, LOSS_WEIGHTINGS))}, "
+                             f"got {self.loss_weighting!r}")
         for name in ("seeds", "steps", "episodes", "rounds", "episodes_per_round", "episode_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
