@@ -293,6 +293,33 @@ def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
     assert 0.0 <= rows[0]["oracle_sees_detector_not"] + rows[0]["neither_sees"] <= 1.0
 
 
+def test_sweep_teacher_drives_on_after_a_full_turn_without_a_gate():
+    """--teacher-search sweep: with no box, the servo teacher spins (forward 0) while the IMU's
+    yaw angle turns through 360 degrees (20 per decision: 18 decisions), then drives forward at
+    sweep_speed 1.0 with no cue to steer by (yaw 0); the spinning teacher spins on. A new
+    episode starts a new turn. A controller teacher takes no search."""
+    from gatevision.nav.distill import Teacher
+
+    def obs(yaw):
+        return {"oracle": np.zeros((1, 5), np.float32), "depth": np.array([[1.8]], np.float32),
+                "imu": np.array([[0] * 8 + [yaw]], np.float32)}
+
+    sweep, spin = Teacher("servo", None, 1, None, search="sweep"), Teacher("servo", None, 1, None)
+    for episode in range(2):
+        for i in range(19):
+            starts = np.array([i == 0])
+            a, b = sweep(obs(-20.0 * i), starts)[0], spin(obs(-20.0 * i), starts)[0]
+            assert b[0] == 0.0 and b[3] == pytest.approx(0.5)
+            if i < 18:
+                np.testing.assert_allclose(a, b)
+            else:
+                np.testing.assert_allclose(a, [1.0, 0.0, 0.0, 0.0], atol=1e-6)
+    with pytest.raises(ValueError, match="teacher_search"):
+        DistillConfig(features="bbox", teacher="weights/controller_bbox.zip", teacher_search="sweep")
+    with pytest.raises(ValueError, match="teacher_search"):
+        DistillConfig(features="bbox", teacher_search="zigzag")
+
+
 def test_detection_gate_passes_the_oracle_box_only_after_a_detection():
     """servo-gated's box: the oracle's while the detector fired within the last 3 decisions;
     nothing before the first detection, after 3 decisions without one, at an episode start,

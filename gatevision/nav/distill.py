@@ -38,7 +38,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
-from gatevision.nav.servo import GATE_MEMORY, SERVO_TEACHERS, ServoConfig
+from gatevision.nav.servo import GATE_MEMORY, SEARCHES, SERVO_TEACHERS, ServoConfig
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
 LOSS_WEIGHTINGS = ("chunk", "episode")
@@ -67,6 +67,11 @@ class DistillConfig:
     the box every detector-based student reads, so every label is a function of what the
     student saw) or 'servo-gated' (the servo on the oracle box, but only while the real detector
     shows the gate); see :data:`SERVO_TEACHERS`."""
+    teacher_search: str = "spin"
+    """How a servo teacher searches while it sees no gate (``ServoConfig.search``): 'spin' on
+    the spot (the classical servo) or 'sweep' (after each full turn, drive along the heading of
+    the best cue; the ``servo-sweep`` baseline, 0.92 vs 0.82 on the hard start with the main
+    detector, README). Only for the servo teachers."""
     detector: str | None = None
     """The detector the student reads (.onnx); its input size sets the camera size."""
     rounds: int = 6
@@ -156,6 +161,11 @@ class DistillConfig:
         if self.teacher not in SERVO_TEACHERS and not self.teacher.endswith(".zip"):
             raise ValueError(f"teacher must be a controller .zip or one of {', '.join(SERVO_TEACHERS)}, "
                              f"got {self.teacher!r}")
+        if self.teacher_search not in SEARCHES:
+            raise ValueError(f"teacher_search must be one of {SEARCHES}, got {self.teacher_search!r}")
+        if self.teacher_search != "spin" and self.teacher not in SERVO_TEACHERS:
+            raise ValueError(f"teacher_search={self.teacher_search!r} is for the servo teachers "
+                             f"({', '.join(SERVO_TEACHERS)}), not the controller {self.teacher!r}")
         if not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         if self.beta_rounds is not None and self.beta_rounds < 1:
@@ -206,25 +216,30 @@ class DetectionGate:
 class Teacher:
     """The teacher's action for a batch of env observations (its own privileged inputs)."""
 
-    def __init__(self, spec: str, space, n_envs: int, detector: str | None) -> None:
+    def __init__(self, spec: str, space, n_envs: int, detector: str | None, search: str = "spin") -> None:
         from gatevision.nav.evaluate import model_policy, servo_policy
 
         self.name = spec
+        if spec in SERVO_TEACHERS:
+            servo_cfg = ServoConfig(search=search)
+            servo = servo_policy(n_envs, servo_cfg)  # the sweep steers by imu[8]; the spin ignores it
+        elif search != "spin":
+            raise ValueError(f"search={search!r} is for the servo teachers, not the controller {spec!r}")
         if spec == "servo":
-            servo = servo_policy(n_envs)
             self.adapter = None
-            self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"]}, starts)
+            self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"], "imu": obs["imu"]},
+                                                 starts)
         elif spec in ("servo-detector", "servo-gated"):
             if detector is None:
                 raise ValueError(f"teacher {spec!r} needs the detector (.onnx) whose box it reads")
-            servo = servo_policy(n_envs)
             self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
             if spec == "servo-detector":
                 self.act = lambda obs, starts: servo(self.adapter(obs), starts)
             else:
-                gate = DetectionGate(n_envs, ServoConfig().threshold, GATE_MEMORY)
+                gate = DetectionGate(n_envs, servo_cfg.threshold, GATE_MEMORY)
                 self.act = lambda obs, starts: servo(
-                    {"bbox": gate(obs["oracle"], self.adapter(obs)["bbox"], starts), "depth": obs["depth"]}, starts)
+                    {"bbox": gate(obs["oracle"], self.adapter(obs)["bbox"], starts), "depth": obs["depth"],
+                     "imu": obs["imu"]}, starts)
         else:
             from gatevision.nav.sb3 import load_controller
 
@@ -678,7 +693,7 @@ def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: Observat
 
     rng = np.random.default_rng([cfg.seed, r, 0])
     recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality)
-    teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector)
+    teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector, cfg.teacher_search)
     student_act = model_policy(student)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:
