@@ -189,10 +189,12 @@ def test_experiment_features_by_distillation(tmp_path, detector, capsys):
     out = tmp_path / "exp2"
     args = ["experiment", "features", "--method", "distill", "--features", "bbox", "basic-bb", "--detector", detector,
             "--teacher", "servo", "--seeds", "2", "--rounds", "1", "--episodes-per-round", "1", "--episodes", "1",
-            "--image-size", "64", "--episode-steps", "200", "--loss-weighting", "episode", "--out", str(out),
-            "--no-progress"]
+            "--image-size", "64", "--episode-steps", "200", "--loss-weighting", "episode", "--epochs", "2",
+            "--teacher-search", "sweep", "--start", "hard", "--out", str(out), "--no-progress"]
     assert nav_main(args) == 0
-    assert json.loads((out / "basic-bb" / "seed1" / "distill_config.json").read_text())["loss_weighting"] == "episode"
+    run_cfg = json.loads((out / "basic-bb" / "seed1" / "distill_config.json").read_text())
+    assert (run_cfg["loss_weighting"], run_cfg["epochs"], run_cfg["teacher_search"], run_cfg["start"]) == (
+        "episode", 2, "sweep", "hard")
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {"bbox", "basic-bb"} and results["basic-bb"]["seeds"] == 2
     assert "| basic-bb | 2 |" in capsys.readouterr().out

@@ -12,7 +12,7 @@ from gatevision.features.registry import FEATURES, get_feature
 from gatevision.nav.env import START_CHOICES
 from gatevision.nav.evaluate import format_table
 from gatevision.nav.rewards import FORMS
-from gatevision.nav.servo import SERVO_POLICIES, SERVO_TEACHERS
+from gatevision.nav.servo import SEARCHES, SERVO_POLICIES, SERVO_TEACHERS
 from gatevision.weights import detector_for, resolve_model
 
 
@@ -269,6 +269,13 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--loss-weighting", choices=LOSS_WEIGHTINGS, default=d.loss_weighting,
                    help="--method distill: every 32-decision chunk (chunk) or every recorded episode (episode) "
                         "weighs the same in the imitation loss")
+    p.add_argument("--epochs", type=int, default=d.epochs,
+                   help="--method distill: passes over the aggregate per round (None: distill's default)")
+    p.add_argument("--teacher-search", choices=SEARCHES, default=d.teacher_search,
+                   help="--method distill: how a servo teacher searches: spin on the spot, or sweep (drive on "
+                        "along the best cue's heading after each full turn)")
+    p.add_argument("--start", choices=START_CHOICES, default=d.start,
+                   help="start preset of every run's training and evaluation")
     configs = list(d.configs) if base else None
     p.add_argument("--features", nargs="+", default=configs if base and base.which == "features" else list(CPU_FEATURES),
                    help="configurations for 'features'")
@@ -311,7 +318,8 @@ def _experiment(argv) -> int:
                                episodes=args.episodes, eval_seed=args.eval_seed, detector=detector,
                                image_size=args.image_size, teacher=teacher, rounds=args.rounds,
                                episodes_per_round=args.episodes_per_round, episode_steps=args.episode_steps,
-                               loss_weighting=args.loss_weighting)
+                               loss_weighting=args.loss_weighting, epochs=args.epochs,
+                               teacher_search=args.teacher_search, start=args.start)
         result = run_experiment(cfg, out, progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries,
                                 cpus_per_run=args.cpus_per_run)
     print(result["table"])

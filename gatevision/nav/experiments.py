@@ -51,8 +51,22 @@ class ExperimentConfig:
     episode_steps: int = 4000
     loss_weighting: str = "chunk"
     """``DistillConfig.loss_weighting`` of every distillation run (``chunk`` or ``episode``)."""
+    epochs: int | None = None
+    """``DistillConfig.epochs`` of every distillation run (None: its default)."""
+    teacher_search: str = "spin"
+    """``DistillConfig.teacher_search``: how a servo teacher searches (``spin`` or ``sweep``)."""
+    start: str = "unity"
+    """Start preset of every run's training (PPO episodes, DAgger rollouts) and evaluation."""
 
     def __post_init__(self) -> None:
+        from gatevision.nav.env import canonical_start
+        from gatevision.nav.servo import SEARCHES
+
+        object.__setattr__(self, "start", canonical_start(self.start))
+        if self.teacher_search not in SEARCHES:
+            raise ValueError(f"teacher_search must be one of {SEARCHES}, got {self.teacher_search!r}")
+        if self.epochs is not None and self.epochs < 1:
+            raise ValueError(f"epochs must be >= 1, got {self.epochs}")
         if self.which not in EXPERIMENTS:
             raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {self.which!r}")
         if self.method not in METHODS:
@@ -212,7 +226,8 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
         dcfg = DistillConfig(features=name, teacher=cfg.teacher, detector=cfg.detector, rounds=cfg.rounds,
                              episodes_per_round=cfg.episodes_per_round, seed=seed, minutes=cfg.max_minutes,
                              image_size=cfg.image_size, episode_steps=cfg.episode_steps,
-                             loss_weighting=cfg.loss_weighting)
+                             loss_weighting=cfg.loss_weighting, teacher_search=cfg.teacher_search, start=cfg.start,
+                             **({} if cfg.epochs is None else {"epochs": cfg.epochs}))
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
         model, scfg = load_controller(chosen_student(folder))
         rate = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
@@ -224,13 +239,15 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
         from gatevision.nav.env import NavEnvConfig
 
         rewards_grid = cfg.which == "rewards"
-        env = NavEnvConfig(image_size=cfg.image_size or 416, **({"reward_form": name} if rewards_grid else {}))
+        env = NavEnvConfig(image_size=cfg.image_size or 416, start=cfg.start,
+                           **({"reward_form": name} if rewards_grid else {}))
         features = ("oracle-bb" if cfg.detector is None else "bbox") if rewards_grid else name
         tcfg = NavTrainConfig(features=features, detector=cfg.detector, ppo=ppo, seed=seed, env=env)
         summary = train_controller(tcfg, folder, resume=True, progress=progress, threads=threads)
         model, scfg = load_controller(folder / "best.zip")
         rate = summary["steps_per_s"]
-    row = evaluate_policy(model_policy(model), scfg, episodes=cfg.episodes, seed=cfg.eval_seed)["summary"]
+    row = evaluate_policy(model_policy(model), scfg, episodes=cfg.episodes, seed=cfg.eval_seed,
+                          start=cfg.start)["summary"]
     row["train_steps_per_s"] = rate
     done.write_text(json.dumps(row, indent=2) + "\n")
     return row
