@@ -53,8 +53,10 @@ class PipelineConfig:
     """Detector training steps (the ``cpu`` preset's budget)."""
     detector_minutes: float = 45.0
     """Safety cap on the detector training's wall time."""
-    teacher_steps: int = 700_000
-    """Teacher (oracle-bb) PPO environment steps."""
+    teacher_steps: int = 400_000
+    """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
+    passed 1.00 from 400k of its 700k steps; the teacher is a report row, the students imitate
+    ``distill_teacher``)."""
     teacher_minutes: float = 30.0
     """Safety cap on the teacher training's wall time."""
     selection_episodes: int = 40
@@ -78,6 +80,10 @@ class PipelineConfig:
     distill_epochs: int = 16
     """Passes over the aggregated data per round (``DistillConfig.epochs``: 4 underfit and the
     students collapsed once they drove; README, session 8)."""
+    distill_stop_success: float | None = 0.975
+    """``DistillConfig.stop_success``: a student that passes 39 of the 40 student-only episodes
+    of a round is kept and the run stops (the session-9 run kept round 2's students, which
+    passed 0.975, and spent 25 of its 35 student minutes on rounds after it that were worse)."""
     distill_minutes: float = 40.0
     """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
     from its rounds' times; a cap that binds would make reruns differ)."""
@@ -109,6 +115,9 @@ class PipelineConfig:
         if self.distill_loss_weighting not in LOSS_WEIGHTINGS:
             raise ValueError(f"distill_loss_weighting must be {' or '.join(map(repr, LOSS_WEIGHTINGS))}, "
                              f"got {self.distill_loss_weighting!r}")
+        if self.distill_stop_success is not None and not 0.0 < self.distill_stop_success <= 1.0:
+            raise ValueError(f"PipelineConfig.distill_stop_success must be in (0, 1] (or None), "
+                             f"got {self.distill_stop_success}")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:
@@ -175,15 +184,15 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
     results = {}
     for features in cfg.students:
         run_dir = out / f"student_{features}"
-        if not (run_dir / "summary.json").exists() or json.loads((run_dir / "summary.json").read_text())[
-                "rounds_done"] < cfg.distill_rounds:
+        done = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else None
+        if done is None or (done["rounds_done"] < cfg.distill_rounds and not done.get("stopped_by_success")):
             teacher = str(out / "teacher" / "best.zip") if cfg.distill_teacher == "ppo" else cfg.distill_teacher
             dcfg = DistillConfig(features=features, teacher=teacher, detector=str(detector),
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,
                                  beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,
                                  epochs=cfg.distill_epochs, minutes=cfg.distill_minutes, n_envs=cfg.workers,
                                  seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera,
-                                 loss_weighting=cfg.distill_loss_weighting)
+                                 loss_weighting=cfg.distill_loss_weighting, stop_success=cfg.distill_stop_success)
             distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(), progress=progress)
         results[features] = json.loads((run_dir / "summary.json").read_text())
     return results

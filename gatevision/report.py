@@ -22,9 +22,16 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
     student_lines = []
     for features, s in students.items():
         last = s.get("last_round") or {}
+        kept = ""
+        if s.get("best_round") is not None:
+            v = s["best_validation"]
+            kept = (f"; kept: round {s['best_round']}'s student ({v['success_rate']:.3f} alone on {v['episodes']} "
+                    f"episodes, {s.get('best_by', 'validation')})")
+        if s.get("stopped_by_success"):
+            kept += f", which met the stop bar of {cfg.distill_stop_success} (no later rounds)"
         student_lines.append(f"- `{features}`: {s['rounds_done']} rounds, {s['frames']} recorded decisions "
                              f"({s['data_mb']:.0f} MB of JPEG frames + sensors), {s['minutes']:.1f} min; last round's "
-                             f"regression loss {last.get('losses', [float('nan')])[-1]:.4f}.")
+                             f"regression loss {last.get('losses', [float('nan')])[-1]:.4f}{kept}.")
     lines = [
         "# gatevision pipeline report", "",
         "CPU preset, all stages on this machine; stage times: "
@@ -48,7 +55,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"`{cfg.start}` start, `cpu` PPO preset: {teacher['steps']} steps in {teacher['minutes']:.1f} min "
         f"({teacher['steps_per_s']:.0f} steps/s); model selection on {cfg.selection_episodes} seeded episodes.", "",
         "## 4. Students (DAgger with the real detector in the loop)", "",
-        f"Each student rolls out {cfg.distill_episodes} episodes per round for {cfg.distill_rounds} rounds (teacher "
+        f"Each student rolls out {cfg.distill_episodes} episodes per round for up to {cfg.distill_rounds} rounds (teacher "
         f"mixing beta from 1 to 0), records the camera frames at the detector's input size and the teacher's action "
         f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT).", "",
         *student_lines, "",

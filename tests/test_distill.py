@@ -255,6 +255,38 @@ def test_pure_student_rounds_score_the_previous_student_for_free(tmp_path, detec
     assert chosen_student(out) == out / "student.zip"
 
 
+def test_stop_success_keeps_the_first_student_that_passes_and_resumes(tmp_path, detector, capsys, monkeypatch):
+    from gatevision.nav import distill as distill_module
+
+    # round 0 (teacher), round 0's student 0.5, round 1's 0.95 (>= 0.9: stop); on the resume with
+    # a stricter bar round 2's data scores 0.95 again (< 1.0: train on it), round 2's student 1.0
+    scores = iter([1.0, 0.5, 0.95, 0.95, 1.0])
+    monkeypatch.setattr(distill_module, "_outcomes", lambda data: next(scores))
+    out = tmp_path / "stop"
+    base = ["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--beta-rounds", "1",
+            "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16", "--out", str(out), "--no-progress"]
+    assert nav_main([*base, "--rounds", "5", "--stop-success", "0.9"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert summary["stopped_by_success"] and summary["rounds_done"] == 2 and summary["best_round"] == 1
+    assert [r.get("student_rollout", {}).get("success_rate") for r in rounds] == [0.5, 0.95]
+    assert rounds[1]["stopped_here"]
+    assert (out / "best_student.zip").read_bytes() == (out / "student_round_001.zip").read_bytes()
+    assert (out / "data" / "round_002.npz").is_file() and not (out / "student_round_002.zip").exists()
+    # a resume with the same bar stops at once (nothing rolled out or scored)
+    assert nav_main([*base, "--rounds", "6", "--stop-success", "0.9", "--resume"]) == 0
+    assert json.loads(capsys.readouterr().out)["rounds_done"] == 2
+    # a stricter bar trains on the kept round-2 data and goes on until it is met
+    assert nav_main([*base, "--rounds", "6", "--stop-success", "1.0", "--resume"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert summary["rounds_done"] == 3 and summary["best_round"] == 2 and summary["stopped_by_success"]
+    assert "stopped_here" not in rounds[1] and rounds[2]["stopped_here"]
+    assert next(scores, None) is None
+    with pytest.raises(ValueError, match="stop_success"):
+        DistillConfig(features="bbox", stop_success=1.5)
+
+
 def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
     """'servo-detector' acts as the servo on the real detector's box (what a bbox student reads),
     'servo' on the oracle box: on the same observations they differ where the two boxes do."""

@@ -132,6 +132,12 @@ class DistillConfig:
     previous round's student for free (their rollouts are that student alone, deterministic,
     on fresh seeded episodes: ``student_rollout`` in rounds.json), and the best of those is
     kept as ``best_student.zip`` (the last round's student is scored only by validation)."""
+    stop_success: float | None = None
+    """Stop early once a student alone reaches this success rate on its scoring episodes (the
+    free score of a beta-0 round's rollouts, or ``validation_episodes``): that student is kept
+    as ``best_student.zip`` and no further round runs (the round whose rollouts scored it is
+    not trained on; its data stays in ``data/`` for a resume with another threshold). None: all
+    ``rounds`` run. Deterministic: the scores come from seeded, deterministic rollouts."""
     randomize: tuple[str, ...] = ()
     """Domain randomization of the rollouts: robustness-suite condition names
     (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none."""
@@ -172,6 +178,8 @@ class DistillConfig:
             raise ValueError(f"beta_rounds must be >= 1 (or None), got {self.beta_rounds}")
         if self.minutes is not None and self.minutes <= 0:
             raise ValueError(f"minutes must be > 0, got {self.minutes}")
+        if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
+            raise ValueError(f"DistillConfig.stop_success must be in (0, 1] (or None), got {self.stop_success}")
 
     def beta(self, round_index: int) -> float:
         """Linear decay from beta_first (round 0) to beta_last (round min(beta_rounds,
@@ -530,7 +538,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                               f"--overwrite to start again")
     if resume and cfg_path.exists():
         saved = json.loads(cfg_path.read_text())
-        free = {"rounds", "minutes", "beta_last"}
+        free = {"rounds", "minutes", "beta_last", "stop_success"}
         defaults = {f.name: f.default for f in dataclasses.fields(DistillConfig)}  # keys added since: defaults
         wanted = json.loads(json.dumps(cfg.to_dict()))  # tuples as lists, as they come back from disk
         defaults = json.loads(json.dumps(defaults, default=str))
@@ -579,8 +587,14 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         bar = tqdm(total=cfg.rounds * cfg.episodes_per_round, initial=done_rounds * cfg.episodes_per_round,
                    unit="episode", desc=f"distill {cfg.features}", dynamic_ncols=True)
     stopped_by_time = False
+    stopped_by_success = _reached(cfg, history)
+    if not stopped_by_success:  # resumed with a stricter bar (or none): the old stop no longer holds
+        for h in history:
+            h.pop("stopped_here", None)
     try:
         for r in range(done_rounds, cfg.rounds):
+            if stopped_by_success:
+                break
             if deadline is not None and time.perf_counter() > deadline:
                 stopped_by_time = True
                 break
@@ -592,6 +606,20 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar, teacher)
                 data.write(r, round_data)
             data.rounds.append(round_data)
+            outcomes = _outcomes(round_data)
+            if not cfg.validation_episodes and cfg.beta(r) == 0.0 and history and cfg.stop_success is not None \
+                    and outcomes >= cfg.stop_success:
+                # this round's rollouts were the previous round's student alone and it passed
+                # the bar: keep it, do not train on the round (its data stays on disk)
+                history[-1]["student_rollout"] = {"success_rate": outcomes, "episodes": int(len(round_data["lengths"]))}
+                history[-1]["stopped_here"] = True
+                shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
+                (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
+                stopped_by_success = True
+                if bar is not None:
+                    bar.write(f"round {r}: the round-{r - 1} student alone passed {outcomes:.3f} >= "
+                              f"stop_success {cfg.stop_success}: stopping")
+                break
             t1 = time.perf_counter()
             fit = train_student(student.policy, data, featurize, cfg, r, deadline=deadline)
             with torch.no_grad():
@@ -599,7 +627,6 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             meta = {"distill": {"round": r, "config": cfg.to_dict()}}
             sb3.save_controller(student, out / f"student_round_{r:03d}.zip", train_cfg, extra=meta)
             sb3.save_controller(student, out / "student.zip", train_cfg, extra=meta)
-            outcomes = _outcomes(round_data)
             validation = _validate(student, train_cfg, cfg) if cfg.validation_episodes else None
             row = {"round": r, "beta": beta, "episodes": int(len(round_data["lengths"])),
                    "frames": int(len(round_data["episode"])), "total_frames": data.frames(),
@@ -610,6 +637,9 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 row["validation"] = validation
                 if _better(validation, [h.get("validation") for h in history]):
                     sb3.save_controller(student, out / "best_student.zip", train_cfg, extra=meta)
+                if cfg.stop_success is not None and validation["success_rate"] >= cfg.stop_success:
+                    row["stopped_here"] = True
+                    stopped_by_success = True
             elif beta == 0.0 and history:
                 # a pure-student round's rollouts were the previous round's student alone,
                 # deterministic, on fresh seeded episodes: its validation, for free
@@ -633,6 +663,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         writer.close()
     summary = {"rounds_done": len(history), "frames": data.frames(), "data_mb": data.nbytes() / 2 ** 20,
                "minutes": (time.perf_counter() - t_start) / 60, "stopped_by_time_limit": stopped_by_time,
+               "stopped_by_success": stopped_by_success,
                "student": str(out / "student.zip") if history else None, "image_size": image_size,
                "teacher": cfg.teacher, "features": cfg.features, "last_round": history[-1] if history else None}
     scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
@@ -670,6 +701,14 @@ def _validate(student, train_cfg, cfg: DistillConfig) -> dict:
                         n_envs=cfg.n_envs)["summary"]
     return {"success_rate": s["success_rate"], "spl": s["spl"], "episodes": s["episodes"], "q_M": s["q_M"],
             "timeouts": s["timeouts"]}
+
+
+def _reached(cfg: DistillConfig, history: list[dict]) -> bool:
+    """Whether a finished run's history already stopped on ``cfg.stop_success``."""
+    if cfg.stop_success is None:
+        return False
+    return any(h.get("stopped_here") and (h.get("validation") or h.get("student_rollout") or {}).get(
+        "success_rate", -1.0) >= cfg.stop_success for h in history)
 
 
 def _better(new: dict, earlier: list) -> bool:
