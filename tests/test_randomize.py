@@ -34,6 +34,18 @@ def test_each_episode_draws_a_variant_or_none():
         assert env.variant == again.variant and np.allclose(env.state.position, again.state.position)
 
 
+def test_hard_start_mix_draws_unity_and_hard_episodes():
+    env = GateNavEnv(NavEnvConfig(image_size=None, oracle=True, start="unity", randomize=randomization(["hard-start"])))
+    seen = {}
+    for seed in range(30):
+        _, info = env.reset(seed=seed)
+        seen[info["variant"]] = seen.get(info["variant"], 0) + 1
+        assert env.episode.start == ("hard" if info["variant"] == "hard-start" else "unity")
+        if info["variant"] == "hard-start":  # 5-15 m in front of the gate plane, up to 5 m to the side
+            assert 5.0 - 1e-6 <= np.linalg.norm((env.state.position - env.gate_centre)[:2]) <= np.hypot(15, 5) + 1e-6
+    assert set(seen) == {"nominal", "hard-start"} and min(seen.values()) >= 8
+
+
 def test_without_randomize_nothing_is_drawn():
     plain, empty = GateNavEnv(NavEnvConfig(image_size=None)), GateNavEnv(NavEnvConfig(image_size=None, randomize=()))
     for seed in range(3):

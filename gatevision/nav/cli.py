@@ -109,7 +109,7 @@ def train_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--randomize", nargs="+", default=None, metavar="CONDITION",
                    help="domain randomization: each episode draws one of these robustness-suite conditions (or "
                         "none): current, current-varying, thruster-gain, latency, actuator-noise, imu, frame-drop, "
-                        "murky, low-light, far-gate, obstacle")
+                        "murky, low-light, far-gate, obstacle, hard-start (a start mix)")
     p.add_argument("--protocol", choices=("seeded", "paper"), default=d.protocol,
                    help="model selection: seeded = --eval-episodes seeded episodes, best success rate; paper = "
                         "Sec. 4.2: 200 test decisions in each of 12 envs, best summed reward R_bar (Eq. 25), and "

@@ -76,6 +76,8 @@ CONDITIONS: dict[str, Condition] = {c.name: c for c in (
               start="far", disturb=Disturbances(gate_yaw_deg=30.0)),
     Condition("obstacle", "the buoy cluster half way on the straight line to the gate",
               disturb=Disturbances(obstacle_on_path=True)),
+    Condition("hard-start", "the 'hard' start: 5-15 m in front, up to 5 m to the side, 0.12-2 m deep, heading with "
+              "the gate out of view (as randomization: a mix of the run's start and this one)", start="hard"),
 )}
 
 
