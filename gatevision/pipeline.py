@@ -36,8 +36,8 @@ the distillation rollouts' seed * 10^6 + round * 10^4 ranges)."""
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The CPU preset of the whole pipeline (112.8 minutes on a 2-core machine, timed from a
-    fresh clone at 8e14a76, setup included; README)."""
+    """The CPU preset of the whole pipeline (64.4 minutes on a 2-core machine, timed from a
+    fresh clone at 6452a3a, setup included; README)."""
 
     train_n: int = 4000
     """Training images (the paper's 4000)."""
