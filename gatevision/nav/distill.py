@@ -607,19 +607,22 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 data.write(r, round_data)
             data.rounds.append(round_data)
             outcomes = _outcomes(round_data)
-            if not cfg.validation_episodes and cfg.beta(r) == 0.0 and history and cfg.stop_success is not None \
-                    and outcomes >= cfg.stop_success:
-                # this round's rollouts were the previous round's student alone and it passed
-                # the bar: keep it, do not train on the round (its data stays on disk)
+            if beta == 0.0 and history and not cfg.validation_episodes:
+                # a pure-student round's rollouts were the previous round's student alone,
+                # deterministic, on fresh seeded episodes: its validation, for free
                 history[-1]["student_rollout"] = {"success_rate": outcomes, "episodes": int(len(round_data["lengths"]))}
-                history[-1]["stopped_here"] = True
-                shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
-                (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
-                stopped_by_success = True
-                if bar is not None:
-                    bar.write(f"round {r}: the round-{r - 1} student alone passed {outcomes:.3f} >= "
-                              f"stop_success {cfg.stop_success}: stopping")
-                break
+                earlier = [h.get("student_rollout") for h in history[:-1]]
+                if all(e is None or outcomes > e["success_rate"] for e in earlier):
+                    shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
+                if cfg.stop_success is not None and outcomes >= cfg.stop_success:
+                    # it passed the bar: keep it, do not train on this round (its data stays on disk)
+                    history[-1]["stopped_here"] = True
+                    (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
+                    stopped_by_success = True
+                    if bar is not None:
+                        bar.write(f"round {r}: the round-{r - 1} student alone passed {outcomes:.3f} >= "
+                                  f"stop_success {cfg.stop_success}: stopping")
+                    break
             t1 = time.perf_counter()
             fit = train_student(student.policy, data, featurize, cfg, r, deadline=deadline)
             with torch.no_grad():
@@ -640,14 +643,6 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 if cfg.stop_success is not None and validation["success_rate"] >= cfg.stop_success:
                     row["stopped_here"] = True
                     stopped_by_success = True
-            elif beta == 0.0 and history:
-                # a pure-student round's rollouts were the previous round's student alone,
-                # deterministic, on fresh seeded episodes: its validation, for free
-                score = {"success_rate": outcomes, "episodes": row["episodes"]}
-                history[-1]["student_rollout"] = score
-                earlier = [h.get("student_rollout") for h in history[:-1]]
-                if all(e is None or outcomes > e["success_rate"] for e in earlier):
-                    shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
             history.append(row)
             (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
             for key in ("beta", "success_rate", "total_frames", "teacher_student_gap"):
