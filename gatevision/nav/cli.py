@@ -276,6 +276,12 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
                         "along the best cue's heading after each full turn)")
     p.add_argument("--start", choices=START_CHOICES, default=d.start,
                    help="start preset of every run's training and evaluation")
+    p.add_argument("--stop-success", type=float, default=d.stop_success,
+                   help="--method distill: stop a run's DAgger loop once a round's student passes this share alone")
+    p.add_argument("--tbptt", type=int, default=d.tbptt,
+                   help="--method distill: decisions per truncated-BPTT chunk (None: distill's default)")
+    p.add_argument("--randomize", nargs="*", default=list(d.randomize), metavar="CONDITION",
+                   help="--method distill: robustness conditions mixed into the training episodes (e.g. hard-start)")
     configs = list(d.configs) if base else None
     p.add_argument("--features", nargs="+", default=configs if base and base.which == "features" else list(CPU_FEATURES),
                    help="configurations for 'features'")
@@ -319,7 +325,8 @@ def _experiment(argv) -> int:
                                image_size=args.image_size, teacher=teacher, rounds=args.rounds,
                                episodes_per_round=args.episodes_per_round, episode_steps=args.episode_steps,
                                loss_weighting=args.loss_weighting, epochs=args.epochs,
-                               teacher_search=args.teacher_search, start=args.start)
+                               teacher_search=args.teacher_search, start=args.start,
+                               stop_success=args.stop_success, tbptt=args.tbptt, randomize=tuple(args.randomize))
         result = run_experiment(cfg, out, progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries,
                                 cpus_per_run=args.cpus_per_run)
     print(result["table"])

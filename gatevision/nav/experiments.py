@@ -57,6 +57,14 @@ class ExperimentConfig:
     """``DistillConfig.teacher_search``: how a servo teacher searches (``spin`` or ``sweep``)."""
     start: str = "unity"
     """Start preset of every run's training (PPO episodes, DAgger rollouts) and evaluation."""
+    stop_success: float | None = None
+    """``DistillConfig.stop_success`` of every distillation run: stop its DAgger loop once a
+    round's student passes this share alone (None: all ``rounds``)."""
+    tbptt: int | None = None
+    """``DistillConfig.tbptt`` of every distillation run (None: its default)."""
+    randomize: tuple[str, ...] = ()
+    """Robustness conditions mixed into every run's training episodes (``nav.robust``); the
+    evaluation stays on the nominal ``start``."""
 
     def __post_init__(self) -> None:
         from gatevision.nav.env import canonical_start
@@ -67,6 +75,13 @@ class ExperimentConfig:
             raise ValueError(f"teacher_search must be one of {SEARCHES}, got {self.teacher_search!r}")
         if self.epochs is not None and self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+        if self.tbptt is not None and self.tbptt < 1:
+            raise ValueError(f"tbptt must be >= 1, got {self.tbptt}")
+        if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
+            raise ValueError(f"stop_success must be in (0, 1], got {self.stop_success}")
+        object.__setattr__(self, "randomize", tuple(self.randomize))
+        if self.randomize and self.method != "distill":
+            raise ValueError("randomize applies to --method distill here (train --randomize for one PPO run)")
         if self.which not in EXPERIMENTS:
             raise ValueError(f"experiment must be one of {EXPERIMENTS}, got {self.which!r}")
         if self.method not in METHODS:
@@ -227,7 +242,9 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                              episodes_per_round=cfg.episodes_per_round, seed=seed, minutes=cfg.max_minutes,
                              image_size=cfg.image_size, episode_steps=cfg.episode_steps,
                              loss_weighting=cfg.loss_weighting, teacher_search=cfg.teacher_search, start=cfg.start,
-                             **({} if cfg.epochs is None else {"epochs": cfg.epochs}))
+                             stop_success=cfg.stop_success, randomize=cfg.randomize,
+                             **({} if cfg.epochs is None else {"epochs": cfg.epochs}),
+                             **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}))
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
         model, scfg = load_controller(chosen_student(folder))
         rate = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
