@@ -9,7 +9,8 @@ above), ``all`` (``full`` plus the gate family, hard negatives, random optics, r
 textures and the full Jerlov range with visibility-aware labels) and ``no-<group>`` (``all``
 but one group: a camera effect, ``surface``, ``gate-family``, ``hard-negatives``, ``optics``,
 ``pool-texture`` or ``water``), and evaluates each on one held-out test split rendered
-with ``all`` (seed ``--seed + 1``) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
+with ``all`` (seed ``--seed + 1``), on one rendered with the paper's look (same seed: the
+look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
 datasets, trainings and evaluations are kept. Writes ``ablation.json`` and ``ablation.md``.
@@ -95,25 +96,33 @@ def main(argv: list[str] | None = None) -> int:
     held_out = out / "test_all_on"
     generate(replace(variant_config("all", base), seed=args.seed + 1, n=1), held_out, workers=args.workers,
              progress=True)
+    paper_look = out / "test_paper"
+    generate(replace(variant_config("paper", base), seed=args.seed + 1, n=1), paper_look, workers=args.workers,
+             progress=True)
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
     for v in args.variants:
-        if v in results and results[v].get("preset") == args.preset and results[v].get("n") == args.n:
+        done = results.get(v, {})
+        if done.get("preset") == args.preset and done.get("n") == args.n and "best" in done:
+            if "paper_look" not in done:  # a row from before the paper-look split: add its column
+                done["paper_look"] = _metrics(Path(done["best"]), paper_look)
+                (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
             continue
         data = out / "data" / v
         generate(variant_config(v, base), data, workers=args.workers, progress=True)
         run = out / "runs" / v
         train(tcfg, data, run, resume=(run / "last.pt").exists(), progress=True)
-        row = {"preset": args.preset, "n": args.n, "all_on": _metrics(run / "best.pt", held_out)}
+        row = {"preset": args.preset, "n": args.n, "best": str(run / "best.pt"),
+               "all_on": _metrics(run / "best.pt", held_out), "paper_look": _metrics(run / "best.pt", paper_look)}
         if args.eval_data:
             row["real"] = _metrics(run / "best.pt", args.eval_data,
                                    "negative" if args.unlabelled_negative else "error")
         results[v] = row
         (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
-    cols = ["all_on"] + (["real"] if args.eval_data else [])
+    cols = ["all_on", "paper_look"] + (["real"] if args.eval_data else [])
     lines = ["| variant | " + " | ".join(f"{c}: IoU / recall / precision / AP50 / FPR" for c in cols) + " |",
              "|---|" + "---|" * len(cols)]
     for v, row in results.items():
-        cells = [" / ".join(f"{row[c][k]:.3f}" for k in KEYS) for c in cols]
+        cells = [" / ".join(f"{row[c][k]:.3f}" for k in KEYS) if c in row else "not measured" for c in cols]
         lines.append(f"| {v} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset, {args.n} images per variant)\n\n"

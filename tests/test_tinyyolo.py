@@ -261,7 +261,8 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
             "--variants", "no-snow", "--workers", "1", "--eval-data", str(out / "test_all_on")]
     assert ablation.main(args) == 0
     result = json.loads((out / "ablation.json").read_text())
-    assert set(result["no-snow"]) == {"preset", "n", "all_on", "real"}
+    assert set(result["no-snow"]) == {"preset", "n", "best", "all_on", "paper_look", "real"}
+    assert (out / "test_paper" / "dataset.json").is_file()
     assert "| no-snow |" in (out / "ablation.md").read_text()
     assert ablation.main(args) == 0  # finished variants are kept
     assert json.loads((out / "ablation.json").read_text()) == result
