@@ -27,37 +27,35 @@ from dataclasses import replace
 from pathlib import Path
 
 from gatevision.datagen import DatagenConfig, generate
+from gatevision.datagen.config import with_look
 from gatevision.sim.camera_fx import CAMERA_EFFECTS
 from gatevision.tinyyolo.data import YoloDataset
 from gatevision.tinyyolo.evaluate import predict_split
 from gatevision.tinyyolo.metrics import detection_metrics
 from gatevision.tinyyolo.runtime import GateDetector
 from gatevision.tinyyolo.train import PRESETS, train
-from gatevision.sim.water import JERLOV_FULL, WaterConfig
+from gatevision.sim.water import WaterConfig
 
 GROUPS = {"surface": {"randomization": "camera"}, "gate-family": {"gate_family": None},
           "hard-negatives": {"hard_negatives": False}, "optics": {"optics": "fixed"},
           "pool-texture": {"pool_texture": "plain"}, "water": {"water": WaterConfig(), "min_contrast": 0.0}}
-"""What switching a group off means, relative to ``all``."""
-ALL = {"randomization": "full", "gate_family": "robosub", "hard_negatives": True, "optics": "random",
-       "pool_texture": "random", "water": WaterConfig(types=JERLOV_FULL), "min_contrast": 0.007}
-"""Everything on: ``water`` is the full Jerlov range with visibility-aware labels (a gate lost
-in the haze is a negative, ``DatagenConfig.min_contrast``)."""
+"""What switching a group off means, relative to ``all`` (the generator's ``transfer`` look,
+``gatevision.datagen.config.with_look``)."""
 VARIANTS = ("paper", "camera", "full", "all", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 
 
 def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
     if name == "paper":
-        return replace(base, randomization="paper")
+        return with_look(base, "paper")
     if name in ("camera", "full"):
         return replace(base, randomization=name)
-    if name == "all":
-        return replace(base, **ALL)
+    if name == "all":  # everything on: the generator's 'transfer' look
+        return with_look(base, "transfer")
     if name.startswith("no-") and name[3:] in GROUPS:
-        return replace(base, **{**ALL, **GROUPS[name[3:]]})
+        return replace(with_look(base, "transfer"), **GROUPS[name[3:]])
     if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:
-        return replace(base, **ALL, camera_fx_off=(name[3:],))
+        return replace(with_look(base, "transfer"), camera_fx_off=(name[3:],))
     raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}")
 
 

@@ -178,6 +178,24 @@ def test_cli_tiny_run_and_errors(tmp_path, capsys):
     assert "different dataset" in capsys.readouterr().err
 
 
+def test_looks_set_every_randomization_group_and_flags_override_them(tmp_path):
+    from gatevision.datagen.cli import parse
+    from gatevision.datagen.config import with_look
+    from gatevision.sim.water import JERLOV_FULL
+
+    cfg, _ = parse(["--look", "transfer", "--n", "10"])
+    assert (cfg.randomization, cfg.gate_family, cfg.hard_negatives, cfg.optics, cfg.pool_texture) == (
+        "full", "robosub", True, "random", "random")
+    assert cfg.water.types == JERLOV_FULL and cfg.min_contrast == 0.007 and cfg.n == 10
+    assert parse(["--look", "transfer", "--optics", "fixed"])[0].optics == "fixed"  # a flag beats the look
+    assert with_look(cfg, "paper") == replace(DatagenConfig(), n=10)  # back to the paper's look, n kept
+    saved = tmp_path / "d.json"
+    saved.write_text(json.dumps(replace(DatagenConfig(), seed=7).to_dict()))
+    assert parse(["--config", str(saved), "--look", "transfer"])[0].seed == 7  # the look goes over --config
+    with pytest.raises(ValueError, match="unknown look 'murky'"):
+        with_look(cfg, "murky")
+
+
 def test_console_script_help():
     exe = Path(sys.executable).with_name("gatevision-datagen")
     result = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True)

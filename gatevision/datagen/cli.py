@@ -8,7 +8,7 @@ import sys
 from dataclasses import replace
 
 from gatevision import cliconf, raykit
-from gatevision.datagen.config import IMAGE_FORMATS, RANDOMIZATIONS, DatagenConfig
+from gatevision.datagen.config import IMAGE_FORMATS, LOOKS, RANDOMIZATIONS, DatagenConfig, with_look
 from gatevision.datagen.runner import Shard, generate
 from gatevision.datagen.layout import DatasetMismatchError
 from gatevision.datagen.preview import write_preview
@@ -44,6 +44,11 @@ def build_parser(base: DatagenConfig | None = None) -> argparse.ArgumentParser:
                     "paper's: 4000 training images (half positive, half noised with props) and 400 test images.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a dataset's dataset.json)")
+    p.add_argument("--look", choices=LOOKS, default=None,
+                   help="set every randomization group at once (applied over --config, under the other flags): "
+                        "paper: all off, the paper's look; transfer: all on (camera effects, light from above, the "
+                        "gate family, hard negatives, random optics and pool textures, the full Jerlov range with "
+                        "--min-contrast 0.007)")
     p.add_argument("--n", type=int, default=d.n, help="number of training images")
     p.add_argument("--test-n", type=int, default=d.test_n, help="number of test images (0: no test split)")
     p.add_argument("--out", default="datasets/gate", help="output folder")
@@ -154,6 +159,11 @@ def parse(argv: list[str] | None) -> tuple[DatagenConfig, argparse.Namespace]:
     argv = list(sys.argv[1:] if argv is None else argv)
     path = cliconf.config_path(argv)
     base = load_config(path) if path else DatagenConfig()
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--look", choices=LOOKS, default=None)
+    look = pre.parse_known_args(argv)[0].look
+    if look is not None:
+        base = with_look(base, look)
     parser = build_parser(base)
     args = parser.parse_args(argv)
     return config_from_args(args, base, cliconf.given_dests(parser, argv)), args

@@ -14,6 +14,8 @@ INVISIBLE_GATES = ("negative", "redraw")
 """What ``DatagenConfig.invisible_gates`` does with a positive below ``min_contrast``."""
 RANDOMIZATIONS = ("paper", "camera", "full")
 IMAGE_FORMATS = ("jpg", "png")
+LOOKS = ("paper", "transfer")
+"""Named sets of the randomization groups (:func:`with_look`, ``gatevision-datagen --look``)."""
 
 
 @dataclass(frozen=True)
@@ -199,3 +201,30 @@ class DatagenConfig:
         from gatevision.cliconf import config_from_dict
 
         return config_from_dict(cls, data)
+
+
+def with_look(cfg: DatagenConfig, look: str) -> DatagenConfig:
+    """``cfg`` with every randomization group set by a named look (the other fields kept):
+
+    - ``paper``: each group off, the paper's look (Sec. 4.2): one RoboSub 2018 gate, plain
+      pool, fixed optics, the four default water types, no camera or surface effects;
+    - ``transfer``: each group on, the set the sim-to-real ablation calls ``all``
+      (``scripts/sim2real_ablation.py``): camera effects and light from above
+      (``randomization='full'``), the RoboSub gate family, hard negatives, random optics, random
+      pool textures, the full Jerlov range with visibility-aware labels (``min_contrast``
+      0.007: a gate lost in the haze is a negative). Chosen as the transferable set because
+      the field's synthetic-only detectors that transfer cover the real variation in the
+      renderer (RESEARCH.md); what it costs on the paper's look is measured (README).
+    """
+    from gatevision.sim.water import JERLOV_FULL
+
+    if look == "paper":
+        return dataclasses.replace(cfg, randomization="paper", gate_family=None, hard_negatives=False, optics="fixed",
+                                   pool_texture="plain", water=dataclasses.replace(cfg.water, types=WaterConfig().types),
+                                   min_contrast=0.0, camera_fx_off=())
+    if look == "transfer":
+        return dataclasses.replace(cfg, randomization="full", gate_family="robosub", gate_mesh=None, hard_negatives=True,
+                                   optics="random", pool_texture="random",
+                                   water=dataclasses.replace(cfg.water, types=JERLOV_FULL), min_contrast=0.007,
+                                   camera_fx_off=())
+    raise ValueError(f"unknown look {look!r}; choose from {', '.join(LOOKS)}")
