@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from gatevision.datagen import DatagenConfig, generate, write_preview
+from gatevision.datagen.config import with_look
 from gatevision.sim.camera import CameraConfig, camera_aspect
 
 EVAL_SEED = 100_000
@@ -97,6 +98,11 @@ class PipelineConfig:
     camera: str = "square"
     """Camera of the dataset, the detector and the controllers ('square' or 'paper',
     ``sim.camera.CAMERAS``)."""
+    look: str = "paper"
+    """The dataset's randomization (``datagen.config.with_look``): 'paper' (the paper's look,
+    which the navigation env renders) or 'transfer' (every randomization group on: the
+    detector meant for real pools). With 'transfer' the detector is also judged on a
+    paper-look split of the same seed (the look its controllers see in the env)."""
     episode_steps: int = 4000
     """L_episode in physics steps (Table 3); smaller only for tests."""
 
@@ -105,6 +111,10 @@ class PipelineConfig:
 
         object.__setattr__(self, "start", canonical_start(self.start))
         camera_aspect(self.camera)
+        from gatevision.datagen.config import LOOKS
+
+        if self.look not in LOOKS:
+            raise ValueError(f"PipelineConfig.look must be one of {', '.join(LOOKS)}, got {self.look!r}")
         from gatevision.nav.servo import SERVO_TEACHERS
 
         if self.distill_teacher not in ("ppo", *SERVO_TEACHERS):
@@ -131,11 +141,12 @@ def _stage(name: str) -> None:
 def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
     data_dir, eval_dir = out / "dataset", out / "dataset_eval"
     camera = CameraConfig(sensor_aspect=camera_aspect(cfg.camera))
-    summary = generate(DatagenConfig(n=cfg.train_n, test_n=cfg.test_n, seed=cfg.seed, camera=camera), data_dir,
-                       workers=cfg.workers,
-                       progress=progress)
-    generate(DatagenConfig(n=1, test_n=cfg.test_n, seed=cfg.eval_seed, camera=camera), eval_dir, workers=cfg.workers,
-             progress=progress)
+    base = with_look(DatagenConfig(n=cfg.train_n, test_n=cfg.test_n, seed=cfg.seed, camera=camera), cfg.look)
+    summary = generate(base, data_dir, workers=cfg.workers, progress=progress)
+    held_out = replace(base, n=1, seed=cfg.eval_seed)
+    generate(held_out, eval_dir, workers=cfg.workers, progress=progress)
+    if cfg.look != "paper":
+        generate(with_look(held_out, "paper"), out / "dataset_eval_paper", workers=cfg.workers, progress=progress)
     write_preview(data_dir, out / "dataset_preview.png")
     return summary
 
@@ -154,6 +165,9 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
     det_eval = evaluate_detector(onnx_path, out / "dataset_eval", "test")
     (det_dir / "eval_other_seed.json").write_text(json.dumps(det_eval, indent=2) + "\n")
+    if cfg.look != "paper":  # the look the controllers see in the env
+        det_eval = {**det_eval, "paper_look": evaluate_detector(onnx_path, out / "dataset_eval_paper", "test")}
+        (det_dir / "eval_other_seed_paper_look.json").write_text(json.dumps(det_eval["paper_look"], indent=2) + "\n")
     return det_summary, det_eval, export
 
 

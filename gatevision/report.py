@@ -37,7 +37,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         "CPU preset, all stages on this machine; stage times: "
         + ", ".join(f"{k} {v / 60:.1f} min" for k, v in times.items()) + " (~0 = reused from an earlier run).", "",
         "## 1. Synthetic dataset (Algorithm 1)", "",
-        f"{dataset['counts']['train']} training + {dataset['counts']['test']} test images (seed {cfg.seed}) and "
+        f"Look `{getattr(cfg, 'look', 'paper')}`: {dataset['counts']['train']} training + {dataset['counts']['test']} test images (seed {cfg.seed}) and "
         f"{cfg.test_n} test images with seed {cfg.eval_seed}, YOLO layout (`dataset/data.yaml`).", "",
         "![dataset preview](dataset_preview.png)", "",
         "## 2. TinyYOLO detector", "",
@@ -46,6 +46,9 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"(test mean IoU {best['mean_iou']:.3f}), operating threshold {best['threshold']:.2f} chosen on that split.", "",
         f"On the **independent seed-{cfg.eval_seed} test split** (threshold fixed beforehand), ONNX Runtime:", "",
         "```", format_metrics(det_eval), "```", "",
+        *([f"Dataset look `{cfg.look}`; on the same seed's split in the paper's look (what the controllers see in "
+           "the env):", "", "```", format_metrics(det_eval["paper_look"]), "```", ""]
+          if "paper_look" in det_eval else []),
         "ONNX export parity with torch (max abs diff): "
         + ", ".join(f"{k} {v:.1e}" for k, v in export["max_abs_diff"].items()), "",
         "![curves](detector_curves.png)", "", "![IoU histogram](detector_iou_hist.png)", "",

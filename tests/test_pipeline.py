@@ -33,3 +33,8 @@ def test_pipeline_tiny(tmp_path):
 def test_pipeline_config_refuses_an_unknown_loss_weighting():
     with pytest.raises(ValueError, match="distill_loss_weighting must be 'chunk' or 'episode'"):
         PipelineConfig(distill_loss_weighting="frames")
+
+
+def test_pipeline_config_refuses_an_unknown_look():
+    with pytest.raises(ValueError, match="PipelineConfig.look must be one of paper, transfer"):
+        PipelineConfig(look="murky")
