@@ -10,7 +10,8 @@ from gatevision.pipeline import PipelineConfig, run
 
 def test_pipeline_tiny(tmp_path):
     cfg = PipelineConfig(train_n=8, test_n=4, workers=1, detector_steps=2, teacher_steps=64, selection_episodes=2,
-                         distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150)
+                         distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
+                         look="transfer")  # the transfer look's extra paper-look split is covered too
     out = tmp_path / "main"
     report = run(cfg, out, progress=False)
     text = report.read_text()
@@ -23,6 +24,9 @@ def test_pipeline_tiny(tmp_path):
               "student_basic-bb/student.zip", "pipeline_config.json"):
         assert (out / f).is_file(), f
     assert json.loads((out / "pipeline_config.json").read_text())["students"] == ["bbox", "basic-bb"]
+    assert json.loads((out / "dataset" / "dataset.json").read_text())["config"]["gate_family"] == "robosub"
+    assert "randomization" not in json.loads((out / "dataset_eval_paper" / "dataset.json").read_text())["config"]
+    assert (out / "detector" / "eval_other_seed_paper_look.json").is_file() and "Dataset look `transfer`" in text
     distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
     assert distilled["loss_weighting"] == cfg.distill_loss_weighting and distilled["rounds"] == 1
     before = (out / "teacher" / "best.zip").stat().st_mtime_ns
