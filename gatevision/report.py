@@ -37,7 +37,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         "CPU preset, all stages on this machine; stage times: "
         + ", ".join(f"{k} {v / 60:.1f} min" for k, v in times.items()) + " (~0 = reused from an earlier run).", "",
         "## 1. Synthetic dataset (Algorithm 1)", "",
-        f"Look `{getattr(cfg, 'look', 'paper')}`: {dataset['counts']['train']} training + {dataset['counts']['test']} test images (seed {cfg.seed}) and "
+        f"Look `{cfg.look}`: {dataset['counts']['train']} training + {dataset['counts']['test']} test images (seed {cfg.seed}) and "
         f"{cfg.test_n} test images with seed {cfg.eval_seed}, YOLO layout (`dataset/data.yaml`).", "",
         "![dataset preview](dataset_preview.png)", "",
         "## 2. TinyYOLO detector", "",

@@ -212,9 +212,10 @@ def with_look(cfg: DatagenConfig, look: str) -> DatagenConfig:
       (``scripts/sim2real_ablation.py``): camera effects and light from above
       (``randomization='full'``), the RoboSub gate family, hard negatives, random optics, random
       pool textures, the full Jerlov range with visibility-aware labels (``min_contrast``
-      0.007: a gate lost in the haze is a negative). Chosen as the transferable set because
-      the field's synthetic-only detectors that transfer cover the real variation in the
-      renderer (RESEARCH.md); what it costs on the paper's look is measured (README).
+      0.007: a gate lost in the haze is a negative): the candidate for real pools, since the
+      field's synthetic-only detectors that transfer cover the real variation in the renderer
+      (RESEARCH.md). Not a default: measured at the ``cpu`` detector size it is not learned
+      and costs most of the quality on the paper's look (README, "Sim-to-real ablation").
     """
     from gatevision.sim.water import JERLOV_FULL
 
