@@ -1,6 +1,7 @@
 """Dataset generation speed: images/s at 416x416 with 1 and 2 workers (same run, same machine).
 
     python benchmarks/datagen_speed.py --n 400 --json benchmarks/results/datagen.json
+    python benchmarks/datagen_speed.py --look transfer --n 200 --json benchmarks/results/datagen_transfer.json
 
 Issue target on a 2-core machine: >= 40 images/s with 2 workers (the 4400-image default
 run in under 2 minutes). Times include process start-up, as a user's run does.
@@ -17,16 +18,18 @@ import time
 from pathlib import Path
 
 from gatevision.datagen import DatagenConfig, generate
+from gatevision.datagen.config import LOOKS, with_look
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=400, help="images per measurement (train split only)")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--look", choices=LOOKS, default="paper", help="the generator's look (datagen --look)")
     parser.add_argument("--json", default="benchmarks/results/datagen.json")
     args = parser.parse_args()
-    cfg = DatagenConfig(n=args.n, test_n=0)
-    results = {"n": args.n, "image_size": cfg.camera.width, "cpus": os.cpu_count(),
+    cfg = with_look(DatagenConfig(n=args.n, test_n=0), args.look)
+    results = {"n": args.n, "look": args.look, "image_size": cfg.camera.width, "cpus": os.cpu_count(),
                "machine": platform.processor() or platform.machine(), "runs": []}
     for workers in args.workers:
         with tempfile.TemporaryDirectory() as tmp:

@@ -100,11 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
     for v in args.variants:
         done = results.get(v, {})
-        if done.get("preset") == args.preset and done.get("n") == args.n and "best" in done:
-            if "paper_look" not in done:  # a row from before the paper-look split: add its column
-                done["paper_look"] = _metrics(Path(done["best"]), paper_look)
-                (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
-            continue
+        if done.get("preset") == args.preset and done.get("n") == args.n and "paper_look" in done:
+            continue  # finished (a row from before the paper-look split is measured again)
         data = out / "data" / v
         generate(variant_config(v, base), data, workers=args.workers, progress=True)
         run = out / "runs" / v
