@@ -79,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--eval-data", default=None, help="a real YOLO-layout folder (test split) to evaluate on")
     p.add_argument("--unlabelled-negative", action="store_true")
+    p.add_argument("--reference", nargs="*", default=[], metavar="WEIGHTS",
+                   help="trained detectors (.onnx/.pt) also scored on the same splits, as rows 'ref:<file>' "
+                        "(e.g. weights/detector.onnx; not trained here)")
     args = p.parse_args(argv)
     for v in args.variants:
         variant_config(v, DatagenConfig())
@@ -112,6 +115,13 @@ def main(argv: list[str] | None = None) -> int:
             row["real"] = _metrics(run / "best.pt", args.eval_data,
                                    "negative" if args.unlabelled_negative else "error")
         results[v] = row
+        (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
+    for weights in args.reference:
+        row = {"weights": str(weights), "all_on": _metrics(Path(weights), held_out),
+               "paper_look": _metrics(Path(weights), paper_look)}
+        if args.eval_data:
+            row["real"] = _metrics(Path(weights), args.eval_data, "negative" if args.unlabelled_negative else "error")
+        results[f"ref:{Path(weights).name}"] = row
         (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
     cols = ["all_on", "paper_look"] + (["real"] if args.eval_data else [])
     lines = ["| variant | " + " | ".join(f"{c}: IoU / recall / precision / AP50 / FPR" for c in cols) + " |",

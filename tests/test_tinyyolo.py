@@ -266,6 +266,9 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert "| no-snow |" in (out / "ablation.md").read_text()
     assert ablation.main(args) == 0  # finished variants are kept
     assert json.loads((out / "ablation.json").read_text()) == result
+    assert ablation.main(args + ["--reference", result["no-snow"]["best"]]) == 0  # a detector trained elsewhere
+    ref = json.loads((out / "ablation.json").read_text())["ref:best.pt"]
+    assert ref["paper_look"] == result["no-snow"]["paper_look"] and "| ref:best.pt |" in (out / "ablation.md").read_text()
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("no-fog", DatagenConfig())
     every = ablation.variant_config("all", DatagenConfig())
