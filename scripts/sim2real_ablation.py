@@ -6,9 +6,10 @@
 Trains the detector (``--preset``) on datasets generated with each variant: ``paper`` (the
 paper's look), ``camera`` (every camera effect on), ``full`` (camera effects and light from
 above), ``all`` (``full`` plus the gate family, hard negatives, random optics, random pool
-textures and the full Jerlov range with visibility-aware labels) and ``no-<group>`` (``all``
-but one group: a camera effect, ``surface``, ``gate-family``, ``hard-negatives``, ``optics``,
-``pool-texture`` or ``water``), and evaluates each on one held-out test split rendered
+textures and visibility-aware labels: the generator's ``transfer`` look), ``mixed`` (half the
+images ``all``, half ``paper``) and ``no-<group>`` (``all`` but one group: a camera effect,
+``surface``, ``gate-family``, ``hard-negatives``, ``optics``, ``pool-texture`` or
+``visibility``: every drawn gate labelled, seen or not), and evaluates each on one held-out test split rendered
 with ``all`` (seed ``--seed + 1``), on one rendered with the paper's look (same seed: the
 look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
@@ -34,14 +35,14 @@ from gatevision.tinyyolo.evaluate import predict_split
 from gatevision.tinyyolo.metrics import detection_metrics
 from gatevision.tinyyolo.runtime import GateDetector
 from gatevision.tinyyolo.train import PRESETS, train
-from gatevision.sim.water import WaterConfig
 
 GROUPS = {"surface": {"randomization": "camera"}, "gate-family": {"gate_family": None},
           "hard-negatives": {"hard_negatives": False}, "optics": {"optics": "fixed"},
-          "pool-texture": {"pool_texture": "plain"}, "water": {"water": WaterConfig(), "min_contrast": 0.0}}
+          "pool-texture": {"pool_texture": "plain"},
+          "visibility": {"min_visibility": 0.0, "invisible_gates": "negative"}}
 """What switching a group off means, relative to ``all`` (the generator's ``transfer`` look,
 ``gatevision.datagen.config.with_look``)."""
-VARIANTS = ("paper", "camera", "full", "all", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
+VARIANTS = ("paper", "camera", "full", "all", "mixed", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 
 
@@ -52,6 +53,8 @@ def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
         return replace(base, randomization=name)
     if name == "all":  # everything on: the generator's 'transfer' look
         return with_look(base, "transfer")
+    if name == "mixed":
+        return with_look(base, "mixed")
     if name.startswith("no-") and name[3:] in GROUPS:
         return replace(with_look(base, "transfer"), **GROUPS[name[3:]])
     if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:

@@ -1,9 +1,14 @@
-"""Positives of the full Jerlov range ranked by their apparent contrast (the labelling rule
-``DatagenConfig.min_contrast``): renders a small dataset with every positive's contrast in
-its manifest and writes a grid, faintest first, each tile marked kept or redrawn at the
-threshold. Used to choose the threshold by eye (README, ``--min-contrast``).
+"""Positives ranked by how visible their gate is (a labelling rule): renders a small dataset
+with every positive's measure in its manifest and writes a grid, faintest first, each tile
+marked kept or dropped at the threshold. Used to choose the thresholds by eye (README):
 
     python scripts/visibility_grid.py --out docs/visibility_labels.png --threshold 0.01
+    python scripts/visibility_grid.py --look transfer --measure visibility --threshold 1.0 \
+        --out docs/visibility_transfer.png
+
+``--measure contrast`` is ``DatagenConfig.min_contrast`` (full Jerlov range, paper look by
+default); ``--measure visibility`` is ``min_visibility`` (the with/without-gate ratio of
+signal over clutter), for the randomized looks.
 """
 
 from __future__ import annotations
@@ -16,7 +21,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from dataclasses import replace
+
 from gatevision.datagen import DatagenConfig, generate
+from gatevision.datagen.config import LOOKS, with_look
 from gatevision.sim.water import JERLOV_FULL, WaterConfig
 
 
@@ -27,27 +35,42 @@ def main(argv=None) -> int:
     p.add_argument("--images", type=int, default=160, help="images to render (half are positives)")
     p.add_argument("--tiles", type=int, default=24, help="tiles in the grid (the faintest positives first)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--look", default=None, choices=LOOKS, help="a named look (default: paper + full Jerlov range)")
+    p.add_argument("--measure", default="contrast", choices=("contrast", "visibility"))
+    p.add_argument("--image-size", type=int, default=416, help="output size (the ablation renders 256)")
+    p.add_argument("--json", default=None, help="also write every positive's measures here")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = DatagenConfig(n=args.images, test_n=0, seed=args.seed, water=WaterConfig(types=JERLOV_FULL),
-                            min_contrast=1e-6)  # ~every positive kept, its contrast recorded
+        cfg = DatagenConfig(n=args.images, test_n=0, seed=args.seed, water=WaterConfig(types=JERLOV_FULL))
+        cfg = replace(cfg, camera=replace(cfg.camera, width=args.image_size, height=args.image_size))
+        if args.look:
+            cfg = with_look(cfg, args.look)
+        # ~every positive kept, its measures recorded
+        cfg = replace(cfg, min_contrast=1e-6, min_visibility=1e-6 if args.measure == "visibility" else 0.0)
         generate(cfg, tmp, progress=False)
         rows = [json.loads(line) for line in (Path(tmp) / "manifest.jsonl").read_text().splitlines()]
-        pos = sorted((r for r in rows if r["kind"] == "positive"), key=lambda r: r["contrast"])
-        below = sum(r["contrast"] < args.threshold for r in pos)
+
+        def measure(r):
+            return r["contrast"] if args.measure == "contrast" else r["visibility"][2]
+
+        pos = sorted((r for r in rows if r["kind"] == "positive"), key=measure)
+        below = sum(measure(r) < args.threshold for r in pos)
         # the faintest tiles and the ones around the threshold
         pick = pos[: args.tiles // 2] + pos[max(0, below - args.tiles // 4): below + args.tiles // 4]
         pick = sorted({r["index"]: r for r in pick}.values(), key=lambda r: r["contrast"])[: args.tiles]
         tiles = []
         for r in pick:
             im = cv2.resize(cv2.imread(str(Path(tmp) / "images" / "train" / f"{r['index']:06d}.jpg")), (208, 208))
-            kept = r["contrast"] >= args.threshold
+            kept = measure(r) >= args.threshold
             colour = (0, 200, 0) if kept else (0, 0, 255)
-            x0, y0, x1, y1 = (np.array(r["box_xyxy"]) * 208).astype(int)
-            cv2.rectangle(im, (x0, y0), (x1, y1), colour, 1)
-            cv2.putText(im, f"{r['contrast']:.4f} {r['water']['water_type'].split(':')[1]}", (4, 16),
-                        cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
-            cv2.putText(im, "kept" if kept else "redrawn", (4, 200), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
+            if r["box_xyxy"]:  # None where the gate measured 0 (no box written)
+                x0, y0, x1, y1 = (np.array(r["box_xyxy"]) * 208).astype(int)
+                cv2.rectangle(im, (x0, y0), (x1, y1), colour, 1)
+            text = (f"{r['contrast']:.4f}" if args.measure == "contrast" else
+                    "{:.3f}/{:.3f}={:.2f}".format(*r["visibility"]))
+            cv2.putText(im, f"{text} {r['water']['water_type'].split(':')[1]}", (4, 16),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
+            cv2.putText(im, "kept" if kept else "dropped", (4, 200), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1,
                         cv2.LINE_AA)
             tiles.append(im)
         while len(tiles) % 6:
@@ -56,10 +79,14 @@ def main(argv=None) -> int:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(args.out, grid)
         summary = {"positives": len(pos), "below_threshold": below, "threshold": args.threshold,
-                   "by_type": {t: [sum(r["contrast"] < args.threshold for r in pos if r["water"]["water_type"] == t),
+                   "measure": args.measure, "look": args.look,
+                   "by_type": {t: [sum(measure(r) < args.threshold for r in pos if r["water"]["water_type"] == t),
                                    sum(r["water"]["water_type"] == t for r in pos)]
                                for t in sorted({r["water"]["water_type"] for r in pos})},
                    "out": args.out}
+        if args.json:
+            Path(args.json).write_text(json.dumps([{k: r.get(k) for k in ("index", "contrast", "visibility", "box",
+                                                                            "mask_pixels", "water")} for r in pos]))
     print(json.dumps(summary, indent=2))
     return 0
 

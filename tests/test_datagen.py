@@ -181,12 +181,16 @@ def test_cli_tiny_run_and_errors(tmp_path, capsys):
 def test_looks_set_every_randomization_group_and_flags_override_them(tmp_path):
     from gatevision.datagen.cli import parse
     from gatevision.datagen.config import with_look
-    from gatevision.sim.water import JERLOV_FULL
+    from gatevision.sim.water import JERLOV_FULL, WaterConfig
 
     cfg, _ = parse(["--look", "transfer", "--n", "10"])
     assert (cfg.randomization, cfg.gate_family, cfg.hard_negatives, cfg.optics, cfg.pool_texture) == (
         "full", "robosub", True, "random", "random")
-    assert cfg.water.types == JERLOV_FULL and cfg.min_contrast == 0.007 and cfg.n == 10
+    # the paper's clear water (a pool), gates judged by the with/without-gate rule and redrawn
+    assert cfg.water.types == WaterConfig().types and cfg.min_contrast == 0.0 and cfg.n == 10
+    assert (cfg.min_visibility, cfg.invisible_gates, cfg.paper_share) == (1.2, "redraw", 0.0)
+    assert parse(["--look", "mixed"])[0] == replace(with_look(DatagenConfig(), "transfer"), paper_share=0.5)
+    assert parse(["--look", "transfer", "--water-range", "full"])[0].water.types == JERLOV_FULL
     assert parse(["--look", "transfer", "--optics", "fixed"])[0].optics == "fixed"  # a flag beats the look
     assert with_look(cfg, "paper") == replace(DatagenConfig(), n=10)  # back to the paper's look, n kept
     saved = tmp_path / "d.json"
@@ -242,6 +246,68 @@ def test_gate_contrast_by_hand():
     big = np.repeat(np.repeat(mask, 2, 0), 2, 1)  # a render-size mask is resized to the image
     assert gate_contrast(image, big) == pytest.approx(30 / 255)
     assert gate_contrast(image, np.zeros_like(mask)) == 0.0
+
+
+def test_gate_visibility_by_hand():
+    from gatevision.datagen.scene import EYE_FLOOR, gate_visibility
+
+    rng = np.random.default_rng(0)
+    bare = np.full((60, 60, 3), 120, np.uint8)
+    bare[::2, :, :] += 4  # clutter: rows alternating 124 / 120 (grey detail std known below)
+    image = bare.copy()
+    mask = np.zeros((60, 60), bool)
+    mask[10:50, 28:32] = True  # a post 4 px wide
+    image[mask] = np.clip(bare[mask].astype(int) + (0, 0, 30), 0, 255)  # +30 in blue only
+    signal, clutter, ratio = gate_visibility(image, bare, mask)
+    foot = 42 * 6  # the post dilated by one pixel: rows 9..50, columns 27..32
+    assert signal == pytest.approx(30 / 255 * 160 / foot)  # 160 changed pixels of 252, ring unchanged
+    assert 0.005 < clutter < 0.01  # the alternating rows' detail (+-2 grey levels about the blur)
+    assert ratio == pytest.approx(signal / (clutter + EYE_FLOOR))
+    # a change of the whole image (auto-exposure) is not the gate's
+    shifted = np.clip(image.astype(int) + 10, 0, 255).astype(np.uint8)
+    assert gate_visibility(shifted, bare, mask)[0] == pytest.approx(signal, abs=1e-6)
+    # noise cancels: same noise in both renders
+    noise = rng.integers(-20, 20, bare.shape)
+    noisy = lambda a: np.clip(a.astype(int) + noise, 0, 255).astype(np.uint8)  # noqa: E731
+    s2, c2, _ = gate_visibility(noisy(image), noisy(bare), mask)
+    assert s2 == pytest.approx(signal, rel=0.1) and c2 > 3 * clutter  # the gate hides in more clutter
+    assert gate_visibility(bare, bare, mask) == (0.0, pytest.approx(clutter), 0.0)
+    assert gate_visibility(image, bare, np.zeros_like(mask)) == (0.0, 0.0, 0.0)
+
+
+def test_min_visibility_and_the_mixed_look(tmp_path, tiny_cfg):
+    from gatevision.datagen.config import with_look
+
+    look = replace(with_look(tiny_cfg, "transfer"), n=12, test_n=0, invisible_gates="negative")
+    generate(look, tmp_path / "neg", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "neg" / "manifest.jsonl").read_text().splitlines()]
+    drawn = [r for r in rows if r["kind"] == "positive"]
+    assert any(r["invisible"] for r in drawn), "the transfer look has gates too thin or faint to see"
+    for r in drawn:  # recorded to 4 decimals, the rule uses the exact value
+        s, c, q = r["visibility"]
+        assert q == pytest.approx(s / (c + 0.01), rel=0.03, abs=2e-3)
+        assert (q <= 1.2 + 5e-4) if r["invisible"] else (q >= 1.2 - 5e-4)
+        assert (r["box"] is None) == r["invisible"] == ((tmp_path / "neg" / r["label"]).read_text() == "")
+    generate(replace(look, invisible_gates="redraw"), tmp_path / "redraw", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "redraw" / "manifest.jsonl").read_text().splitlines()]
+    assert all(r["positive"] and r["visibility"][2] >= 1.2 - 5e-4 for r in rows if r["kind"] == "positive")
+    # mixed: each image's look drawn on its own stream; a paper-look image is the paper look's
+    # own image of that index, pixel for pixel
+    mixed = replace(with_look(tiny_cfg, "mixed"), n=12, test_n=0)
+    generate(mixed, tmp_path / "mixed", progress=False)
+    generate(replace(tiny_cfg, n=12, test_n=0), tmp_path / "paper", progress=False)
+    rows = [json.loads(line) for line in (tmp_path / "mixed" / "manifest.jsonl").read_text().splitlines()]
+    looks = [r["look"] for r in rows]
+    assert 3 <= looks.count("paper") <= 9 and set(looks) == {"paper", "transfer"}
+    for r in rows:
+        same = np.array_equal(cv2.imread(str(tmp_path / "mixed" / r["image"])),
+                              cv2.imread(str(tmp_path / "paper" / r["image"])))
+        assert same == (r["look"] == "paper"), r["index"]
+        assert (r.get("visibility") is not None) == (r["look"] == "transfer" and r["kind"] == "positive")
+    with pytest.raises(ValueError, match="paper_share"):
+        replace(tiny_cfg, paper_share=1.5)
+    with pytest.raises(ValueError, match="min_visibility"):
+        replace(tiny_cfg, min_visibility=-1.0)
 
 
 def test_min_contrast_labels_gates_lost_in_the_haze_as_negatives_or_redraws_them(tmp_path, tiny_cfg):

@@ -257,7 +257,7 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     ablation = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ablation)
     out = tmp_path / "abl"
-    args = ["--out", str(out), "--preset", "tiny", "--steps", "4", "--n", "8", "--test-n", "4", "--image-size", "64",
+    args = ["--out", str(out), "--preset", "tiny", "--steps", "4", "--n", "8", "--test-n", "4", "--image-size", "96",
             "--variants", "no-snow", "--workers", "1", "--eval-data", str(out / "test_all_on")]
     assert ablation.main(args) == 0
     result = json.loads((out / "ablation.json").read_text())

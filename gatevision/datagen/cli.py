@@ -47,8 +47,9 @@ def build_parser(base: DatagenConfig | None = None) -> argparse.ArgumentParser:
     p.add_argument("--look", choices=LOOKS, default=None,
                    help="set every randomization group at once (applied over --config, under the other flags): "
                         "paper: all off, the paper's look; transfer: all on (camera effects, light from above, the "
-                        "gate family, hard negatives, random optics and pool textures, the full Jerlov range with "
-                        "--min-contrast 0.007)")
+                        "gate family, hard negatives, random optics and pool textures, in the paper's clear water, "
+                        "gates too faint to see redrawn: --min-visibility 1.2 --invisible-gates redraw); mixed: "
+                        "transfer with half the images in the paper's look (--paper-share 0.5)")
     p.add_argument("--n", type=int, default=d.n, help="number of training images")
     p.add_argument("--test-n", type=int, default=d.test_n, help="number of test images (0: no test split)")
     p.add_argument("--out", default="datasets/gate", help="output folder")

@@ -14,7 +14,7 @@ INVISIBLE_GATES = ("negative", "redraw")
 """What ``DatagenConfig.invisible_gates`` does with a positive below ``min_contrast``."""
 RANDOMIZATIONS = ("paper", "camera", "full")
 IMAGE_FORMATS = ("jpg", "png")
-LOOKS = ("paper", "transfer")
+LOOKS = ("paper", "transfer", "mixed")
 """Named sets of the randomization groups (:func:`with_look`, ``gatevision-datagen --look``)."""
 
 
@@ -71,6 +71,20 @@ class DatagenConfig:
     ``docs/visibility_labels.png`` (``scripts/visibility_grid.py``): the gates lost in the
     haze measure <= 0.0003, the faint ones a person can make out from about 0.004 up, and
     between them the measure is noisy."""
+    min_visibility: float = 0.0
+    """Labelling rule for the randomized looks (off at 0): a positive is rendered and finished a
+    second time without its gate (same scene, water, noise and camera draws), and one whose
+    gate changes the image by less than this many times the clutter it sits in (signal /
+    clutter, :func:`gatevision.datagen.scene.gate_visibility`) is handled by
+    ``invisible_gates``. ``min_contrast``'s ring measure was calibrated on the paper's plain
+    look; under caustics, noise, particles and vignetting the ring differs from the gate without
+    any gate being visible, and thin tubes blurred away still pass it. Costs a second render
+    per positive."""
+    paper_share: float = 0.0
+    """Share of the images (each drawn on its image's own stream) rendered in the paper's look
+    (:func:`with_look` ``'paper'``) whatever the other randomization fields say: a mixed
+    dataset, randomized for the real pool yet holding the look the navigation env renders.
+    0 (the default): every image in this config's look."""
     invisible_gates: str = "negative"
     """With ``min_contrast``: 'negative' writes an invisible gate's image as a negative (empty
     label; the manifest keeps the gate's pose and ``invisible: true``), so the water types keep
@@ -137,6 +151,10 @@ class DatagenConfig:
             raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
         if not 0.0 <= self.min_contrast < 1.0:
             raise ValueError(f"min_contrast must lie in [0, 1), got {self.min_contrast}")
+        if not 0.0 <= self.min_visibility < float("inf"):
+            raise ValueError(f"min_visibility must be a finite number >= 0, got {self.min_visibility}")
+        if not 0.0 <= self.paper_share <= 1.0:
+            raise ValueError(f"paper_share must lie in [0, 1], got {self.paper_share}")
         if self.invisible_gates not in INVISIBLE_GATES:
             raise ValueError(f"invisible_gates must be one of {INVISIBLE_GATES}, got {self.invisible_gates!r}")
         if self.image_format not in IMAGE_FORMATS:
@@ -188,7 +206,8 @@ class DatagenConfig:
         d = dataclasses.asdict(self)
         for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None),
                              ("optics", "fixed"), ("hard_negatives", False), ("pool_texture", "plain"),
-                             ("min_contrast", 0.0), ("invisible_gates", "negative")):
+                             ("min_contrast", 0.0), ("min_visibility", 0.0), ("paper_share", 0.0),
+                             ("invisible_gates", "negative")):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:
@@ -211,21 +230,24 @@ def with_look(cfg: DatagenConfig, look: str) -> DatagenConfig:
     - ``transfer``: each group on, the set the sim-to-real ablation calls ``all``
       (``scripts/sim2real_ablation.py``): camera effects and light from above
       (``randomization='full'``), the RoboSub gate family, hard negatives, random optics, random
-      pool textures, the full Jerlov range with visibility-aware labels (``min_contrast``
-      0.007: a gate lost in the haze is a negative): the candidate for real pools, since the
+      pool textures, the paper's clear water types with visibility-aware labels
+      (``min_visibility`` 1.2: a gate that changes the image by less than the clutter it sits in
+      is a negative): the candidate for real pools, since the
       field's synthetic-only detectors that transfer cover the real variation in the renderer
       (RESEARCH.md). Not a default: measured at the ``cpu`` detector size it is not learned
-      and costs most of the quality on the paper's look (README, "Sim-to-real ablation").
+      and costs most of the quality on the paper's look (README, "Sim-to-real ablation");
+    - ``mixed``: ``transfer`` with half the images in the paper's look (``paper_share`` 0.5).
     """
-    from gatevision.sim.water import JERLOV_FULL
 
     if look == "paper":
         return dataclasses.replace(cfg, randomization="paper", gate_family=None, hard_negatives=False, optics="fixed",
                                    pool_texture="plain", water=dataclasses.replace(cfg.water, types=WaterConfig().types),
-                                   min_contrast=0.0, camera_fx_off=())
-    if look == "transfer":
+                                   min_contrast=0.0, min_visibility=0.0, invisible_gates="negative", paper_share=0.0,
+                                   camera_fx_off=())
+    if look in ("transfer", "mixed"):
         return dataclasses.replace(cfg, randomization="full", gate_family="robosub", gate_mesh=None, hard_negatives=True,
                                    optics="random", pool_texture="random",
-                                   water=dataclasses.replace(cfg.water, types=JERLOV_FULL), min_contrast=0.007,
+                                   water=dataclasses.replace(cfg.water, types=WaterConfig().types), min_contrast=0.0,
+                                   min_visibility=1.2, invisible_gates="redraw", paper_share=0.5 if look == "mixed" else 0.0,
                                    camera_fx_off=())
     raise ValueError(f"unknown look {look!r}; choose from {', '.join(LOOKS)}")

@@ -8,6 +8,8 @@ segmentation mask (the paper's simulator projected the gate's 3-D box corners in
 
 from __future__ import annotations
 
+import copy
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -155,17 +157,82 @@ def gate_contrast(image: np.ndarray, mask: np.ndarray, ring_px: int = 4) -> floa
     return float(diff.max() / 255.0)
 
 
+EYE_FLOOR = 0.01
+"""About 2.5 grey levels: ``gate_visibility``'s floor under the clutter (chosen by eye with
+``scripts/visibility_grid.py --measure visibility``: gates of a 0.01-0.016 mean change on flat
+water were not visible, those of 0.02 and up were)."""
+
+
+@functools.lru_cache(maxsize=8)
+def _paper_look(cfg: DatagenConfig) -> DatagenConfig:
+    from gatevision.datagen.config import with_look
+
+    return with_look(cfg, "paper")
+
+
+def gate_visibility(image: np.ndarray, bare: np.ndarray, mask: np.ndarray, ring_px: int = 4,
+                    detail_sigma: float = 2.0) -> tuple[float, float, float]:
+    """How visible the gate is in a finished image, from the same image rendered and finished
+    without the gate (``bare``: same scene, same water, noise and camera draws, so everything
+    but the gate cancels in the difference). Returns ``(signal, clutter, ratio)``:
+
+    - ``signal``: the mean over the gate's footprint (``mask`` resized to the image, dilated by
+      one pixel to hold what blur spreads) of the largest-over-channels |image - bare| / 255,
+      less its mean over the ring (what the gate changes elsewhere: auto-exposure and white
+      balance follow the whole image), at least 0;
+    - ``clutter``: the standard deviation over the footprint and a ring ``ring_px`` wide around
+      it of the bare image's detail (grey level minus its Gaussian blur of ``detail_sigma``
+      px, / 255): sensor noise, caustics, particles, texture, what a faint gate must stand
+      out from;
+    - ``ratio`` = signal / (clutter + :data:`EYE_FLOOR`): the gate's change over the clutter it
+      hides in (the floor: on a flat, noiseless background a change of a few grey levels is
+      not seen either).
+
+    Unlike :func:`gate_contrast` it does not mistake the clutter itself for the gate, and it
+    sees a thin tube that blur or a small image has averaged away."""
+    h, w = image.shape[:2]
+    m = mask.astype(np.float32)
+    if m.shape != (h, w):
+        m = cv2.resize(m, (w, h), interpolation=cv2.INTER_AREA)
+    m = (m > 0.2).astype(np.uint8)
+    if not m.any():
+        return 0.0, 0.0, 0.0
+    foot = cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * ring_px + 1, 2 * ring_px + 1))
+    around = cv2.dilate(foot.astype(np.uint8), kernel) > 0
+    diff = np.abs(image.astype(np.float32) - bare.astype(np.float32)).max(axis=2) / 255.0
+    ring = around & ~foot
+    signal = max(0.0, float(diff[foot].mean()) - (float(diff[ring].mean()) if ring.any() else 0.0))
+    grey = cv2.cvtColor(bare, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    detail = (grey - cv2.GaussianBlur(grey, (0, 0), detail_sigma)) / 255.0
+    clutter = float(detail[around].std())
+    return signal, clutter, signal / (clutter + EYE_FLOOR)
+
+
 def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> tuple[np.ndarray, dict]:
     """Render and label image ``index`` of ``split``. Returns the RGB uint8 image at the
     output size and its manifest record (with ``box`` = [cx, cy, w, h] or None)."""
     kind, noised = image_kind(index)
     rng = image_rng(cfg.seed, split, index)
+    look = None
+    if cfg.paper_share > 0:  # its own stream: the image's draws do not depend on the share
+        look = "transfer"
+        if np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 13])).random() \
+                < cfg.paper_share:
+            look, cfg = "paper", _paper_look(cfg)
+            if world.gate_spec != cfg.gate_spec():  # a family gate of an earlier image
+                world.set_gate_spec(cfg.gate_spec())
     gate_spec = None
-    if cfg.gate_family is not None:  # a new gate for this image (no draw at all without a family)
+
+    def new_gate():  # a family draws a new gate per image (no draw at all without a family)
         from gatevision.sim.gate import GATE_FAMILIES
 
-        gate_spec = GATE_FAMILIES[cfg.gate_family].sample(rng)
-        world.set_gate_spec(gate_spec)
+        spec = GATE_FAMILIES[cfg.gate_family].sample(rng)
+        world.set_gate_spec(spec)
+        return spec
+
+    if cfg.gate_family is not None:
+        gate_spec = new_gate()
     out_w, out_h = cfg.camera.width, cfg.camera.height
     camera, optics = cfg.camera, None
     if cfg.optics == "random":  # its own stream: the scene keeps its draws
@@ -174,7 +241,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         optics = draw_optics(np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 5])))
         camera = optics.camera(cfg.camera)
     for tries in range(1, cfg.max_tries + 1):
-        draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids))
+        draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids) if look != "paper" else cfg.prop_names())
         world.set_gate(None if kind == "negative_removed" else draw.gate)
         world.set_props(draw.props)
         depth = -draw.camera.position[2]
@@ -196,25 +263,39 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
             ok = True
         if not ok:
             continue
+        bare_rng = copy.deepcopy(rng) if cfg.min_visibility > 0 and kind == "positive" else None
         image = _finish(frame, cfg, split, index, depth, water, rng)
-        contrast, invisible = None, False
+        contrast, visibility, invisible = None, None, False
         if cfg.min_contrast > 0 and kind == "positive":
             contrast = gate_contrast(image, mask)
             invisible = contrast < cfg.min_contrast
-            if invisible and cfg.invisible_gates == "redraw":
-                continue
+        if bare_rng is not None:  # the same image without the gate: same streams, same draws
+            world.set_gate(None)
+            bare = world.render(draw.camera, camera, light,
+                                extras=cfg.randomization == "full" or cfg.pool_texture == "random")
+            world.set_gate(draw.gate)
+            if optics is not None:
+                bare = distort_frame(bare, optics.k1)
+            visibility = gate_visibility(image, _finish(bare, cfg, split, index, depth, water, bare_rng), mask)
+            invisible = invisible or visibility[2] < cfg.min_visibility
+        if invisible and cfg.invisible_gates == "redraw":
+            if cfg.gate_family is not None:  # a gate too thin to see from here: a new gate too
+                gate_spec = new_gate()
+            continue
         break
     else:
         raise LabelRuleError(
             f"{split} image {index} ({kind}): no draw in {cfg.max_tries} tries met its labelling rule "
             f"(positives: visible gate >= {cfg.min_box_px} px each side"
             f"{f' and contrast >= {cfg.min_contrast}' if cfg.min_contrast and cfg.invisible_gates == 'redraw' else ''}"
+            f"{f' and visibility >= {cfg.min_visibility}' if cfg.min_visibility and cfg.invisible_gates == 'redraw' else ''}"
             f"; 'away' negatives: no gate pixel). "
-            f"Widen the sampling ranges or raise max_tries.")
+            f"Widen the sampling ranges or raise max_tries"
+            f"{' (thin gates vanish in small images: a larger image size, or invisible_gates=negative)' if cfg.min_visibility and cfg.invisible_gates == 'redraw' else ''}.")
     positive = kind == "positive" and not invisible
     record = {
         "split": split, "index": index, "seed": cfg.seed, "kind": kind, "positive": positive, "noised": noised,
-        "tries": tries, "quarter": draw.quarter,
+        "tries": tries, "quarter": draw.quarter, **({"look": look} if look is not None else {}),
         "gate_pose": None if kind == "negative_removed" else {**draw.gate.to_dict(), "flipped": draw.gate_flipped},
         "camera_pose": {**draw.camera.to_dict(), "rpy_deg": [round(v, 4) for v in draw.camera_rpy_deg]},
         "props": {name: pose.to_dict() for name, pose in sorted(draw.props.items())},
@@ -227,6 +308,8 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         "visible_fraction": None,
         **({"contrast": None if contrast is None else round(contrast, 4), "invisible": invisible}
            if cfg.min_contrast > 0 else {}),
+        **({"visibility": None if visibility is None else [round(v, 4) for v in visibility], "invisible": invisible}
+           if cfg.min_visibility > 0 else {}),
     }
     if positive:
         x0, y0, x1, y1 = box
