@@ -192,3 +192,29 @@ def test_evaluation_takes_a_typed_target_and_a_training_config_alike():
     assert by_cfg == by_target and len(by_cfg) == 2
     with pytest.raises(TypeError, match="EvalTarget or a NavTrainConfig"):
         EvalTarget.of({"features": "bbox"})
+
+
+def test_cnn_pool_halves_the_cnn_input_and_travels_with_the_controller(tmp_path, capsys):
+    from gatevision.features.extractors import NatureCNN
+    from gatevision.nav.sb3 import load_controller
+
+    cnn = NatureCNN(72, pool=2)
+    image = torch.zeros(1, 3, 72, 72)
+    image[0, 0, 0, 0] = 1.0  # one bright pixel: its 2x2 block's mean is 0.25
+    pooled = cnn.pool(image)
+    assert pooled.shape == (1, 3, 36, 36) and pooled[0, 0, 0, 0] == pytest.approx(0.25) and pooled.sum() == 0.25
+    assert cnn.fc[0].in_features == NatureCNN(36).fc[0].in_features  # the convolutions see a 36 px image
+    for size, pool in ((64, 3), (64, 2), (72, 0)):  # does not divide, leaves < 36 px, not a factor
+        with pytest.raises(ValueError, match="pool"):
+            NatureCNN(size, pool=pool)
+    with pytest.raises(ValueError, match="cnn_pool is for the conv features"):
+        NavTrainConfig(features="bbox", cnn_pool=2)
+    # end to end: train saves it in the policy, eval loads it without being told
+    out = tmp_path / "conv"
+    rc = nav_main(["train", "--features", "conv", "--cnn-pool", "2", "--image-size", "96", "--preset", "tiny",
+                   "--steps", "32", "--episode-steps", "100", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    capsys.readouterr()
+    model, cfg = load_controller(out / "best.zip")
+    assert cfg.cnn_pool == 2 and isinstance(model.policy.features_extractor.cnn.pool, torch.nn.AvgPool2d)
+    assert nav_main(["eval", "--model", str(out / "best.zip"), "--episodes", "1"]) == 0

@@ -18,10 +18,17 @@ def mlp(sizes: tuple[int, ...], in_dim: int) -> tuple[nn.Module, int]:
 class NatureCNN(nn.Module):
     """The paper's built-in CNN (Mnih et al. 2015): conv 32 8x8/4, 64 4x4/2, 64 3x3/1,
     flatten, FC 512, ReLU after each. Input (N, 3, H, W) in [0, 1] (SB3 transposes and
-    scales image observations before the features extractor)."""
+    scales image observations before the features extractor). ``pool`` > 1 average-pools the
+    image by that factor first (a CPU-sized option: 256 -> 128 px costs the CNN ~6x less;
+    ``benchmarks/conv_student_cost.py``); 1 is the paper's full image."""
 
-    def __init__(self, image_size: int, out_dim: int = 512) -> None:
+    def __init__(self, image_size: int, out_dim: int = 512, pool: int = 1) -> None:
         super().__init__()
+        if pool < 1 or image_size % pool or image_size // pool < 36:
+            raise ValueError(f"the CNN's pool must be >= 1, divide the image size {image_size} and leave >= 36 px "
+                             f"(its three convolutions' reach), got {pool}")
+        self.pool = nn.AvgPool2d(pool) if pool > 1 else nn.Identity()
+        image_size //= pool
         self.conv = nn.Sequential(nn.Conv2d(3, 32, 8, 4), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(),
                                   nn.Conv2d(64, 64, 3, 1), nn.ReLU(), nn.Flatten())
         with torch.no_grad():
@@ -30,4 +37,4 @@ class NatureCNN(nn.Module):
         self.out_dim = out_dim
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
-        return self.fc(self.conv(images.float()))
+        return self.fc(self.conv(self.pool(images.float())))

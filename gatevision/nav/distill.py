@@ -144,6 +144,9 @@ class DistillConfig:
     episode_steps: int = 4000
     """L_episode (physics steps)."""
     jpeg_quality: int = 95
+    cnn_pool: int = 1
+    """``NavTrainConfig.cnn_pool`` of a ``conv`` student: its CNN average-pools the image by
+    this factor first (1: the paper's full image; 2: the CPU-sized 128 px of a 256 detector)."""
 
     def __post_init__(self) -> None:
         spec = get_feature(self.features)
@@ -520,7 +523,8 @@ def student_train_config(cfg: DistillConfig, image_size: int):
     env = NavEnvConfig(reward_form=cfg.reward_form, start=cfg.start, image_size=image_size,
                        episode_steps=cfg.episode_steps, camera=cfg.camera)
     return NavTrainConfig(features=cfg.features, detector=cfg.detector, env=env,
-                          ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden), seed=cfg.seed)
+                          ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden), seed=cfg.seed,
+                          cnn_pool=cfg.cnn_pool)
 
 
 def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,

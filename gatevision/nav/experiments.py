@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from gatevision.cliconf import config_from_dict
+from gatevision.features.registry import get_feature
 
 CPU_FEATURES = ("oracle-bb", "bbox", "basic-bb", "conv")
 """Default subset of Exp. 2 on a CPU (the 13 names of Table 6 are all accepted)."""
@@ -65,6 +66,9 @@ class ExperimentConfig:
     randomize: tuple[str, ...] = ()
     """Robustness conditions mixed into every run's training episodes (``nav.robust``); the
     evaluation stays on the nominal ``start``."""
+    cnn_pool: int = 1
+    """The ``conv`` configurations' CNN pooling (``NavTrainConfig.cnn_pool``; other
+    configurations ignore it): 1 the paper's full image, 2 a CPU-sized half resolution."""
 
     def __post_init__(self) -> None:
         from gatevision.nav.env import canonical_start
@@ -80,6 +84,8 @@ class ExperimentConfig:
         if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
             raise ValueError(f"stop_success must be in (0, 1], got {self.stop_success}")
         object.__setattr__(self, "randomize", tuple(self.randomize))
+        if self.cnn_pool < 1:
+            raise ValueError(f"cnn_pool must be >= 1, got {self.cnn_pool}")
         if self.randomize and self.method != "distill":
             raise ValueError("randomize applies to --method distill here (train --randomize for one PPO run)")
         if self.which not in EXPERIMENTS:
@@ -105,8 +111,6 @@ class ExperimentConfig:
         if self.preset not in PPO_PRESETS:
             raise ValueError(f"unknown PPO preset {self.preset!r}; choose from {', '.join(PPO_PRESETS)}")
         if self.which == "features":
-            from gatevision.features.registry import get_feature
-
             for n in self.configs:
                 get_feature(n)
         else:
@@ -243,6 +247,7 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                              image_size=cfg.image_size, episode_steps=cfg.episode_steps,
                              loss_weighting=cfg.loss_weighting, teacher_search=cfg.teacher_search, start=cfg.start,
                              stop_success=cfg.stop_success, randomize=cfg.randomize,
+                             cnn_pool=cfg.cnn_pool if get_feature(name).vision == "conv" else 1,
                              **({} if cfg.epochs is None else {"epochs": cfg.epochs}),
                              **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}))
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
@@ -259,7 +264,8 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
         env = NavEnvConfig(image_size=cfg.image_size or 416, start=cfg.start,
                            **({"reward_form": name} if rewards_grid else {}))
         features = ("oracle-bb" if cfg.detector is None else "bbox") if rewards_grid else name
-        tcfg = NavTrainConfig(features=features, detector=cfg.detector, ppo=ppo, seed=seed, env=env)
+        tcfg = NavTrainConfig(features=features, detector=cfg.detector, ppo=ppo, seed=seed, env=env,
+                              cnn_pool=cfg.cnn_pool if get_feature(features).vision == "conv" else 1)
         summary = train_controller(tcfg, folder, resume=True, progress=progress, threads=threads)
         model, scfg = load_controller(folder / "best.zip")
         rate = summary["steps_per_s"]

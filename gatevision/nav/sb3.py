@@ -81,8 +81,10 @@ def build_model(cfg, venv, tensorboard: str | None = None, device: str = "auto")
     ``cfg.critic == 'privileged'`` the critic has its own extractor over privileged state."""
     p = cfg.ppo
     spec = cfg.spec
-    policy_kwargs = dict(features_extractor_class=GateExtractor,
-                         features_extractor_kwargs=dict(vision_fc=tuple(spec.vision_fc), dp_fc=tuple(spec.dp_fc)),
+    extractor = dict(vision_fc=tuple(spec.vision_fc), dp_fc=tuple(spec.dp_fc))
+    if cfg.cnn_pool != 1:  # left out at the paper's 1: the saved policy_kwargs of older controllers
+        extractor["cnn_pool"] = cfg.cnn_pool
+    policy_kwargs = dict(features_extractor_class=GateExtractor, features_extractor_kwargs=extractor,
                          lstm_hidden_size=p.lstm_hidden, net_arch=dict(pi=[], vf=[]), n_lstm_layers=1)
     policy = AsymmetricLstmPolicy if cfg.critic == "privileged" else "MultiInputLstmPolicy"
     return RecurrentPPO(policy, venv, n_steps=p.n_steps, batch_size=p.batch_size, n_epochs=p.n_epochs,

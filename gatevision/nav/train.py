@@ -119,6 +119,10 @@ class NavTrainConfig:
     init_from: str | None = None
     """Controller .zip whose matching parameters initialise the model (e.g. a distilled
     student's actor), before RL continues."""
+    cnn_pool: int = 1
+    """The built-in CNN's (``conv`` features) average pooling of the image before its
+    convolutions: 1 is the paper's (the CNN reads the full image); 2 (256 -> 128 px) is a
+    CPU-sized option (``NatureCNN``)."""
     protocol: str = "seeded"
     """Model selection during training: 'seeded' (``ppo.eval_episodes`` seeded episodes, best
     success rate) or 'paper' (Sec. 4.2: 200 test decisions in each of 12 envs, best average
@@ -136,6 +140,12 @@ class NavTrainConfig:
             raise ValueError(f"unknown critic {self.critic!r}; known: {', '.join(CRITICS)}")
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {self.protocol!r}; known: {', '.join(PROTOCOLS)}")
+        if self.cnn_pool != 1:
+            if get_feature(self.features).vision != "conv":
+                raise ValueError(f"cnn_pool is for the conv features (the built-in CNN), not {self.features!r}")
+            from gatevision.features.extractors import NatureCNN
+
+            NatureCNN(self.env.image_size, pool=self.cnn_pool)  # the pool must fit the image
 
     # the env fields every caller reads, by their old names
     start = property(lambda self: self.env.start)
