@@ -39,14 +39,20 @@ def main(argv=None) -> int:
     p.add_argument("--measure", default="contrast", choices=("contrast", "visibility"))
     p.add_argument("--image-size", type=int, default=416, help="output size (the ablation renders 256)")
     p.add_argument("--json", default=None, help="also write every positive's measures here")
+    p.add_argument("--water-range", choices=("paper", "full"), default=None,
+                   help="override the look's water types (full: every Jerlov type)")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         cfg = DatagenConfig(n=args.images, test_n=0, seed=args.seed, water=WaterConfig(types=JERLOV_FULL))
         cfg = replace(cfg, camera=replace(cfg.camera, width=args.image_size, height=args.image_size))
         if args.look:
             cfg = with_look(cfg, args.look)
+        if args.water_range:
+            cfg = replace(cfg, water=replace(cfg.water, types=JERLOV_FULL if args.water_range == "full"
+                                             else WaterConfig().types))
         # ~every positive kept, its measures recorded
-        cfg = replace(cfg, min_contrast=1e-6, min_visibility=1e-6 if args.measure == "visibility" else 0.0)
+        cfg = replace(cfg, min_contrast=1e-6, min_visibility=1e-6 if args.measure == "visibility" else 0.0,
+                      invisible_gates="negative")
         generate(cfg, tmp, progress=False)
         rows = [json.loads(line) for line in (Path(tmp) / "manifest.jsonl").read_text().splitlines()]
 
@@ -79,6 +85,7 @@ def main(argv=None) -> int:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         cv2.imwrite(args.out, grid)
         summary = {"positives": len(pos), "below_threshold": below, "threshold": args.threshold,
+                   "unchanged": sum(measure(r) == 0 for r in pos),
                    "measure": args.measure, "look": args.look,
                    "by_type": {t: [sum(measure(r) < args.threshold for r in pos if r["water"]["water_type"] == t),
                                    sum(r["water"]["water_type"] == t for r in pos)]
