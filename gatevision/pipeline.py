@@ -100,9 +100,10 @@ class PipelineConfig:
     ``sim.camera.CAMERAS``)."""
     look: str = "paper"
     """The dataset's randomization (``datagen.config.with_look``): 'paper' (the paper's look,
-    which the navigation env renders) or 'transfer' (every randomization group on: the
-    detector meant for real pools). With 'transfer' the detector is also judged on a
-    paper-look split of the same seed (the look its controllers see in the env)."""
+    which the navigation env renders), 'transfer' (every randomization group on: the
+    detector meant for real pools) or 'mixed' (half of each). With 'transfer' or 'mixed' the
+    detector is also judged on a paper-look split of the same seed (the look its controllers
+    see in the env)."""
     episode_steps: int = 4000
     """L_episode in physics steps (Table 3); smaller only for tests."""
 
