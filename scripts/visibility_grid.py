@@ -2,9 +2,9 @@
 with every positive's measure in its manifest and writes a grid, faintest first, each tile
 marked kept or dropped at the threshold. Used to choose the thresholds by eye (README):
 
-    python scripts/visibility_grid.py --out docs/visibility_labels.png --threshold 0.01
-    python scripts/visibility_grid.py --look transfer --measure visibility --threshold 1.0 \
-        --out docs/visibility_transfer.png
+    python scripts/visibility_grid.py --out docs/visibility_labels.png --threshold 0.007
+    python scripts/visibility_grid.py --look transfer --measure visibility --threshold 1.2 \
+        --image-size 256 --images 240 --out docs/visibility_transfer.png
 
 ``--measure contrast`` is ``DatagenConfig.min_contrast`` (full Jerlov range, paper look by
 default); ``--measure visibility`` is ``min_visibility`` (the with/without-gate ratio of
@@ -31,7 +31,8 @@ from gatevision.sim.water import JERLOV_FULL, WaterConfig
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="docs/visibility_labels.png", help="grid PNG to write")
-    p.add_argument("--threshold", type=float, default=0.01, help="min_contrast to mark")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="the rule's threshold to mark (default: 0.007 for contrast, 1.2 for visibility)")
     p.add_argument("--images", type=int, default=160, help="images to render (half are positives)")
     p.add_argument("--tiles", type=int, default=24, help="tiles in the grid (the faintest positives first)")
     p.add_argument("--seed", type=int, default=0)
@@ -42,6 +43,8 @@ def main(argv=None) -> int:
     p.add_argument("--water-range", choices=("paper", "full"), default=None,
                    help="override the look's water types (full: every Jerlov type)")
     args = p.parse_args(argv)
+    if args.threshold is None:
+        args.threshold = 0.007 if args.measure == "contrast" else 1.2
     with tempfile.TemporaryDirectory() as tmp:
         cfg = DatagenConfig(n=args.images, test_n=0, seed=args.seed, water=WaterConfig(types=JERLOV_FULL))
         cfg = replace(cfg, camera=replace(cfg.camera, width=args.image_size, height=args.image_size))
@@ -59,11 +62,13 @@ def main(argv=None) -> int:
         def measure(r):
             return r["contrast"] if args.measure == "contrast" else r["visibility"][2]
 
-        pos = sorted((r for r in rows if r["kind"] == "positive"), key=measure)
+        key = "contrast" if args.measure == "contrast" else "visibility"
+        # a mixed look's paper-look images are not measured
+        pos = sorted((r for r in rows if r["kind"] == "positive" and r.get(key) is not None), key=measure)
         below = sum(measure(r) < args.threshold for r in pos)
         # the faintest tiles and the ones around the threshold
         pick = pos[: args.tiles // 2] + pos[max(0, below - args.tiles // 4): below + args.tiles // 4]
-        pick = sorted({r["index"]: r for r in pick}.values(), key=lambda r: r["contrast"])[: args.tiles]
+        pick = sorted({r["index"]: r for r in pick}.values(), key=measure)[: args.tiles]
         tiles = []
         for r in pick:
             im = cv2.resize(cv2.imread(str(Path(tmp) / "images" / "train" / f"{r['index']:06d}.jpg")), (208, 208))

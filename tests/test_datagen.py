@@ -298,16 +298,41 @@ def test_min_visibility_and_the_mixed_look(tmp_path, tiny_cfg):
     generate(replace(tiny_cfg, n=12, test_n=0), tmp_path / "paper", progress=False)
     rows = [json.loads(line) for line in (tmp_path / "mixed" / "manifest.jsonl").read_text().splitlines()]
     looks = [r["look"] for r in rows]
-    assert 3 <= looks.count("paper") <= 9 and set(looks) == {"paper", "transfer"}
+    assert 3 <= looks.count("paper") <= 9 and set(looks) == {"paper", "randomized"}
     for r in rows:
         same = np.array_equal(cv2.imread(str(tmp_path / "mixed" / r["image"])),
                               cv2.imread(str(tmp_path / "paper" / r["image"])))
         assert same == (r["look"] == "paper"), r["index"]
-        assert (r.get("visibility") is not None) == (r["look"] == "transfer" and r["kind"] == "positive")
+        assert (r.get("visibility") is not None) == (r["look"] == "randomized" and r["kind"] == "positive")
     with pytest.raises(ValueError, match="paper_share"):
         replace(tiny_cfg, paper_share=1.5)
     with pytest.raises(ValueError, match="min_visibility"):
         replace(tiny_cfg, min_visibility=-1.0)
+
+
+def test_the_visibility_pair_differs_only_where_the_gate_is(tiny_cfg, monkeypatch):
+    """The rule's without-gate render gets the same water, surface-light and camera draws:
+    away from the gate the two finished images are equal pixel for pixel (shot noise drawn
+    stream-stable, glints drawn from the bare view's surface). Motion blur off: it smears the
+    gate's change further than the margin."""
+    from gatevision.datagen import scene
+    from gatevision.datagen.config import with_look
+
+    cfg = replace(with_look(replace(tiny_cfg, camera=replace(tiny_cfg.camera, width=160, height=160)), "transfer"),
+                  invisible_gates="negative", camera_fx_off=("motion_blur",))
+    pairs, measure = [], scene.gate_visibility
+    monkeypatch.setattr(scene, "gate_visibility", lambda image, bare, mask: pairs.append((image, bare, mask))
+                        or measure(image, bare, mask))
+    with PoolWorld(gate=cfg.gate_spec(), pool=cfg.pool, props=cfg.prop_names(), collisions=False) as world:
+        for i in range(0, 12, 2):
+            make_image(world, cfg, "train", i)
+    assert len(pairs) == 6
+    for image, bare, mask in pairs:
+        m = cv2.resize(mask.astype(np.float32), image.shape[1::-1], interpolation=cv2.INTER_AREA) > 0
+        near = cv2.dilate(m.astype(np.uint8), np.ones((41, 41), np.uint8)) > 0
+        diff = np.abs(image.astype(int) - bare.astype(int)).max(axis=2)
+        assert (~near).any() and diff[~near].max() == 0
+        assert diff[m].max() > 0  # and the gate does change its own pixels
 
 
 def test_min_contrast_labels_gates_lost_in_the_haze_as_negatives_or_redraws_them(tmp_path, tiny_cfg):
@@ -337,4 +362,5 @@ def test_min_contrast_labels_gates_lost_in_the_haze_as_negatives_or_redraws_them
     # the field existed are the same dataset (resume) and their images the same
     generate(tiny_cfg, tmp_path / "old", progress=False)
     assert "contrast" not in (tmp_path / "old" / "manifest.jsonl").read_text()
-    assert "min_contrast" not in json.loads((tmp_path / "old" / "dataset.json").read_text())["config"]
+    saved = json.loads((tmp_path / "old" / "dataset.json").read_text())["config"]
+    assert not {"min_contrast", "min_visibility", "paper_share"} & set(saved)

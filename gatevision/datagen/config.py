@@ -11,7 +11,8 @@ from gatevision.sim.pool import PoolSpec
 from gatevision.sim.water import WaterConfig
 
 INVISIBLE_GATES = ("negative", "redraw")
-"""What ``DatagenConfig.invisible_gates`` does with a positive below ``min_contrast``."""
+"""What ``DatagenConfig.invisible_gates`` does with a positive below ``min_contrast`` or
+``min_visibility``."""
 RANDOMIZATIONS = ("paper", "camera", "full")
 IMAGE_FORMATS = ("jpg", "png")
 LOOKS = ("paper", "transfer", "mixed")
@@ -73,7 +74,9 @@ class DatagenConfig:
     between them the measure is noisy."""
     min_visibility: float = 0.0
     """Labelling rule for the randomized looks (off at 0): a positive is rendered and finished a
-    second time without its gate (same scene, water, noise and camera draws), and one whose
+    second time without its gate (same scene, water, light and camera draws: with the rule on,
+    shot noise is drawn stream-stable and glints from the bare view's surface, so the pair
+    differs only where the gate is), and one whose
     gate changes the image by less than this many times the clutter it sits in (signal /
     clutter, :func:`gatevision.datagen.scene.gate_visibility`) is handled by
     ``invisible_gates``. ``min_contrast``'s ring measure was calibrated on the paper's plain
@@ -86,11 +89,12 @@ class DatagenConfig:
     dataset, randomized for the real pool yet holding the look the navigation env renders.
     0 (the default): every image in this config's look."""
     invisible_gates: str = "negative"
-    """With ``min_contrast``: 'negative' writes an invisible gate's image as a negative (empty
-    label; the manifest keeps the gate's pose and ``invisible: true``), so the water types keep
-    their share of the images and the detector learns that haze holds no box; 'redraw' draws
-    the scene again like a too-small positive (water included, so murky types become rarer
-    among the positives)."""
+    """With ``min_contrast`` or ``min_visibility``: 'negative' writes an invisible gate's image
+    as a negative (empty label; the manifest keeps the gate's pose and ``invisible: true``), so
+    the water types keep their share of the images and the detector learns that haze holds no
+    box; 'redraw' draws the scene again like a too-small positive (water included, so murky
+    types become rarer among the positives; under ``min_visibility`` a gate family also draws
+    a new gate, as a thin one may be invisible from every distance)."""
     max_tries: int = 50
     """Redraws allowed per image before generation stops with an error naming the image."""
     image_format: str = "jpg"
@@ -232,7 +236,7 @@ def with_look(cfg: DatagenConfig, look: str) -> DatagenConfig:
       (``randomization='full'``), the RoboSub gate family, hard negatives, random optics, random
       pool textures, the paper's clear water types with visibility-aware labels
       (``min_visibility`` 1.2: a gate that changes the image by less than the clutter it sits in
-      is a negative): the candidate for real pools, since the
+      is drawn again, ``invisible_gates='redraw'``): the candidate for real pools, since the
       field's synthetic-only detectors that transfer cover the real variation in the renderer
       (RESEARCH.md). Not a default: measured at the ``cpu`` detector size it is not learned
       and costs most of the quality on the paper's look (README, "Sim-to-real ablation");

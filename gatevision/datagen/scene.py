@@ -20,6 +20,7 @@ from gatevision.sim.camera import REFERENCE_WIDTH, project
 from gatevision.sim.camera_fx import apply_camera_effects
 from gatevision.sim.geometry import Pose, look_rotation, rpy_matrix
 from gatevision.sim.scene import GateSiteRanges, draw_gate_site, scatter_props
+from gatevision.sim.shell import SURFACE
 from gatevision.sim.water import apply_water, sample_water
 from gatevision.sim.world import Light, PoolWorld
 
@@ -105,10 +106,12 @@ def in_view_fraction(world: PoolWorld, draw: Draw, cfg: DatagenConfig, camera=No
 
 
 def _finish(frame, cfg: DatagenConfig, split: str, index: int, depth: float, water,
-            rng: np.random.Generator) -> np.ndarray:
+            rng: np.random.Generator, glint_surface: np.ndarray | None = None) -> np.ndarray:
     """The rendered frame -> the finished image at the output size: pool texture, light from
     above, water, bubbles, camera effects (each on its own stream but the water's and the
-    camera's, which continue the image's)."""
+    camera's, which continue the image's). ``glint_surface``: see ``apply_surface_light``;
+    with ``min_visibility`` the shot noise is drawn stream-stable (``CameraEffects.stable_noise``),
+    so a with/without-gate pair differs only where the gate is."""
     out_w, out_h = cfg.camera.width, cfg.camera.height
     scale = cfg.camera.render_size[0] / REFERENCE_WIDTH
     lit, ranges, mrng = frame.rgb, frame.range, None
@@ -122,7 +125,7 @@ def _finish(frame, cfg: DatagenConfig, split: str, index: int, depth: float, wat
         from gatevision.sim.surface import apply_surface_light
 
         srng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 7]))
-        lit = apply_surface_light(lit, frame, depth, water.light_direction, srng)
+        lit = apply_surface_light(lit, frame, depth, water.light_direction, srng, glint_surface=glint_surface)
         mrng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 9]))
         ranges = turbid_range(frame.range, mrng)
     image = apply_water(lit, ranges, water, rng, scale=scale)
@@ -133,6 +136,10 @@ def _finish(frame, cfg: DatagenConfig, split: str, index: int, depth: float, wat
     if (image.shape[1], image.shape[0]) != (out_w, out_h):
         image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
     fx = cfg.camera_effects()
+    if fx is not None and cfg.min_visibility > 0:
+        import dataclasses
+
+        fx = dataclasses.replace(fx, stable_noise=True)
     if fx is not None:  # drawn after everything else: the scene of a seed does not change
         image = apply_camera_effects(image, fx, rng)
     return image
@@ -173,8 +180,8 @@ def _paper_look(cfg: DatagenConfig) -> DatagenConfig:
 def gate_visibility(image: np.ndarray, bare: np.ndarray, mask: np.ndarray, ring_px: int = 4,
                     detail_sigma: float = 2.0) -> tuple[float, float, float]:
     """How visible the gate is in a finished image, from the same image rendered and finished
-    without the gate (``bare``: same scene, same water, noise and camera draws, so everything
-    but the gate cancels in the difference). Returns ``(signal, clutter, ratio)``:
+    without the gate (``bare``: same scene, same water, light, noise and camera draws, so
+    everything but the gate cancels in the difference; ``make_image`` makes sure of it). Returns ``(signal, clutter, ratio)``:
 
     - ``signal``: the mean over the gate's footprint (``mask`` resized to the image, dilated by
       one pixel to hold what blur spreads) of the largest-over-channels |image - bare| / 255,
@@ -216,7 +223,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
     rng = image_rng(cfg.seed, split, index)
     look = None
     if cfg.paper_share > 0:  # its own stream: the image's draws do not depend on the share
-        look = "transfer"
+        look = "randomized"
         if np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 13])).random() \
                 < cfg.paper_share:
             look, cfg = "paper", _paper_look(cfg)
@@ -263,23 +270,28 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
             ok = True
         if not ok:
             continue
-        bare_rng = copy.deepcopy(rng) if cfg.min_visibility > 0 and kind == "positive" else None
-        image = _finish(frame, cfg, split, index, depth, water, rng)
-        contrast, visibility, invisible = None, None, False
-        if cfg.min_contrast > 0 and kind == "positive":
-            contrast = gate_contrast(image, mask)
-            invisible = contrast < cfg.min_contrast
-        if bare_rng is not None:  # the same image without the gate: same streams, same draws
+        bare, glints = None, None
+        if cfg.min_visibility > 0 and kind == "positive":  # the same view without the gate
             world.set_gate(None)
             bare = world.render(draw.camera, camera, light,
                                 extras=cfg.randomization == "full" or cfg.pool_texture == "random")
             world.set_gate(draw.gate)
             if optics is not None:
                 bare = distort_frame(bare, optics.k1)
-            visibility = gate_visibility(image, _finish(bare, cfg, split, index, depth, water, bare_rng), mask)
-            invisible = invisible or visibility[2] < cfg.min_visibility
+            glints = None if bare.shell is None else bare.shell == SURFACE  # both draw the same glints
+            bare_rng = copy.deepcopy(rng)  # and the same water and camera draws
+        image = _finish(frame, cfg, split, index, depth, water, rng, glint_surface=glints)
+        contrast, visibility, invisible, unseen = None, None, False, False
+        if cfg.min_contrast > 0 and kind == "positive":
+            contrast = gate_contrast(image, mask)
+            invisible = contrast < cfg.min_contrast
+        if bare is not None:
+            visibility = gate_visibility(image, _finish(bare, cfg, split, index, depth, water, bare_rng,
+                                                        glint_surface=glints), mask)
+            unseen = visibility[2] < cfg.min_visibility
+            invisible = invisible or unseen
         if invisible and cfg.invisible_gates == "redraw":
-            if cfg.gate_family is not None:  # a gate too thin to see from here: a new gate too
+            if unseen and cfg.gate_family is not None:  # a gate too thin to see from here: a new gate too
                 gate_spec = new_gate()
             continue
         break

@@ -189,7 +189,7 @@ def init_from(model: RecurrentPPO, path: str | Path) -> dict:
     missing = [n for n in actor if n not in copied]
     if missing:
         raise ValueError(f"--init-from {str(path)!r}: its actor does not match this configuration (e.g. {missing[0]}); "
-                         f"it was trained for other features or LSTM size")
+                         f"it was trained for other features, LSTM size or cnn_pool")
     model.policy.load_state_dict(target)
     return {"copied": copied, "skipped": skipped}
 

@@ -60,6 +60,12 @@ class CameraEffects:
     """Down-scale factor before scaling back (a low-resolution or defocused camera)."""
     p_jpeg: float = 0.5
     jpeg_quality: tuple[int, int] = (25, 85)
+    stable_noise: bool = False
+    """Draw the photon shot noise as a Gaussian of the Poisson's mean and variance (clipped at
+    0) instead of a Poisson: the same number of random draws whatever the image holds, so two
+    renders of a scene that differ in one object (the visibility rule's with/without-gate
+    pair, ``DatagenConfig.min_visibility``) get the same noise everywhere else. A Poisson's
+    draw count depends on its means and puts the rest of the stream out of step."""
 
     def __post_init__(self) -> None:
         check_probabilities(self, [n for n in self.__dict__ if n.startswith("p_")])
@@ -137,7 +143,9 @@ def apply_camera_effects(image: np.ndarray, fx: CameraEffects, rng: np.random.Ge
         img *= rng.uniform(1 - fx.white_balance, 1 + fx.white_balance, 3)[None, None, :]
     if rng.random() < fx.p_noise:
         well = rng.uniform(*fx.full_well)
-        photons = rng.poisson(np.clip(img, 0, 255) / 255.0 * well)
+        lam = np.clip(img, 0, 255) / 255.0 * well
+        photons = (np.maximum(lam + np.sqrt(lam) * rng.standard_normal(lam.shape), 0.0) if fx.stable_noise
+                   else rng.poisson(lam))
         img = photons.astype(np.float32) * (255.0 / well) + rng.normal(0, rng.uniform(*fx.read_noise), img.shape)
     out = np.clip(img, 0, 255).astype(np.uint8)
     if rng.random() < fx.p_low_res:

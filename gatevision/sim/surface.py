@@ -64,19 +64,24 @@ def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], cells: int) 
 
 
 def apply_surface_light(rgb: np.ndarray, frame, depth: float, light_dir, rng: np.random.Generator,
-                        cfg: SurfaceLight = SurfaceLight()) -> np.ndarray:
+                        cfg: SurfaceLight = SurfaceLight(), glint_surface: np.ndarray | None = None) -> np.ndarray:
     """The frame's lit colours (uint8 RGB, before the water model) with the light from above:
     Snell's window and glint on the surface pixels (``frame.shell == SURFACE``, angles from
-    ``frame.ray_up``), shafts and depth dimming everywhere. ``light_dir``: towards the sun."""
+    ``frame.ray_up``), shafts and depth dimming everywhere. ``light_dir``: towards the sun.
+    ``glint_surface``: the surface pixels the window's presence and the glints' positions are
+    drawn from (default: this frame's); the visibility rule passes the same mask, that of the
+    render without the gate, to both renders of a pair, so both draw the same glints (a glint
+    landing on an object in front of the surface is not drawn)."""
     if frame.shell is None or frame.ray_up is None:
         raise ValueError("apply_surface_light needs a Frame with shell ids and rays (PoolWorld.render)")
     out = rgb.astype(np.float32) / 255.0
     h, w = out.shape[:2]
     surface = frame.shell == SURFACE
+    candidates = surface if glint_surface is None else glint_surface
     zenith = np.degrees(np.arccos(np.clip(frame.ray_up, -1.0, 1.0)))  # 0: straight up
     sun = np.asarray(light_dir, dtype=np.float64)
     sun = sun / np.linalg.norm(sun)
-    if rng.random() < cfg.p_window and surface.any():
+    if rng.random() < cfg.p_window and candidates.any():
         waves = 0.75 * _smooth_noise(rng, (h, w), 36) + 0.25 * _smooth_noise(rng, (h, w), 7)
         edge = CRITICAL_DEG + rng.uniform(*cfg.ripple) * waves
         inside = surface & (zenith < edge)
@@ -88,12 +93,13 @@ def apply_surface_light(rgb: np.ndarray, frame, depth: float, light_dir, rng: np
         outside = surface & ~inside
         out[outside] = base[outside] * rng.uniform(*cfg.outside)
         out += (0.6 * sky * rim)[..., None] * np.array([0.85, 0.95, 1.0], dtype=np.float32)
-        if rng.random() < cfg.p_glint and inside.any():
-            ys, xs = np.nonzero(inside)
+        pool = inside if glint_surface is None else candidates & (zenith < edge)
+        if rng.random() < cfg.p_glint and pool.any():
+            ys, xs = np.nonzero(pool)
             k = int(rng.integers(cfg.glints[0], cfg.glints[1] + 1))
             pick = rng.integers(0, len(ys), size=k)
             glint = np.zeros((h, w), np.float32)
-            glint[ys[pick], xs[pick]] = rng.uniform(1.0, 3.0, k).astype(np.float32)
+            glint[ys[pick], xs[pick]] = rng.uniform(1.0, 3.0, k).astype(np.float32) * surface[ys[pick], xs[pick]]
             sigma = max(0.7, w / 350)
             glint = cv2.GaussianBlur(glint, (0, 0), sigma) * (2 * np.pi * sigma ** 2) ** 0.5
             out += glint[..., None]
