@@ -209,6 +209,10 @@ def test_cnn_pool_halves_the_cnn_input_and_travels_with_the_controller(tmp_path,
             NatureCNN(size, pool=pool)
     with pytest.raises(ValueError, match="cnn_pool is for the conv features"):
         NavTrainConfig(features="bbox", cnn_pool=2)
+    from gatevision.nav.experiments import ExperimentConfig
+
+    with pytest.raises(ValueError, match="pool"):  # refused before any run of the grid starts
+        ExperimentConfig(which="features", configs=("bbox", "conv"), image_size=96, cnn_pool=5)
     # end to end: train saves it in the policy, eval loads it without being told
     out = tmp_path / "conv"
     rc = nav_main(["train", "--features", "conv", "--cnn-pool", "2", "--image-size", "96", "--preset", "tiny",

@@ -86,6 +86,11 @@ class ExperimentConfig:
         object.__setattr__(self, "randomize", tuple(self.randomize))
         if self.cnn_pool < 1:
             raise ValueError(f"cnn_pool must be >= 1, got {self.cnn_pool}")
+        if self.cnn_pool != 1 and self.image_size is not None and self.which == "features" and any(
+                get_feature(n).vision == "conv" for n in self.configs):
+            from gatevision.features.extractors import NatureCNN
+
+            NatureCNN(self.image_size, pool=self.cnn_pool)  # the pool must fit the image: fail before any run
         if self.randomize and self.method != "distill":
             raise ValueError("randomize applies to --method distill here (train --randomize for one PPO run)")
         if self.which not in EXPERIMENTS:
