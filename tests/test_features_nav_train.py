@@ -207,7 +207,7 @@ def test_cnn_pool_halves_the_cnn_input_and_travels_with_the_controller(tmp_path,
     for size, pool in ((64, 3), (64, 2), (72, 0)):  # does not divide, leaves < 36 px, not a factor
         with pytest.raises(ValueError, match="pool"):
             NatureCNN(size, pool=pool)
-    with pytest.raises(ValueError, match="cnn_pool is for the conv features"):
+    with pytest.raises(ValueError, match="cnn_pool / cnn_norm are for the conv features"):
         NavTrainConfig(features="bbox", cnn_pool=2)
     from gatevision.nav.experiments import ExperimentConfig
 
@@ -221,4 +221,9 @@ def test_cnn_pool_halves_the_cnn_input_and_travels_with_the_controller(tmp_path,
     capsys.readouterr()
     model, cfg = load_controller(out / "best.zip")
     assert cfg.cnn_pool == 2 and isinstance(model.policy.features_extractor.cnn.pool, torch.nn.AvgPool2d)
+    assert not cfg.cnn_norm and isinstance(model.policy.features_extractor.cnn.fc[-1], torch.nn.ReLU)  # the paper's
+    normed = NatureCNN(36, norm=True)
+    assert isinstance(normed.fc[-1], torch.nn.Tanh) and isinstance(normed.fc[1], torch.nn.LayerNorm)
+    features = normed(torch.rand(4, 3, 36, 36) * 1000.0)  # however large the input, the features stay bounded
+    assert features.abs().max() <= 1.0 and features.shape == (4, 512)
     assert nav_main(["eval", "--model", str(out / "best.zip"), "--episodes", "1"]) == 0

@@ -20,9 +20,13 @@ class NatureCNN(nn.Module):
     flatten, FC 512, ReLU after each. Input (N, 3, H, W) in [0, 1] (SB3 transposes and
     scales image observations before the features extractor). ``pool`` > 1 average-pools the
     image by that factor first (a CPU-sized option: 256 -> 128 px costs the CNN ~6x less;
-    ``benchmarks/conv_student_cost.py``); 1 is the paper's full image."""
+    ``benchmarks/conv_student_cost.py``); 1 is the paper's full image. ``norm``: LayerNorm and
+    tanh on the 512 features instead of the last ReLU (DrQ-v2's encoder trunk), so they stay
+    in [-1, 1]: measured (README, session 12), imitation through the LSTM otherwise blows the
+    plain CNN's features up (mean 0.16 -> 11 within the first epochs), the LSTM's gates
+    saturate and the loss stays at the mean action's; off (the paper's) by default."""
 
-    def __init__(self, image_size: int, out_dim: int = 512, pool: int = 1) -> None:
+    def __init__(self, image_size: int, out_dim: int = 512, pool: int = 1, norm: bool = False) -> None:
         super().__init__()
         if pool < 1 or image_size % pool or image_size // pool < 36:
             raise ValueError(f"the CNN's pool must be >= 1, divide the image size {image_size} and leave >= 36 px "
@@ -33,7 +37,7 @@ class NatureCNN(nn.Module):
                                   nn.Conv2d(64, 64, 3, 1), nn.ReLU(), nn.Flatten())
         with torch.no_grad():
             n = self.conv(torch.zeros(1, 3, image_size, image_size)).shape[1]
-        self.fc = nn.Sequential(nn.Linear(n, out_dim), nn.ReLU())
+        self.fc = nn.Sequential(nn.Linear(n, out_dim), *((nn.LayerNorm(out_dim), nn.Tanh()) if norm else (nn.ReLU(),)))
         self.out_dim = out_dim
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:

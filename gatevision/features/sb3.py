@@ -66,10 +66,12 @@ class GateExtractor(BaseFeaturesExtractor):
     ``privileged=True`` builds the critic's extractor of an asymmetric actor-critic: it reads
     the oracle box and the vehicle's state in the gate frame (``PRIVILEGED_KEYS``) on top of
     the sensors, and no camera input. The actor's extractor never reads those keys.
-    ``cnn_pool``: the built-in CNN's average-pooling factor (``NatureCNN``; 1: the paper's)."""
+    ``cnn_pool``: the built-in CNN's average-pooling factor (``NatureCNN``; 1: the paper's);
+    ``cnn_norm``: its bounded features (LayerNorm + tanh; off: the paper's)."""
 
     def __init__(self, observation_space: gym.spaces.Dict, vision_fc: tuple[int, ...] = (),
-                 dp_fc: tuple[int, ...] = (64, 64, 64, 64), privileged: bool = False, cnn_pool: int = 1) -> None:
+                 dp_fc: tuple[int, ...] = (64, 64, 64, 64), privileged: bool = False, cnn_pool: int = 1,
+                 cnn_norm: bool = False) -> None:
         super().__init__(observation_space, features_dim=1)
         spaces = observation_space.spaces
         self.privileged = privileged
@@ -91,7 +93,7 @@ class GateExtractor(BaseFeaturesExtractor):
             self.map_key = next((k for k in ("basic", "raw") if k in spaces), None)
             if "image" in spaces:
                 shape = observation_space["image"].shape  # SB3 hands it channel-first (VecTransposeImage)
-                self.cnn = NatureCNN(int(shape[1] if shape[0] == 3 else shape[0]), pool=cnn_pool)
+                self.cnn = NatureCNN(int(shape[1] if shape[0] == 3 else shape[0]), pool=cnn_pool, norm=cnn_norm)
                 self.vision_fc, vision_dim = mlp(vision_fc, self.cnn.out_dim)
             elif self.map_key:
                 map_dim = int(observation_space[self.map_key].shape[0])
@@ -138,4 +140,5 @@ class AsymmetricLstmPolicy(RecurrentMultiInputActorCriticPolicy):
         if self._extractors_made > 1:  # the first is the actor's, the second the critic's (SB3's order)
             kwargs.update(privileged=True, vision_fc=())
             kwargs.pop("cnn_pool", None)
+            kwargs.pop("cnn_norm", None)
         return self.features_extractor_class(self.observation_space, **kwargs)

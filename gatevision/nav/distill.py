@@ -147,6 +147,8 @@ class DistillConfig:
     cnn_pool: int = 1
     """``NavTrainConfig.cnn_pool`` of a ``conv`` student: its CNN average-pools the image by
     this factor first (1: the paper's full image; 2: the CPU-sized 128 px of a 256 detector)."""
+    cnn_norm: bool = False
+    """``NavTrainConfig.cnn_norm`` of a ``conv`` student (LayerNorm + tanh on its CNN's features)."""
 
     def __post_init__(self) -> None:
         spec = get_feature(self.features)
@@ -524,7 +526,7 @@ def student_train_config(cfg: DistillConfig, image_size: int):
                        episode_steps=cfg.episode_steps, camera=cfg.camera)
     return NavTrainConfig(features=cfg.features, detector=cfg.detector, env=env,
                           ppo=replace(PPO_PRESETS["cpu"], lstm_hidden=cfg.lstm_hidden), seed=cfg.seed,
-                          cnn_pool=cfg.cnn_pool)
+                          cnn_pool=cfg.cnn_pool, cnn_norm=cfg.cnn_norm)
 
 
 def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwrite: bool = False,

@@ -69,6 +69,8 @@ class ExperimentConfig:
     cnn_pool: int = 1
     """The ``conv`` configurations' CNN pooling (``NavTrainConfig.cnn_pool``; other
     configurations ignore it): 1 the paper's full image, 2 a CPU-sized half resolution."""
+    cnn_norm: bool = False
+    """The ``conv`` configurations' bounded CNN features (``NavTrainConfig.cnn_norm``)."""
 
     def __post_init__(self) -> None:
         from gatevision.nav.env import canonical_start
@@ -253,6 +255,7 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                              loss_weighting=cfg.loss_weighting, teacher_search=cfg.teacher_search, start=cfg.start,
                              stop_success=cfg.stop_success, randomize=cfg.randomize,
                              cnn_pool=cfg.cnn_pool if get_feature(name).vision == "conv" else 1,
+                             cnn_norm=cfg.cnn_norm and get_feature(name).vision == "conv",
                              **({} if cfg.epochs is None else {"epochs": cfg.epochs}),
                              **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}))
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
@@ -270,7 +273,8 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                            **({"reward_form": name} if rewards_grid else {}))
         features = ("oracle-bb" if cfg.detector is None else "bbox") if rewards_grid else name
         tcfg = NavTrainConfig(features=features, detector=cfg.detector, ppo=ppo, seed=seed, env=env,
-                              cnn_pool=cfg.cnn_pool if get_feature(features).vision == "conv" else 1)
+                              cnn_pool=cfg.cnn_pool if get_feature(features).vision == "conv" else 1,
+                              cnn_norm=cfg.cnn_norm and get_feature(features).vision == "conv")
         summary = train_controller(tcfg, folder, resume=True, progress=progress, threads=threads)
         model, scfg = load_controller(folder / "best.zip")
         rate = summary["steps_per_s"]

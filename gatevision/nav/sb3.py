@@ -84,6 +84,8 @@ def build_model(cfg, venv, tensorboard: str | None = None, device: str = "auto")
     extractor = dict(vision_fc=tuple(spec.vision_fc), dp_fc=tuple(spec.dp_fc))
     if cfg.cnn_pool != 1:  # left out at the paper's 1: the saved policy_kwargs of older controllers
         extractor["cnn_pool"] = cfg.cnn_pool
+    if cfg.cnn_norm:
+        extractor["cnn_norm"] = True
     policy_kwargs = dict(features_extractor_class=GateExtractor, features_extractor_kwargs=extractor,
                          lstm_hidden_size=p.lstm_hidden, net_arch=dict(pi=[], vf=[]), n_lstm_layers=1)
     policy = AsymmetricLstmPolicy if cfg.critic == "privileged" else "MultiInputLstmPolicy"
@@ -189,7 +191,7 @@ def init_from(model: RecurrentPPO, path: str | Path) -> dict:
     missing = [n for n in actor if n not in copied]
     if missing:
         raise ValueError(f"--init-from {str(path)!r}: its actor does not match this configuration (e.g. {missing[0]}); "
-                         f"it was trained for other features, LSTM size or cnn_pool")
+                         f"it was trained for other features, LSTM size or CNN options")
     model.policy.load_state_dict(target)
     return {"copied": copied, "skipped": skipped}
 

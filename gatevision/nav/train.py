@@ -123,6 +123,9 @@ class NavTrainConfig:
     """The built-in CNN's (``conv`` features) average pooling of the image before its
     convolutions: 1 is the paper's (the CNN reads the full image); 2 (256 -> 128 px) is a
     CPU-sized option (``NatureCNN``)."""
+    cnn_norm: bool = False
+    """The built-in CNN's features bounded by LayerNorm + tanh (``NatureCNN``'s ``norm``);
+    False is the paper's. For ``conv`` features only."""
     protocol: str = "seeded"
     """Model selection during training: 'seeded' (``ppo.eval_episodes`` seeded episodes, best
     success rate) or 'paper' (Sec. 4.2: 200 test decisions in each of 12 envs, best average
@@ -140,9 +143,9 @@ class NavTrainConfig:
             raise ValueError(f"unknown critic {self.critic!r}; known: {', '.join(CRITICS)}")
         if self.protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {self.protocol!r}; known: {', '.join(PROTOCOLS)}")
+        if (self.cnn_pool != 1 or self.cnn_norm) and get_feature(self.features).vision != "conv":
+            raise ValueError(f"cnn_pool / cnn_norm are for the conv features (the built-in CNN), not {self.features!r}")
         if self.cnn_pool != 1:
-            if get_feature(self.features).vision != "conv":
-                raise ValueError(f"cnn_pool is for the conv features (the built-in CNN), not {self.features!r}")
             from gatevision.features.extractors import NatureCNN
 
             NatureCNN(self.env.image_size, pool=self.cnn_pool)  # the pool must fit the image
