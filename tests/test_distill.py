@@ -191,13 +191,14 @@ def test_experiment_features_by_distillation(tmp_path, detector, capsys):
             "--teacher", "servo", "--seeds", "2", "--rounds", "1", "--episodes-per-round", "1", "--episodes", "1",
             "--image-size", "64", "--episode-steps", "200", "--loss-weighting", "episode", "--epochs", "2",
             "--teacher-search", "sweep", "--start", "hard", "--stop-success", "0.9", "--tbptt", "16",
-            "--randomize", "current", "--cnn-pool", "2", "--out", str(out), "--no-progress"]
+            "--randomize", "current", "--cnn-pool", "2", "--lr", "5e-4", "--out", str(out), "--no-progress"]
     assert nav_main(args) == 0
     run_cfg = json.loads((out / "basic-bb" / "seed1" / "distill_config.json").read_text())
     assert (run_cfg["loss_weighting"], run_cfg["epochs"], run_cfg["teacher_search"], run_cfg["start"]) == (
         "episode", 2, "sweep", "hard")
     assert (run_cfg["stop_success"], run_cfg["tbptt"], run_cfg["randomize"]) == (0.9, 16, ["current"])
     assert run_cfg["cnn_pool"] == 1  # only the conv configurations pool their CNN's input
+    assert run_cfg["learning_rate"] == 5e-4
     assert json.loads((out / "experiment.json").read_text())["cnn_pool"] == 2
     results = json.loads((out / "results.json").read_text())
     assert set(results) == {"bbox", "basic-bb"} and results["basic-bb"]["seeds"] == 2

@@ -282,6 +282,8 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
                    help="--method distill: decisions per truncated-BPTT chunk (None: distill's default)")
     p.add_argument("--randomize", nargs="*", default=list(d.randomize), metavar="CONDITION",
                    help="--method distill: robustness conditions mixed into the training episodes (e.g. hard-start)")
+    p.add_argument("--lr", type=float, default=d.learning_rate,
+                   help="--method distill: Adam learning rate of every run (None: distill's default, 1e-3)")
     p.add_argument("--cnn-norm", action=argparse.BooleanOptionalAction, default=d.cnn_norm,
                    help="conv configurations: LayerNorm + tanh on the CNN's features (off: the paper's)")
     p.add_argument("--cnn-pool", type=int, default=d.cnn_pool,
@@ -332,7 +334,7 @@ def _experiment(argv) -> int:
                                loss_weighting=args.loss_weighting, epochs=args.epochs,
                                teacher_search=args.teacher_search, start=args.start,
                                stop_success=args.stop_success, tbptt=args.tbptt, randomize=tuple(args.randomize),
-                               cnn_pool=args.cnn_pool, cnn_norm=args.cnn_norm)
+                               cnn_pool=args.cnn_pool, cnn_norm=args.cnn_norm, learning_rate=args.lr)
         result = run_experiment(cfg, out, progress=not args.no_progress, ray=args.ray, ray_retries=args.ray_retries,
                                 cpus_per_run=args.cpus_per_run)
     print(result["table"])

@@ -63,6 +63,9 @@ class ExperimentConfig:
     round's student passes this share alone (None: all ``rounds``)."""
     tbptt: int | None = None
     """``DistillConfig.tbptt`` of every distillation run (None: its default)."""
+    learning_rate: float | None = None
+    """``DistillConfig.learning_rate`` of every distillation run (None: its default, Adam 1e-3;
+    the ``conv`` students need 1e-4 with ``cnn_norm``: README, Exp. 2 "Session 12")."""
     randomize: tuple[str, ...] = ()
     """Robustness conditions mixed into every run's training episodes (``nav.robust``); the
     evaluation stays on the nominal ``start``."""
@@ -81,6 +84,10 @@ class ExperimentConfig:
             raise ValueError(f"teacher_search must be one of {SEARCHES}, got {self.teacher_search!r}")
         if self.epochs is not None and self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+        if self.learning_rate is not None and not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        if self.learning_rate is not None and self.method != "distill":
+            raise ValueError("learning_rate applies to --method distill here (the PPO presets carry their own)")
         if self.tbptt is not None and self.tbptt < 1:
             raise ValueError(f"tbptt must be >= 1, got {self.tbptt}")
         if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
@@ -257,7 +264,8 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                              cnn_pool=cfg.cnn_pool if get_feature(name).vision == "conv" else 1,
                              cnn_norm=cfg.cnn_norm and get_feature(name).vision == "conv",
                              **({} if cfg.epochs is None else {"epochs": cfg.epochs}),
-                             **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}))
+                             **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}),
+                             **({} if cfg.learning_rate is None else {"learning_rate": cfg.learning_rate}))
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
         model, scfg = load_controller(chosen_student(folder))
         rate = summary["frames"] / max(summary["minutes"] * 60, 1e-9)
