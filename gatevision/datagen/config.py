@@ -204,7 +204,9 @@ class DatagenConfig:
 
         if self.randomization not in ("camera", "full"):
             return None
-        return dataclasses.replace(CameraEffects(), **{f"p_{e}": 0.0 for e in self.camera_fx_off})
+        # under the visibility rule both renders of a pair must draw the same noise
+        return dataclasses.replace(CameraEffects(), **{f"p_{e}": 0.0 for e in self.camera_fx_off},
+                                   stable_noise=self.min_visibility > 0)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -238,8 +240,9 @@ def with_look(cfg: DatagenConfig, look: str) -> DatagenConfig:
       (``min_visibility`` 1.2: a gate that changes the image by less than the clutter it sits in
       is drawn again, ``invisible_gates='redraw'``): the candidate for real pools, since the
       field's synthetic-only detectors that transfer cover the real variation in the renderer
-      (RESEARCH.md). Not a default: measured at the ``cpu`` detector size it is not learned
-      and costs most of the quality on the paper's look (README, "Sim-to-real ablation");
+      (RESEARCH.md). Not a default: it renders 8.5 images/s with 2 workers at 416 (the
+      generator's target is >= 60) and costs the ``cpu`` detector some quality on the paper's
+      look, which the navigation env renders (README, "Sim-to-real ablation, session 12");
     - ``mixed``: ``transfer`` with half the images in the paper's look (``paper_share`` 0.5).
     """
 

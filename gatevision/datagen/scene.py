@@ -110,7 +110,7 @@ def _finish(frame, cfg: DatagenConfig, split: str, index: int, depth: float, wat
     """The rendered frame -> the finished image at the output size: pool texture, light from
     above, water, bubbles, camera effects (each on its own stream but the water's and the
     camera's, which continue the image's). ``glint_surface``: see ``apply_surface_light``;
-    with ``min_visibility`` the shot noise is drawn stream-stable (``CameraEffects.stable_noise``),
+    with ``min_visibility`` the shot noise is drawn stream-stable (``DatagenConfig.camera_effects``),
     so a with/without-gate pair differs only where the gate is."""
     out_w, out_h = cfg.camera.width, cfg.camera.height
     scale = cfg.camera.render_size[0] / REFERENCE_WIDTH
@@ -136,10 +136,6 @@ def _finish(frame, cfg: DatagenConfig, split: str, index: int, depth: float, wat
     if (image.shape[1], image.shape[0]) != (out_w, out_h):
         image = cv2.resize(image, (out_w, out_h), interpolation=cv2.INTER_AREA)
     fx = cfg.camera_effects()
-    if fx is not None and cfg.min_visibility > 0:
-        import dataclasses
-
-        fx = dataclasses.replace(fx, stable_noise=True)
     if fx is not None:  # drawn after everything else: the scene of a seed does not change
         image = apply_camera_effects(image, fx, rng)
     return image
@@ -247,6 +243,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
 
         optics = draw_optics(np.random.default_rng(np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 5])))
         camera = optics.camera(cfg.camera)
+    extras = cfg.randomization == "full" or cfg.pool_texture == "random"  # the light and texture effects' inputs
     for tries in range(1, cfg.max_tries + 1):
         draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids) if look != "paper" else cfg.prop_names())
         world.set_gate(None if kind == "negative_removed" else draw.gate)
@@ -255,8 +252,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         water = sample_water(rng, cfg.water, depth)
         light = Light(direction=water.light_direction, ambient=0.5 * water.light_intensity,
                       diffuse=0.4 * water.light_intensity, specular=0.05)
-        frame = world.render(draw.camera, camera, light,
-                             extras=cfg.randomization == "full" or cfg.pool_texture == "random")
+        frame = world.render(draw.camera, camera, light, extras=extras)
         if optics is not None:
             frame = distort_frame(frame, optics.k1)
         mask = frame.segmentation == world.gate_id
@@ -273,8 +269,7 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         bare, glints = None, None
         if cfg.min_visibility > 0 and kind == "positive":  # the same view without the gate
             world.set_gate(None)
-            bare = world.render(draw.camera, camera, light,
-                                extras=cfg.randomization == "full" or cfg.pool_texture == "random")
+            bare = world.render(draw.camera, camera, light, extras=extras)
             world.set_gate(draw.gate)
             if optics is not None:
                 bare = distort_frame(bare, optics.k1)

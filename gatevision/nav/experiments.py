@@ -241,6 +241,13 @@ def run_dir(out: Path, name: str, seed: int) -> Path:
     return Path(out) / name / f"seed{seed}"
 
 
+def _cnn_options(cfg: ExperimentConfig, name: str) -> dict:
+    """The grid's CNN options for configuration ``name``: only the ``conv`` ones have a CNN."""
+    if get_feature(name).vision != "conv":
+        return {}
+    return {"cnn_pool": cfg.cnn_pool, "cnn_norm": cfg.cnn_norm}
+
+
 def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progress: bool = False,
             threads: int | None = None) -> dict:
     """Train and evaluate one run of the grid into its own folder; resumable: a finished run
@@ -261,8 +268,7 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                              image_size=cfg.image_size, episode_steps=cfg.episode_steps,
                              loss_weighting=cfg.loss_weighting, teacher_search=cfg.teacher_search, start=cfg.start,
                              stop_success=cfg.stop_success, randomize=cfg.randomize,
-                             cnn_pool=cfg.cnn_pool if get_feature(name).vision == "conv" else 1,
-                             cnn_norm=cfg.cnn_norm and get_feature(name).vision == "conv",
+                             **_cnn_options(cfg, name),
                              **({} if cfg.epochs is None else {"epochs": cfg.epochs}),
                              **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}),
                              **({} if cfg.learning_rate is None else {"learning_rate": cfg.learning_rate}))
@@ -281,8 +287,7 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                            **({"reward_form": name} if rewards_grid else {}))
         features = ("oracle-bb" if cfg.detector is None else "bbox") if rewards_grid else name
         tcfg = NavTrainConfig(features=features, detector=cfg.detector, ppo=ppo, seed=seed, env=env,
-                              cnn_pool=cfg.cnn_pool if get_feature(features).vision == "conv" else 1,
-                              cnn_norm=cfg.cnn_norm and get_feature(features).vision == "conv")
+                              **_cnn_options(cfg, features))
         summary = train_controller(tcfg, folder, resume=True, progress=progress, threads=threads)
         model, scfg = load_controller(folder / "best.zip")
         rate = summary["steps_per_s"]
