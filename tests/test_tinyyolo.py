@@ -384,3 +384,28 @@ def test_an_interrupted_and_resumed_run_ends_with_the_weights_of_a_straight_one(
     assert set(w1) == set(w2)
     for k in w1:
         torch.testing.assert_close(w2[k], w1[k], rtol=1e-5, atol=1e-6)
+
+
+def test_init_from_starts_a_run_from_a_checkpoints_weights(tmp_path, tiny_data, capsys):
+    """--init-from: a new run starts from the checkpoint's weights (lr 1e-9: one Adam step moves each
+    weight by ~1e-9, so last.pt is the checkpoint's to 1e-6, unlike a random start); a checkpoint of
+    another network is refused by name."""
+    from gatevision.tinyyolo.checkpoint import load_checkpoint
+
+    base = ["--data", str(tiny_data), "--preset", "tiny", "--checkpoint-every", "20", "--no-progress"]
+    assert yolo_main(base + ["--out", str(tmp_path / "a"), "--steps", "20"]) == 0
+    source = load_checkpoint(tmp_path / "a" / "last.pt")["state_dict"]
+    for name, init in (("b", ["--init-from", str(tmp_path / "a" / "last.pt")]), ("c", ["--seed", "5"])):
+        assert yolo_main(base + ["--out", str(tmp_path / name), "--steps", "1", "--lr", "1e-9", "--no-augment",
+                                 *init]) == 0
+    capsys.readouterr()
+    tuned, fresh = (load_checkpoint(tmp_path / n / "last.pt")["state_dict"] for n in ("b", "c"))
+    weights = [k for k in source if k.endswith("weight") and source[k].dim() == 4]
+    assert weights and all(torch.allclose(tuned[k], source[k], atol=1e-6) for k in weights)
+    assert not all(torch.allclose(fresh[k], source[k], atol=1e-3) for k in weights)
+    saved = json.loads((tmp_path / "b" / "train_config.json").read_text())
+    assert saved["init_from"] == str(tmp_path / "a" / "last.pt")
+    assert yolo_main(base + ["--out", str(tmp_path / "d"), "--steps", "1", "--width", "0.25",
+                             "--init-from", str(tmp_path / "a" / "last.pt")]) == 2
+    err = capsys.readouterr().err
+    assert "init_from" in err and "width=0.25" in err

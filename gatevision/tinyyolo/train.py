@@ -54,6 +54,12 @@ class TrainConfig:
     """Steps between training-loss log lines."""
     eval_batch: int = 32
     """Batch size for evaluation."""
+    init_from: str | None = None
+    """A detector checkpoint (.pt: a run's best.pt or ``weights/detector.pt``) whose weights start
+    a new run instead of a random initialisation: fine-tuning on other data (your own pool's
+    images, a wider distance range) with a fresh optimizer. The network (``model``, camera
+    included) must be the checkpoint's; ignored when a run is resumed (its last.pt has the
+    weights)."""
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "checkpoint_every", "buffer_size", "log_every", "eval_batch"):
@@ -268,6 +274,8 @@ class _Run:
         run.buffer_idx, run.buffer_images, run.buffer_boxes = None, [], []
         if state is not None:
             run._restore(state)
+        elif cfg.init_from:
+            run._init_weights(cfg.init_from)
         run.net = run._wrap_ddp()
         run.transform = build_augmentation(run.size, seed=cfg.seed, strength=cfg.augment_strength) if cfg.augment else None
         return run
@@ -281,6 +289,15 @@ class _Run:
         self.buffer_idx = state.get("buffer_indices")
         if self.buffer_idx is not None and self.step % self.cfg.checkpoint_every:  # resumed between two redraws
             self._read_buffer()
+
+    def _init_weights(self, path: str) -> None:
+        from gatevision.tinyyolo.checkpoint import load_model
+
+        model, _ = load_model(path)
+        if model.config != self.cfg.model:
+            raise ValueError(f"TrainConfig.init_from: {str(path)!r} holds a {model.config}, but this run trains a "
+                             f"{self.cfg.model} (same input size, width, activation and camera needed)")
+        self.model.load_state_dict(model.state_dict())
 
     def _wrap_ddp(self):
         if self.dist.world == 1:
