@@ -229,8 +229,10 @@ def _flag_spec(kind) -> dict | None:
     scalars = {int: int, float: float, str: str, bool: _parse_bool}
     if kind in scalars:
         parse = scalars[kind]
-        return {"type": _none_or(parse) if optional else parse,
-                "metavar": "{true,false}" if kind is bool else kind.__name__.upper()}
+        if kind is bool:  # `--flag` alone means true; `--flag false` still reads
+            return {"type": _none_or(parse) if optional else parse, "nargs": "?", "const": True,
+                    "metavar": "{true,false}"}
+        return {"type": _none_or(parse) if optional else parse, "metavar": kind.__name__.upper()}
     if origin is tuple:
         if len(args) == 2 and args[1] is Ellipsis and args[0] in scalars:
             parse = scalars[args[0]]

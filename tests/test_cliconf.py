@@ -199,3 +199,24 @@ def test_nav_console_script_help_for_each_command(capsys):
         with pytest.raises(SystemExit) as exit_info:  # in-process: the entry point itself is the line above
             nav_main([command, "--help"])
         assert exit_info.value.code == 0 and flag in capsys.readouterr().out, command
+
+
+def test_a_bool_field_flag_alone_means_true():
+    """A generated bool flag is a switch (`--cnn-norm`) that still reads a value (`--cnn-norm false`)."""
+    import argparse
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Cfg:
+        norm: bool = False
+        other: int = 1
+
+    def run(argv):
+        p = argparse.ArgumentParser()
+        cliconf.add_config_flags(p, Cfg, Cfg())
+        return cliconf.apply_config_flags(Cfg(), p.parse_args(argv))
+
+    assert run([]) == Cfg() and run(["--norm"]).norm is True and run(["--norm", "--other", "2"]) == Cfg(True, 2)
+    assert run(["--norm", "false"]).norm is False and run(["--norm", "yes"]).norm is True
+    with pytest.raises(SystemExit):
+        run(["--norm", "maybe"])

@@ -190,7 +190,8 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
                                           ("q_C", "tab:gray"))):
         ax.bar(x + (k - 1.5) * 0.2, [results[n][metric] for n in names], 0.2,
                yerr=[results[n][f"{metric}_std"] for n in names], color=colour, label=metric, capsize=3)
-    ax.set_xticks(x, names, rotation=20, ha="right")
+    slanted = len(names) > 3  # long rows of names slant; a few stay centred under their bars
+    ax.set_xticks(x, names, rotation=20 if slanted else 0, ha="right" if slanted else "center")
     ax.set_ylim(0, 1.05)
     ax.set_title(title)
     ax.legend(fontsize=8)
