@@ -1,42 +1,53 @@
-#!/bin/bash
-# Issue 11 / 9: a detector for murky water. The cpu preset at the main job's budget (3000 steps,
-# seed 0) on 4000 + 400 images of the full Jerlov range with visibility-aware labels
-# (--min-contrast 0.007: a gate lost in the haze is a negative), judged on a seed-1 split of
-# the same water AND on the main job's clear-water seed-1 split (runs/main/dataset_eval), against
-# the main job's detector on both. Then the robustness suite's nominal and murky conditions
-# (30 seeded episodes each, seeds 300000...) for the servo and the shipped bbox student with each
-# detector (the main detector on the murky condition in the same run, for the comparison).
-#   bash scripts/murky_study.sh [OUT]     (resumable: finished steps are kept)
+#!/usr/bin/env bash
+# Issues 11 / 9: a detector for murky water. The robustness suite's `murky` condition (Jerlov III,
+# 1C, 3C, 5C) is the one cell where the servo and the shipped bbox student fall to 0.43: the
+# shipped detector saw Jerlov I-II only. This fine-tunes the shipped detector
+# (`gatevision-train-yolo --init-from weights/detector.pt`, cpu preset, fresh Adam) on 4000 + 400
+# paper-look images of the full Jerlov range labelled by visibility (`--min-visibility
+# $VIS --invisible-gates negative`: a gate lost in the haze is a negative, a faint one stays a
+# positive; threshold chosen by eye on docs/visibility_paper_full.jpg), scores it and the shipped
+# detector on a murky-range and a clear seed-1 split, then runs the suite's nominal and murky
+# conditions for the servo, the sweeping servo and the shipped bbox student with the new detector
+# (and murky with the shipped one, for the paired comparison). Resumable: rerun it.
+#
+#   bash scripts/murky_study.sh                           (~35 min on 2 cores)
+#   OUT=runs/murky STEPS=1500 VIS=0.6 INIT=weights/detector.pt EPISODES=30 bash scripts/murky_study.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT=${1:-runs/murky}
 BIN=${BIN:-.venv/bin}
-MAIN_DET=${MAIN_DET:-runs/main/detector/detector.onnx}
-MAIN_EVAL=${MAIN_EVAL:-runs/main/dataset_eval}
-WATER="--water-range full --min-contrast 0.007"
+OUT=${OUT:-runs/murky}
+STEPS=${STEPS:-1500}
+VIS=${VIS:-0.6}
+INIT=${INIT:-weights/detector.pt}
+EPISODES=${EPISODES:-30}
+SHIPPED=${SHIPPED:-weights/detector.onnx}
+CONTROLLERS=${CONTROLLERS:-"servo servo-sweep bbox"}
+WATER="--water-range full --min-visibility $VIS --invisible-gates negative"
 mkdir -p "$OUT"
-[ -f "$OUT/data/manifest.jsonl" ] && [ "$(wc -l < "$OUT/data/manifest.jsonl")" -ge 4400 ] || \
-  $BIN/gatevision-datagen $WATER --n 4000 --test-n 400 --seed 0 --workers 2 --out "$OUT/data" --no-progress
-[ -f "$OUT/eval/manifest.jsonl" ] && [ "$(wc -l < "$OUT/eval/manifest.jsonl")" -ge 401 ] || \
-  $BIN/gatevision-datagen $WATER --n 1 --test-n 400 --seed 1 --workers 2 --out "$OUT/eval" --no-progress
-[ -f "$OUT/det/summary.json" ] || \
-  $BIN/gatevision-train-yolo --data "$OUT/data" --out "$OUT/det" --preset cpu --steps 3000 --seed 0 --max-minutes 45 \
-    --no-progress $([ -f "$OUT/det/last.pt" ] && echo --resume)
-[ -f "$OUT/det/detector.onnx" ] || \
-  $BIN/gatevision-export-onnx --weights "$OUT/det/best.pt" --out "$OUT/det/detector.onnx"
-for det in murky main; do
-  path=$([ $det = murky ] && echo "$OUT/det/detector.onnx" || echo "$MAIN_DET")
+done_or() { [ -f "$1/DONE" ]; }
+
+done_or "$OUT/data" || { $BIN/gatevision-datagen $WATER --n 4000 --test-n 400 --seed 0 --workers 2 \
+  --out "$OUT/data" --no-progress && touch "$OUT/data/DONE"; }
+done_or "$OUT/eval_murky" || { $BIN/gatevision-datagen $WATER --n 1 --test-n 400 --seed 1 --workers 2 \
+  --out "$OUT/eval_murky" --no-progress && touch "$OUT/eval_murky/DONE"; }
+done_or "$OUT/eval_clear" || { $BIN/gatevision-datagen --n 1 --test-n 400 --seed 1 --workers 2 \
+  --out "$OUT/eval_clear" --no-progress && touch "$OUT/eval_clear/DONE"; }
+
+[ -f "$OUT/det/detector.onnx" ] || {
+  $BIN/gatevision-train-yolo --preset cpu --init-from "$INIT" --steps "$STEPS" --seed 0 --data "$OUT/data" \
+    --out "$OUT/det" --resume --no-progress
+  $BIN/gatevision-export-onnx --weights "$OUT/det/best.pt" --out "$OUT/det/detector.onnx"; }
+
+for det in murky shipped; do
+  path="$OUT/det/detector.onnx"; [ $det = shipped ] && path="$SHIPPED"
   for split in murky clear; do
-    data=$([ $split = murky ] && echo "$OUT/eval" || echo "$MAIN_EVAL")
-    [ -f "$OUT/det_${det}_on_${split}.json" ] || \
-      $BIN/gatevision-train-yolo eval --weights "$path" --data "$data" --json "$OUT/det_${det}_on_${split}.json" \
-        > "$OUT/det_${det}_on_${split}.txt"
+    [ -f "$OUT/det_${det}_on_${split}.json" ] || $BIN/gatevision-train-yolo eval --weights "$path" \
+      --data "$OUT/eval_$split" --split test --json "$OUT/det_${det}_on_${split}.json" > "$OUT/det_${det}_on_${split}.txt"
   done
 done
-[ -f "$OUT/robust_murky_det/robust.json" ] || \
-  $BIN/gatevision-nav eval --suite robust --controllers servo bbox --detector "$OUT/det/detector.onnx" \
-    --conditions nominal murky --episodes 30 --out "$OUT/robust_murky_det" > "$OUT/robust_murky_det.log" 2>&1
-[ -f "$OUT/robust_main_det/robust.json" ] || \
-  $BIN/gatevision-nav eval --suite robust --controllers servo bbox --detector "$MAIN_DET" \
-    --conditions murky --episodes 30 --out "$OUT/robust_main_det" > "$OUT/robust_main_det.log" 2>&1
-echo done > "$OUT/DONE"
+
+[ -f "$OUT/robust_murky_det/robust.json" ] || $BIN/gatevision-nav eval --suite robust --controllers $CONTROLLERS \
+  --detector "$OUT/det/detector.onnx" --conditions nominal murky --episodes "$EPISODES" --out "$OUT/robust_murky_det"
+[ -f "$OUT/robust_shipped_det/robust.json" ] || $BIN/gatevision-nav eval --suite robust --controllers $CONTROLLERS \
+  --detector "$SHIPPED" --conditions murky --episodes "$EPISODES" --out "$OUT/robust_shipped_det"
+echo "murky study done: $OUT"
