@@ -210,8 +210,9 @@ def _plot(results: dict[str, dict], histories: dict[str, list], out: Path, title
                         label=name if i == 0 else None)
                 key = "loss" if distill else "mean_eval_reward_per_step"
                 right = [e.get(key, None if distill else e.get("mean_eval_reward")) for e in h]
-                if all(r is not None for r in right):
-                    ax_r.plot(steps, right, "o-", ms=3, alpha=0.8, color=colour, label=name if i == 0 else None)
+                known = [(x, r) for x, r in zip(steps, right) if r is not None]  # a round cut before training has none
+                if known:
+                    ax_r.plot(*zip(*known), "o-", ms=3, alpha=0.8, color=colour, label=name if i == 0 else None)
     unit = "recorded decisions (one point per DAgger round)" if distill else "environment steps"
     ax.set_xlabel(unit)
     ax.set_ylabel("success of the round's rollouts" if distill else "success rate during training (eval episodes)")
