@@ -7,7 +7,7 @@
 # scores it on both seed-1 splits, runs the servo baselines on the hard start with it, and
 # distills a bbox student with it from the sweeping servo on a unity + hard start mix.
 #
-#   bash scripts/far_hard_start.sh                  (~55 min on 2 cores; resumable: rerun it)
+#   bash scripts/far_hard_start.sh                  (~45 min on 2 cores; resumable: rerun it)
 #   OUT=runs/far13 STEPS=1500 STUDENTS="bbox basic-bb" SEED=0 bash scripts/far_hard_start.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
