@@ -10,7 +10,7 @@
 # conditions for the servo, the sweeping servo and the shipped bbox student with the new detector
 # (and murky with the shipped one, for the paired comparison). Resumable: rerun it.
 #
-#   bash scripts/murky_study.sh                           (~35 min on 2 cores)
+#   bash scripts/murky_study.sh              (~25 min on 2 cores; 16 min with STEPS=1000 CONTROLLERS="servo bbox")
 #   OUT=runs/murky STEPS=1500 VIS=0.6 INIT=weights/detector.pt EPISODES=30 bash scripts/murky_study.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
