@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gatevision.tinyyolo.checkpoint import load_checkpoint, save_checkpoint
+from gatevision.tinyyolo.checkpoint import load_checkpoint, load_model, save_checkpoint
 from gatevision.tinyyolo.data import YoloDataset, augment, build_augmentation, dataset_camera, preprocess
 from gatevision.tinyyolo.loss import LossWeights, build_targets, yolo_loss
 from gatevision.tinyyolo.metrics import detection_metrics, iou_histogram
@@ -291,8 +291,6 @@ class _Run:
             self._read_buffer()
 
     def _init_weights(self, path: str) -> None:
-        from gatevision.tinyyolo.checkpoint import load_model
-
         model, _ = load_model(path)
         if model.config != self.cfg.model:
             raise ValueError(f"TrainConfig.init_from: {str(path)!r} holds a {model.config}, but this run trains a "
