@@ -9,6 +9,9 @@
 #
 #   bash scripts/far_hard_start.sh                  (~45 min on 2 cores; resumable: rerun it)
 #   OUT=runs/far13 STEPS=1500 STUDENTS="bbox basic-bb" SEED=0 bash scripts/far_hard_start.sh
+#   SHARE=runs/far13 OUT=runs/far14_t96 STUDENTS=bbox DISTILL_ARGS="--tbptt 96" bash scripts/far_hard_start.sh
+#     (SHARE: reuse another run's datasets, fine-tuned detector, detector scores and servo runs;
+#      DISTILL_ARGS: extra flags for the students' `gatevision-nav distill`)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
@@ -18,7 +21,16 @@ STEPS=${STEPS:-1500}
 STUDENTS=${STUDENTS:-bbox}
 SEED=${SEED:-0}
 EVAL_SEED=${EVAL_SEED:-100000}
+SHARE=${SHARE:-}
+DISTILL_ARGS=${DISTILL_ARGS:-}
 mkdir -p "$OUT"
+if [ -n "$SHARE" ]; then  # link what does not depend on the students' seed or recipe
+  for item in dataset eval_far eval_near detector servo_hard servo_sweep_hard \
+      det_shipped_on_near.json det_shipped_on_far.json det_far_on_near.json det_far_on_far.json; do
+    [ -e "$SHARE/$item" ] || { echo "SHARE=$SHARE has no $item: run the study there first" >&2; exit 1; }
+    [ -e "$OUT/$item" ] || ln -s "$(realpath "$SHARE/$item")" "$OUT/$item"
+  done
+fi
 done_or() { [ -f "$1/DONE" ]; }
 
 # 1. data: the main job's datasets (4000 + 400 images, seed 0; the seed-1 test split) at 3-16 m,
@@ -60,7 +72,7 @@ ev servo_sweep_hard hard 50 --policy servo-sweep --features bbox
 for f in $STUDENTS; do
   [ -f "$OUT/$f/student.zip" ] || "$BIN/gatevision-nav" distill --features "$f" --teacher servo-detector \
     --teacher-search sweep --start unity --randomize hard-start --detector "$DET" --rounds 8 \
-    --episodes-per-round 40 --seed "$SEED" --out "$OUT/$f" --no-progress --resume
+    --episodes-per-round 40 --seed "$SEED" --out "$OUT/$f" --no-progress --resume $DISTILL_ARGS
   model="$OUT/$f/best_student.zip"; [ -f "$model" ] || model="$OUT/$f/student.zip"
   ev "${f}_hard" hard 50 --model "$model"
   ev "${f}_unity" unity 100 --model "$model"
