@@ -413,3 +413,20 @@ def test_episode_loss_weighting_gives_every_episode_the_same_weight(tmp_path, de
     assert json.loads((out / "distill_config.json").read_text())["loss_weighting"] == "episode"
     losses = json.loads((out / "rounds.json").read_text())[0]["losses"]
     assert len(losses) > 0 and all(np.isfinite(losses)) and losses[-1] < losses[0]
+
+
+def test_teacher_threshold_sets_the_servo_teachers_box_threshold():
+    """--teacher-threshold: a servo teacher at 0.2 approaches a 0.3 box (forward > 0), the
+    default teacher (0.5) searches; refused for a controller teacher or out of (0, 1)."""
+    from gatevision.nav.distill import Teacher
+
+    obs = {"oracle": np.array([[0.3, 0.5, 0.5, 0.1, 0.1]], np.float32), "depth": np.array([[1.8]], np.float32),
+           "imu": np.zeros((1, 9), np.float32)}
+    starts = np.array([True])
+    assert Teacher("servo", None, 1, None, threshold="0.2")(obs, starts)[0, 0] > 0.0
+    assert Teacher("servo", None, 1, None)(obs, starts)[0, 0] == 0.0
+    assert DistillConfig(features="bbox", teacher="servo-detector", teacher_threshold="detector").teacher_threshold
+    with pytest.raises(ValueError, match="teacher_threshold"):
+        DistillConfig(features="bbox", teacher="weights/controller_bbox.zip", teacher_threshold="0.2")
+    with pytest.raises(ValueError, match=r"in \(0, 1\)"):
+        DistillConfig(features="bbox", teacher="servo", teacher_threshold="2")

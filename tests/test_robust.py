@@ -119,6 +119,12 @@ def test_suite_table_cells_and_cache(tmp_path, detector):
     mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
     run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
     assert (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns == mtime  # reused
+    torch.manual_seed(1)  # another detector: the cell is evaluated again, not reused
+    other = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "other.onnx"))
+    run_suite({"servo": (servo_policy, NavTrainConfig(features="bbox", detector=other,
+                                                      env=NavEnvConfig(image_size=64)))},
+              tmp_path, conditions=["current"], episodes=2, progress=False)
+    assert (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns != mtime
     with pytest.raises(ValueError, match="unknown condition"):
         run_suite(controllers, tmp_path, conditions=["storm"], episodes=2, progress=False)
     assert len(CONDITIONS) >= 12
@@ -133,3 +139,16 @@ def test_detector_faults_change_the_box():
 def test_suite_cli_errors(tmp_path, capsys):
     assert nav_main(["eval", "--suite", "robust", "--controllers", "teacher", "--out", str(tmp_path)]) == 2
     assert "not the detector" in capsys.readouterr().err
+
+
+def test_suite_servo_threshold_names_the_column(detector):
+    from gatevision.nav.evalrun import suite_controllers
+
+    plain = suite_controllers(["servo"], detector, 64)
+    low = suite_controllers(["servo", "servo-sweep"], detector, 64, servo_threshold="0.2")
+    assert list(plain) == ["servo"] and list(low) == ["servo@0.2", "servo-sweep@0.2"]
+    act = low["servo@0.2"][0](1)  # acts on a 0.3 box: drives forward, where the 0.5 servo searches
+    obs = {"bbox": np.array([[0.3, 0.5, 0.5, 0.1, 0.1]], np.float32), "depth": np.array([[1.8]])}
+    assert act(obs, np.array([True]))[0, 0] > 0 and plain["servo"][0](1)(obs, np.array([True]))[0, 0] == 0
+    with pytest.raises(ValueError, match="no servo"):
+        suite_controllers(["teacher.zip"], detector, 64, servo_threshold="0.2")

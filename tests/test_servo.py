@@ -79,3 +79,43 @@ def test_servo_sweep_is_a_named_policy_of_eval_and_ray_specs(tmp_path):
     assert out.shape == (1, 4) and out[0, 0] == 0.0
     with pytest.raises(ValueError, match="servo-sweep"):
         PolicySpec("servo-zigzag")
+
+
+def test_servo_threshold_from_a_number_the_detector_file_or_the_default(tmp_path):
+    """None keeps the servo's 0.5; 'detector' reads the operating threshold saved in the file
+    (0.185 here, session 13's murky fine-tune's value); a servo at 0.185 approaches a 0.3 box
+    that the default servo ignores (it searches: no forward command)."""
+    import torch
+
+    from gatevision.nav.servo import servo_threshold
+    from gatevision.tinyyolo.export import export_onnx
+    from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
+
+    torch.manual_seed(0)
+    det = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "d.onnx", threshold=0.185))
+    assert servo_threshold(None) == 0.5
+    assert servo_threshold("0.3") == pytest.approx(0.3)
+    assert servo_threshold("detector", det) == pytest.approx(0.185)
+    low, default = VisualServo(ServoConfig(threshold=servo_threshold("detector", det))), VisualServo()
+    assert low(box(0.3), 1.8)[0] > 0.0 and default(box(0.3), 1.8)[0] == 0.0
+    with pytest.raises(ValueError, match=r"in \(0, 1\)"):
+        servo_threshold("1.5")
+    with pytest.raises(ValueError, match="number in"):
+        servo_threshold("high")
+    with pytest.raises(ValueError, match="needs the detector"):
+        servo_threshold("detector")
+
+
+def test_eval_servo_threshold_flag_names_the_run_and_is_refused_for_a_model(tmp_path):
+    import json
+
+    from gatevision.nav.cli import main as nav_main
+    from gatevision.nav.evalrun import EvalRequest, resolve
+
+    assert nav_main(["eval", "--policy", "servo", "--features", "oracle-bb", "--episodes", "1",
+                     "--servo-threshold", "0.25", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "eval_servo@0.25_oracle-bb.json").read_text())
+    assert data["summary"]["name"] == "servo@0.25:oracle-bb"
+    assert resolve(EvalRequest(policy="servo", features="oracle-bb", servo_threshold="0.5")).servo_threshold is None
+    with pytest.raises(ValueError, match="servo-threshold"):
+        resolve(EvalRequest(policy="model", model="x.zip", servo_threshold="0.3"))

@@ -207,6 +207,10 @@ def eval_parser() -> argparse.ArgumentParser:
                         "of 200 decisions in each of 12 envs from forced resets, R_bar (Eq. 25) with its spread")
     p.add_argument("--success-region", choices=("strict", "paper"), default="strict",
                    help="strict: the opening shrunk by 0.10 m; paper: the Unity project's 4.0 x 2.5 m target")
+    p.add_argument("--servo-threshold", default=None, metavar="T|detector",
+                   help="the servo's box confidence threshold (--policy servo/servo-sweep, the suite's servos): a "
+                        "number in (0, 1), or 'detector' for the detector file's saved operating threshold "
+                        "(default: the servo's 0.5)")
     return p
 
 
@@ -229,7 +233,7 @@ def _eval(argv) -> int:
 
         from gatevision.nav.evalrun import suite_controllers
 
-        controllers = suite_controllers(args.controllers, args.detector, args.image_size)
+        controllers = suite_controllers(args.controllers, args.detector, args.image_size, args.servo_threshold)
         result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,
                            episodes=args.episodes or 30, seed=300_000 if args.seed is None else args.seed,
                            n_envs=args.envs, progress=True)

@@ -38,7 +38,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
-from gatevision.nav.servo import GATE_MEMORY, SEARCHES, SERVO_TEACHERS, ServoConfig
+from gatevision.nav.servo import GATE_MEMORY, SEARCHES, SERVO_TEACHERS, ServoConfig, servo_threshold
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
 LOSS_WEIGHTINGS = ("chunk", "episode")
@@ -72,6 +72,10 @@ class DistillConfig:
     the spot (the classical servo) or 'sweep' (after each full turn, drive along the heading of
     the best cue; the ``servo-sweep`` baseline, 0.92 vs 0.82 on the hard start with the main
     detector, README). Only for the servo teachers."""
+    teacher_threshold: str | None = None
+    """A servo teacher's box confidence threshold (``nav.servo.servo_threshold``): None, the
+    servo's 0.5; 'detector', the operating threshold saved in ``detector`` (for a detector whose
+    confidences sit below 0.5, e.g. one trained on many negatives); or a number in (0, 1)."""
     detector: str | None = None
     """The detector the student reads (.onnx); its input size sets the camera size."""
     rounds: int = 6
@@ -177,6 +181,12 @@ class DistillConfig:
         if self.teacher_search != "spin" and self.teacher not in SERVO_TEACHERS:
             raise ValueError(f"teacher_search={self.teacher_search!r} is for the servo teachers "
                              f"({', '.join(SERVO_TEACHERS)}), not the controller {self.teacher!r}")
+        if self.teacher_threshold is not None:
+            if self.teacher not in SERVO_TEACHERS:
+                raise ValueError(f"teacher_threshold is for the servo teachers ({', '.join(SERVO_TEACHERS)}), "
+                                 f"not the controller {self.teacher!r}")
+            if str(self.teacher_threshold).strip().lower() != "detector":
+                servo_threshold(self.teacher_threshold)  # a number in (0, 1), else a clear error
         if not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be in 1..100, got {self.jpeg_quality}")
         if self.beta_rounds is not None and self.beta_rounds < 1:
@@ -229,15 +239,17 @@ class DetectionGate:
 class Teacher:
     """The teacher's action for a batch of env observations (its own privileged inputs)."""
 
-    def __init__(self, spec: str, space, n_envs: int, detector: str | None, search: str = "spin") -> None:
+    def __init__(self, spec: str, space, n_envs: int, detector: str | None, search: str = "spin",
+                 threshold: str | float | None = None) -> None:
         from gatevision.nav.evaluate import model_policy, servo_policy
 
         self.name = spec
         if spec in SERVO_TEACHERS:
-            servo_cfg = ServoConfig(search=search)
+            servo_cfg = ServoConfig(search=search, threshold=servo_threshold(threshold, detector))
             servo = servo_policy(n_envs, servo_cfg)  # the sweep steers by imu[8]; the spin ignores it
-        elif search != "spin":
-            raise ValueError(f"search={search!r} is for the servo teachers, not the controller {spec!r}")
+        elif search != "spin" or threshold is not None:
+            raise ValueError(f"search={search!r} / threshold={threshold!r} are for the servo teachers, not the "
+                             f"controller {spec!r}")
         if spec == "servo":
             self.adapter = None
             self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"], "imu": obs["imu"]},
@@ -733,7 +745,8 @@ def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: Observat
 
     rng = np.random.default_rng([cfg.seed, r, 0])
     recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality)
-    teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector, cfg.teacher_search)
+    teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector, cfg.teacher_search,
+                                cfg.teacher_threshold)
     student_act = model_policy(student)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:

@@ -60,6 +60,9 @@ class EvalRequest:
     video: str | None = None
     """Also write the first episode's top view here (.gif/.mp4)."""
     progress: bool = True
+    servo_threshold: str | None = None
+    """--policy servo / servo-sweep: the box confidence the servo acts on (None: its 0.5;
+    'detector': the detector file's saved operating threshold; or a number in (0, 1))."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,8 @@ class Resolved:
     make_policy: object
     model_path: str | None
     pilot: object
+    servo_threshold: float | None = None
+    """The servo's threshold where it is not ServoConfig's default, else None."""
 
 
 def resolve(req: EvalRequest) -> Resolved:
@@ -86,6 +91,8 @@ def resolve(req: EvalRequest) -> Resolved:
 
     if req.policy not in ("model", *SERVO_POLICIES):
         raise ValueError(f"policy must be one of {('model', *SERVO_POLICIES)}, got {req.policy!r}")
+    if req.servo_threshold is not None and req.policy not in SERVO_POLICIES:
+        raise ValueError(f"--servo-threshold is for --policy {' / '.join(SERVO_POLICIES)}, not {req.policy!r}")
     if req.policy in SERVO_POLICIES or req.features:
         detector = detector_for(req.features or "oracle-bb", detector)
     pilot = None
@@ -122,8 +129,27 @@ def resolve(req: EvalRequest) -> Resolved:
     elif req.policy == "model":
         make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
-        make_policy = lambda n: servo_policy(n, SERVO_POLICIES[req.policy])  # noqa: E731
+        servo_cfg, threshold = servo_config(req.policy, req.servo_threshold, cfg.detector)
+        make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
+        return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
+
+
+def servo_config(name: str, threshold: str | float | None, detector: str | None):
+    """(ServoConfig, threshold or None): the servo baseline ``name`` with its box threshold set
+    by ``nav.servo.servo_threshold`` (None where it stays the default)."""
+    from gatevision.nav.servo import SERVO_POLICIES, servo_threshold
+
+    base = SERVO_POLICIES[name]
+    if threshold is None:
+        return base, None
+    value = servo_threshold(threshold, detector)
+    return replace(base, threshold=value), (None if value == base.threshold else value)
+
+
+def servo_label(name: str, threshold: float | None) -> str:
+    """A servo's name in tables and file names: ``servo``, or ``servo@0.185`` with another threshold."""
+    return name if threshold is None else f"{name}@{threshold:.3g}"
 
 
 def run_eval(req: EvalRequest) -> dict:
@@ -133,7 +159,8 @@ def run_eval(req: EvalRequest) -> dict:
 
     r = resolve(req)
     cfg, make_policy, model_path, pilot = r.cfg, r.make_policy, r.model_path, r.pilot
-    name = req.name or (f"pilot:{cfg.features}" if pilot else f"{req.policy}:{cfg.features}")
+    policy_label = servo_label(req.policy, r.servo_threshold)
+    name = req.name or (f"pilot:{cfg.features}" if pilot else f"{policy_label}:{cfg.features}")
     overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
     if req.protocol == "paper":
         if req.ray is not None:
@@ -145,7 +172,7 @@ def run_eval(req: EvalRequest) -> dict:
     elif req.ray is not None:
         if overrides:
             raise ValueError("--success-region paper is not available with --ray")
-        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path)
+        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)
     else:
@@ -192,9 +219,11 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
     write_video(frames, path)
 
 
-def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None) -> dict:
+def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None,
+                      servo_threshold: str | None = None) -> dict:
     """name -> (make_policy, NavTrainConfig) for the robustness suite; every controller reads
-    the real detector (the servo its box)."""
+    the real detector (the servo its box, acting on boxes above ``servo_threshold``: see
+    ``servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
     from gatevision import weights
     from gatevision.nav.evaluate import model_policy, servo_policy
     from gatevision.nav.sb3 import load_controller
@@ -203,6 +232,8 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
 
     if names is None:
         names = ["servo"] + [n for n in ("bbox", "basic-bb") if n in weights.available()]
+    if servo_threshold is not None and not any(n in SERVO_POLICIES for n in names):
+        raise ValueError(f"--servo-threshold sets the servo's threshold, but no servo is among --controllers {names}")
     out = {}
     for name in names:
         if name in SERVO_POLICIES:
@@ -213,9 +244,10 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
                 from gatevision.tinyyolo.runtime import GateDetector
 
                 image_size = GateDetector(det).input_size
-            out[name] = (lambda n, c=SERVO_POLICIES[name]: servo_policy(n, c),
-                         NavTrainConfig(features="bbox", detector=det,
-                                                      env=NavEnvConfig(image_size=image_size)))
+            servo_cfg, threshold = servo_config(name, servo_threshold, det)
+            out[servo_label(name, threshold)] = (lambda n, c=servo_cfg: servo_policy(n, c),
+                                                 NavTrainConfig(features="bbox", detector=det,
+                                                                env=NavEnvConfig(image_size=image_size)))
         elif name.endswith(".onnx"):
             from gatevision.pilot import PilotPolicy
 

@@ -77,6 +77,8 @@ class PolicySpec:
 
     kind: str = "servo"
     path: str | None = None
+    servo_threshold: float | None = None
+    """A servo's box threshold (None: ``ServoConfig``'s)."""
 
     def __post_init__(self) -> None:
         if self.kind not in (*SERVO_POLICIES, "model", "pilot"):
@@ -87,7 +89,9 @@ class PolicySpec:
     def build(self, n_envs: int):
         """A fresh ``policy(obs, episode_start)`` for ``n_envs`` envs (fresh recurrent state)."""
         if self.kind in SERVO_POLICIES:
-            return servo_policy(n_envs, SERVO_POLICIES[self.kind])
+            cfg = SERVO_POLICIES[self.kind]
+            return servo_policy(n_envs, cfg if self.servo_threshold is None else
+                                replace(cfg, threshold=self.servo_threshold))
         if self.kind == "pilot":
             from gatevision.pilot import PilotPolicy
 

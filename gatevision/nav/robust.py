@@ -133,7 +133,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
         cells[cname] = {}
         for ctrl, (make_policy, cfg) in controllers.items():
             path = out / "cells" / f"{cname}__{ctrl.replace('/', '_').replace(':', '_')}.json"
-            key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed}
+            key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
+                   "detector": _file_digest(cfg.detector)}
             if path.exists() and json.loads(path.read_text()).get("key") == key:
                 cells[cname][ctrl] = json.loads(path.read_text())["summary"]
             else:
@@ -161,6 +162,16 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     (out / "robust.md").write_text(intro + text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
     (out / "robust.json").write_text(json.dumps(cells, indent=2) + "\n")
     return {"table": text, "cells": cells, "report": str(out / "robust.md"), "figure": str(figure)}
+
+
+def _file_digest(path) -> str | None:
+    """The first 16 hex digits of a file's SHA-256 (a suite cell is reused only with the same
+    detector file, not just the same path), None for no file."""
+    if not path:
+        return None
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def table(cells: dict[str, dict[str, dict]], controllers: list[str]) -> str:

@@ -163,6 +163,29 @@ class VisualServo:
         return np.array([forward, 0.0, vertical, yaw], dtype=np.float32)
 
 
+def servo_threshold(spec: str | float | None, detector: str | None = None) -> float:
+    """The servo's box-confidence threshold (``ServoConfig.threshold``) from a user's choice:
+    None -> ServoConfig's 0.5 (every servo figure in the README); 'detector' -> the operating
+    threshold saved in the ``detector`` file (max F1 on its own test split: a detector trained
+    on many negatives, e.g. session 13's murky fine-tune at 0.185, sits below 0.5, and a servo
+    gated at 0.5 then ignores most of its boxes); or a number in (0, 1)."""
+    if spec is None:
+        return ServoConfig().threshold
+    if isinstance(spec, str) and spec.strip().lower() == "detector":
+        if detector is None:
+            raise ValueError("servo threshold 'detector' needs the detector file whose saved threshold it reads")
+        from gatevision.tinyyolo.runtime import GateDetector
+
+        return float(GateDetector(detector).threshold)
+    try:
+        value = float(spec)
+    except (TypeError, ValueError):
+        raise ValueError(f"servo threshold must be a number in (0, 1) or 'detector', got {spec!r}") from None
+    if not 0.0 < value < 1.0:
+        raise ValueError(f"servo threshold must be in (0, 1) (or 'detector'), got {value}")
+    return value
+
+
 def _wrap(deg: float) -> float:
     """An angle difference in degrees wrapped to [-180, 180)."""
     return (deg + 180.0) % 360.0 - 180.0
