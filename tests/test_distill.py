@@ -430,3 +430,29 @@ def test_teacher_threshold_sets_the_servo_teachers_box_threshold():
         DistillConfig(features="bbox", teacher="weights/controller_bbox.zip", teacher_threshold="0.2")
     with pytest.raises(ValueError, match=r"in \(0, 1\)"):
         DistillConfig(features="bbox", teacher="servo", teacher_threshold="2")
+
+
+def test_pixel_student_inputs_run_the_detector_once_per_frame(tmp_path, detector):
+    """A conv-bb student's training inputs: the first pass runs the detector on the decoded
+    frames; later passes reuse the cached box and decode only the frames, with the same arrays."""
+    from gatevision.nav.distill import _Featurizer
+
+    cfg = DistillConfig(features="conv-bb", detector=detector, teacher="servo", image_size=64,
+                        **{**TINY, "rounds": 1, "episodes_per_round": 2, "episode_steps": 100})
+    distill(cfg, tmp_path / "d", progress=False)
+    data = DaggerData(tmp_path / "d" / "data")
+    data.rounds.append(data.load(0))
+    env_cfg = NavEnvConfig(image_size=64, oracle=True, privileged=True)
+    adapter = ObservationAdapter(get_feature("conv-bb"), GateNavEnv.observation_space_for(env_cfg), detector)
+    calls = []
+    inner = adapter.featurizer
+    adapter.featurizer = lambda images: (calls.append(len(images)), inner(images))[1]
+    featurize, keys = _Featurizer(adapter), data.episodes()
+    first = featurize(data, keys)
+    assert sum(calls) == data.frames()
+    second = featurize(data, keys[::-1])[::-1]
+    assert sum(calls) == data.frames()  # no second detector pass
+    for a, b in zip(first, second):
+        assert set(a) == set(b) and {"image", "bbox"} <= set(a)
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])

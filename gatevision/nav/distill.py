@@ -405,13 +405,14 @@ DETECTOR_CHUNK = 64
 class _Featurizer:
     """Recorded episodes -> the student's inputs (batched detector calls). The inputs are
     computed once per frame and kept in RAM (a ``basic`` student's 4096-float vector is 164 MB
-    per 10k frames) up to :data:`CACHE_BYTES`; beyond it, and for the image inputs of ``conv``
-    students, they are recomputed from the JPEG frames at every use."""
+    per 10k frames) up to :data:`CACHE_BYTES`; beyond it they are recomputed from the JPEG
+    frames at every use. A student that reads pixels (``conv``, ``conv-bb``) keeps its other
+    inputs (the detector's box: 20 bytes a frame) in the cache and decodes only the frames
+    again: the detector runs once per recorded frame, not once per epoch."""
 
     def __init__(self, adapter: ObservationAdapter) -> None:
         self.adapter = adapter
-        spec = adapter.spec
-        self.cacheable = not spec.keeps_image
+        self.keeps_image = adapter.spec.keeps_image
         self.cache: dict[tuple[int, int], dict[str, np.ndarray]] = {}
         self.cached_bytes = 0
 
@@ -434,11 +435,22 @@ class _Featurizer:
                 out[k] = {name: v[start:start + n] for name, v in feats.items()}
                 out[k]["teacher_action"] = e["teacher_action"]
                 start += n
-                size = sum(v.nbytes for v in out[k].values())
-                if self.cacheable and self.cached_bytes + size <= CACHE_BYTES:
-                    self.cache[k] = out[k]
+                kept = {name: v for name, v in out[k].items() if name != "image"}
+                size = sum(v.nbytes for v in kept.values())
+                if self.cached_bytes + size <= CACHE_BYTES:
+                    self.cache[k] = kept
                     self.cached_bytes += size
-        return [self.cache.get(k) or out[k] for k in keys]
+        if self.keeps_image:  # the cached episodes' frames, decoded again (no detector call)
+            again = [k for k in keys if k not in out]
+            if again:
+                eps = [data.episode(*k) for k in again]
+                images = decode([f for e in eps for f in e["frames"]])
+                start = 0
+                for k, e in zip(again, eps):
+                    n = len(e["imu"])
+                    out[k] = {**self.cache[k], "image": images[start:start + n]}
+                    start += n
+        return [out[k] if k in out else self.cache[k] for k in keys]
 
 
 def _pad(episodes: list[dict[str, np.ndarray]]) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
