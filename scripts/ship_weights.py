@@ -2,6 +2,7 @@
 metrics, onboard pilots, a model card and checksums.
 
     python scripts/ship_weights.py runs/main [--controller FEATURES=MODEL.zip=EVAL.json ...]
+    python scripts/ship_weights.py --update [--detector DIR=EVAL.json] [--controller ...]
 
 Without --controller, the run's students (runs/main/student_<f>/best_student.zip, else student.zip) are shipped with
 their evaluation rows from runs/main/eval/. With it, the given controllers (a `.zip` that
@@ -11,6 +12,14 @@ another run) are shipped with the given `gatevision-nav eval` JSON (100 seeded e
 Writes weights/detector.onnx, detector.pt, teacher_oracle-bb.zip, controller_<features>.zip,
 pilot_<features>.onnx, metrics.json, MODEL_CARD.md, SHA256SUMS. The commit and the
 pipeline config of the run are recorded in metrics.json.
+
+--detector DIR=EVAL.json ships another detector run's files (DIR/detector.onnx, DIR/best.pt,
+DIR/summary.json; e.g. a fine-tune by `gatevision-train-yolo --init-from`) with its
+`gatevision-train-yolo eval --json` on the seed-1 split. --update (no run) starts from the
+shipped weights/metrics.json instead of a main-job run: the teacher, the pipeline config and
+rows stay, only what --detector and --controller name is replaced (the controllers must read
+the detector shipped with them); MODEL_CARD.md is then left as it is, for a hand edit of the
+provenance. Checksums are rewritten either way.
 """
 
 from __future__ import annotations
@@ -102,25 +111,47 @@ def main(argv: list[str]) -> int:
     import argparse
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run")
+    p.add_argument("run", nargs="?", default=None, help="a finished main-job run folder (not with --update)")
     p.add_argument("--controller", action="append", default=[], help="FEATURES=MODEL.zip=EVAL.json")
+    p.add_argument("--detector", default=None, help="DIR=EVAL.json: ship this detector run's files instead")
+    p.add_argument("--update", action="store_true", help="replace only what --detector/--controller name")
     args = p.parse_args(argv)
-    run = Path(args.run)
+    if (args.run is None) != args.update:
+        p.error("give a run folder, or --update (without one)")
     out = weights.root()
     out.mkdir(exist_ok=True)
-    cfg = json.loads((run / "pipeline_config.json").read_text())
-    shutil.copy(run / "detector" / "detector.onnx", out / "detector.onnx")
-    shutil.copy(run / "detector" / "best.pt", out / "detector.pt")  # weights, config, threshold (no optimizer)
-    shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
-    metrics = {"commit": _commit(), "run": str(run), "pipeline_config": cfg,
-               "detector": json.loads((run / "detector" / "eval_other_seed.json").read_text()),
-               "detector_training": json.loads((run / "detector" / "summary.json").read_text()),
-               "controllers": {}}
     chosen = {}
     for spec in args.controller:
         features, model, evaluation = spec.split("=")
         chosen[features] = (Path(model), json.loads(Path(evaluation).read_text())["summary"])
-    if not chosen:
+    if args.update:
+        metrics = json.loads((out / "metrics.json").read_text())
+        metrics["updates"] = [*metrics.get("updates", []), {
+            "commit": _commit(), "detector": args.detector, "controllers": args.controller}]
+        if args.detector is None and not chosen:
+            p.error("--update needs --detector and/or --controller")
+    else:
+        run = Path(args.run)
+        cfg = json.loads((run / "pipeline_config.json").read_text())
+        shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
+        metrics = {"commit": _commit(), "run": str(run), "pipeline_config": cfg, "controllers": {}}
+    if args.detector is not None:
+        det_dir, det_eval = (Path(x) for x in args.detector.split("="))
+        files = (det_dir / "detector.onnx", det_dir / "best.pt", det_dir / "summary.json", det_eval)
+    elif not args.update:
+        files = (run / "detector" / "detector.onnx", run / "detector" / "best.pt", run / "detector" / "summary.json",
+                 run / "detector" / "eval_other_seed.json")
+    else:
+        files = None
+    if files is not None:
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            p.error(f"detector files missing: {', '.join(missing)}")
+        shutil.copy(files[0], out / "detector.onnx")
+        shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
+        metrics["detector_training"] = json.loads(files[2].read_text())
+        metrics["detector"] = json.loads(files[3].read_text())
+    if not chosen and not args.update:
         for features in cfg["students"]:
             row = run / "eval" / f"{features}_DAgger_student_detector.json"
             chosen[features] = (chosen_student(run / f"student_{features}"), json.loads(row.read_text())["summary"])
@@ -129,9 +160,12 @@ def main(argv: list[str]) -> int:
         rewrite_meta(out / f"controller_{features}.zip", detector=f"{SHIPPED_PREFIX}detector")
         export_pilot(out / f"controller_{features}.zip", out / f"pilot_{features}.onnx")
         metrics["controllers"][features] = {**summary, "source": str(model)}
-    metrics["pipeline_rows"] = {f.stem: json.loads(f.read_text())["summary"] for f in sorted((run / "eval").glob("*.json"))}
+    if not args.update:
+        metrics["pipeline_rows"] = {f.stem: json.loads(f.read_text())["summary"]
+                                    for f in sorted((run / "eval").glob("*.json"))}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    (out / "MODEL_CARD.md").write_text(model_card(metrics))
+    if not args.update:
+        (out / "MODEL_CARD.md").write_text(model_card(metrics))
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".onnx", ".pt", ".zip", ".json"))
     (out / "SHA256SUMS").write_text("".join(f"{weights.sha256(out / n)}  {n}\n" for n in files))
     print("\n".join(f"{n}: {(out / n).stat().st_size / 2 ** 20:.1f} MB" for n in files))
