@@ -12,6 +12,7 @@ from pathlib import Path
 
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import NavEnvConfig
+from gatevision.nav.servo import SERVO_POLICIES, servo_config, servo_label
 from gatevision.weights import detector_for, resolve_model
 
 DEFAULT_EPISODES = 100
@@ -87,7 +88,6 @@ def resolve(req: EvalRequest) -> Resolved:
 
     model_path = resolve_model(req.model)
     detector = req.detector
-    from gatevision.nav.servo import SERVO_POLICIES
 
     if req.policy not in ("model", *SERVO_POLICIES):
         raise ValueError(f"policy must be one of {('model', *SERVO_POLICIES)}, got {req.policy!r}")
@@ -133,23 +133,6 @@ def resolve(req: EvalRequest) -> Resolved:
         make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
         return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
-
-
-def servo_config(name: str, threshold: str | float | None, detector: str | None):
-    """(ServoConfig, threshold or None): the servo baseline ``name`` with its box threshold set
-    by ``nav.servo.servo_threshold`` (None where it stays the default)."""
-    from gatevision.nav.servo import SERVO_POLICIES, servo_threshold
-
-    base = SERVO_POLICIES[name]
-    if threshold is None:
-        return base, None
-    value = servo_threshold(threshold, detector)
-    return replace(base, threshold=value), (None if value == base.threshold else value)
-
-
-def servo_label(name: str, threshold: float | None) -> str:
-    """A servo's name in tables and file names: ``servo``, or ``servo@0.185`` with another threshold."""
-    return name if threshold is None else f"{name}@{threshold:.3g}"
 
 
 def run_eval(req: EvalRequest) -> dict:
@@ -223,11 +206,10 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
                       servo_threshold: str | None = None) -> dict:
     """name -> (make_policy, NavTrainConfig) for the robustness suite; every controller reads
     the real detector (the servo its box, acting on boxes above ``servo_threshold``: see
-    ``servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
+    ``nav.servo.servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
     from gatevision import weights
     from gatevision.nav.evaluate import model_policy, servo_policy
     from gatevision.nav.sb3 import load_controller
-    from gatevision.nav.servo import SERVO_POLICIES
     from gatevision.nav.train import NavTrainConfig
 
     if names is None:

@@ -12,7 +12,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import FeatureSpec
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
-from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo
+from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo, servo_config
 
 
 def model_policy(model, deterministic: bool = True):
@@ -89,9 +89,7 @@ class PolicySpec:
     def build(self, n_envs: int):
         """A fresh ``policy(obs, episode_start)`` for ``n_envs`` envs (fresh recurrent state)."""
         if self.kind in SERVO_POLICIES:
-            cfg = SERVO_POLICIES[self.kind]
-            return servo_policy(n_envs, cfg if self.servo_threshold is None else
-                                replace(cfg, threshold=self.servo_threshold))
+            return servo_policy(n_envs, servo_config(self.kind, self.servo_threshold)[0])
         if self.kind == "pilot":
             from gatevision.pilot import PilotPolicy
 

@@ -15,7 +15,7 @@ Behaviour, from a box [C, x, y, w, h] (oracle or detector) and the depth sensor:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -184,6 +184,22 @@ def servo_threshold(spec: str | float | None, detector: str | None = None) -> fl
     if not 0.0 < value < 1.0:
         raise ValueError(f"servo threshold must be in (0, 1) (or 'detector'), got {value}")
     return value
+
+
+def servo_config(name: str, threshold: str | float | None = None,
+                 detector: str | None = None) -> tuple[ServoConfig, float | None]:
+    """(ServoConfig, threshold or None): the named servo baseline (``SERVO_POLICIES``) with its box
+    threshold set by :func:`servo_threshold` (None where it stays the default)."""
+    base = SERVO_POLICIES[name]
+    if threshold is None:
+        return base, None
+    value = servo_threshold(threshold, detector)
+    return replace(base, threshold=value), (None if value == base.threshold else value)
+
+
+def servo_label(name: str, threshold: float | None) -> str:
+    """A servo's name in tables and file names: ``servo``, or ``servo@0.185`` with another threshold."""
+    return name if threshold is None else f"{name}@{threshold:.3g}"
 
 
 def _wrap(deg: float) -> float:
