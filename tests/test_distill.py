@@ -456,3 +456,85 @@ def test_pixel_student_inputs_run_the_detector_once_per_frame(tmp_path, detector
         assert set(a) == set(b) and {"image", "bbox"} <= set(a)
         for k in a:
             np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_fault_draws_replay_the_suites_fault_model():
+    """BoxNoise.apply_faults by hand: a seen box (C > 0.5) is missed when its miss test is below
+    miss_prob, an unseen one gets a false box when its false test is below false_prob; the fault
+    plan's draws of a prefix equal the longer call's, and a third of the episodes are faulted
+    with two randomized conditions."""
+    from gatevision.features.adapter import BoxNoise
+    from gatevision.nav.distill import FaultPlan
+
+    model = BoxNoise(miss_prob=0.2, false_prob=0.05)
+    boxes = np.array([[0.9, 0.5, 0.5, 0.2, 0.3], [0.9, 0.5, 0.5, 0.2, 0.3], [0.1, 0, 0, 0, 0], [0.1, 0, 0, 0, 0]],
+                     np.float32)
+    u = np.array([[0.1, 0.5, 0, 0, 0, 0, 0, 0],  # missed: C = 0.3 * 0.5
+                  [0.3, 0.5, 0, 0, 0, 0, 0, 0],  # kept
+                  [0, 0, 0.01, 0.4, 0.25, 0.75, 0.0, 1.0],  # false box: C 0.7, w 0.05, h 0.4
+                  [0, 0, 0.06, 0.4, 0.25, 0.75, 0.0, 1.0]])  # none
+    out = model.apply_faults(boxes, u)
+    np.testing.assert_allclose(out[0], [0.15, 0.5, 0.5, 0.2, 0.3], atol=1e-6)
+    np.testing.assert_array_equal(out[1], boxes[1])
+    np.testing.assert_allclose(out[2], [0.7, 0.25, 0.75, 0.05, 0.4], atol=1e-6)
+    np.testing.assert_array_equal(out[3], boxes[3])
+    with pytest.raises(ValueError, match="fault draws must be"):
+        model.apply_faults(boxes, u[:3])
+    plan = FaultPlan(("hard-start", "detector-faults"))
+    assert plan.active and plan.share == pytest.approx(1 / 3)
+    np.testing.assert_array_equal(plan.draws(7, 5), plan.draws(7, 400)[:5])
+    share = np.mean([plan.faulted(s) for s in range(3000)])
+    assert abs(share - 1 / 3) < 0.03
+    assert not FaultPlan(("current",)).active and not FaultPlan(("current",)).faulted(0)
+    with pytest.raises(ValueError, match="reads no box"):
+        DistillConfig(features="basic", randomize=("detector-faults",))
+    with pytest.raises(ValueError, match="unknown condition"):
+        DistillConfig(features="bbox", randomize=("detector-fault",))
+
+
+def test_detector_faults_randomization_shows_the_student_what_it_trains_on(tmp_path, detector, monkeypatch):
+    """With --randomize detector-faults the student drives a faulted episode on the faulty box,
+    the teacher reads the clean one, and training replays the same faults on the same frames."""
+    import gatevision.nav.distill as dmod
+
+    seen_in_rollout = {}
+    original = dmod._Recorder.student_box
+
+    def spy(self, box):
+        out = original(self, box)
+        for slot, buf in self.buffers.items():
+            seen_in_rollout[(buf["seed"], len(buf["frames"]))] = (np.array(box[slot]), out[slot].copy())
+        return out
+
+    monkeypatch.setattr(dmod._Recorder, "student_box", spy)
+    monkeypatch.setattr(dmod.FaultPlan, "__init__", lambda self, randomize: (
+        setattr(self, "model", dmod.BoxNoise(miss_prob=0.5, false_prob=0.5)), setattr(self, "share", 0.5))[0])
+    cfg = DistillConfig(features="bbox", detector=detector, teacher="servo", image_size=64,
+                        randomize=("detector-faults",), **{**TINY, "rounds": 1, "episodes_per_round": 8,
+                                                           "episode_steps": 100})
+    distill(cfg, tmp_path / "f", progress=False)
+    data = DaggerData(tmp_path / "f" / "data")
+    data.rounds.append(data.load(0))
+    faulted = data.rounds[0]["faulted"]
+    assert 0 < faulted.sum() < len(faulted)  # seeds 0..7 at share 0.5: 6 and 7 are
+    assert json.loads((tmp_path / "f" / "rounds.json").read_text())[0]["faulted_episodes"] == int(faulted.sum())
+    env_cfg = NavEnvConfig(image_size=64, oracle=True, privileged=True)
+    adapter = ObservationAdapter(get_feature("bbox"), GateNavEnv.observation_space_for(env_cfg), detector,
+                                 spinning=False)
+    keys = data.episodes()
+    inputs = dmod._Featurizer(adapter, dmod.FaultPlan(()))(data, keys)  # the patched plan: faults replayed
+    plain = dmod._Featurizer(adapter)(data, keys)  # no plan: the clean box of the decoded frame
+    changed = compared = frames = 0
+    for (r, e), x, y in zip(keys, inputs, plain):
+        ep = data.episode(r, e)
+        for i in range(len(x["bbox"])):
+            clean, shown = seen_in_rollout[(ep["seed"], i)]
+            frames += 1
+            if not ep["faulted"]:
+                np.testing.assert_array_equal(shown, clean)
+                np.testing.assert_array_equal(x["bbox"][i], y["bbox"][i])
+            changed += int(not np.allclose(shown, clean))
+            if np.allclose(y["bbox"][i], clean, atol=2e-2):  # the JPEG round trip kept the tiny detector's box
+                compared += 1
+                np.testing.assert_allclose(x["bbox"][i], shown, atol=2e-2)
+    assert changed > 0 and compared > frames // 2

@@ -91,6 +91,28 @@ class BoxNoise:
                                         rng.uniform(0.05, 0.4, (false.sum(), 2))])
         return np.clip(b, 0.0, 1.0)
 
+    def apply_faults(self, boxes: np.ndarray, draws: np.ndarray) -> np.ndarray:
+        """Only the misses and false boxes of :meth:`apply`, from given uniform draws
+        (``draws``: (N, FAULT_DRAWS) in [0, 1), one row per box: miss test, miss confidence,
+        false test, false confidence, x, y, w, h), so that the same faults can be replayed on
+        the same frames later (distillation records frames, not boxes). A box with C > 0.5 is
+        missed when its miss test < ``miss_prob`` (C becomes 0.3 x u); one without is replaced
+        by a false box when its false test < ``false_prob`` (C in [0.5, 1), w, h in [0.05, 0.4))."""
+        b = boxes.astype(np.float32).copy()
+        u = np.asarray(draws, dtype=np.float64)
+        if u.shape != (len(b), FAULT_DRAWS):
+            raise ValueError(f"fault draws must be ({len(b)}, {FAULT_DRAWS}) for {len(b)} boxes, got {u.shape}")
+        seen = b[:, 0] > 0.5
+        miss = seen & (u[:, 0] < self.miss_prob)
+        b[miss, 0] = 0.3 * u[miss, 1]
+        false = ~seen & (u[:, 2] < self.false_prob)
+        b[false] = np.column_stack([0.5 + 0.5 * u[false, 3], u[false, 4:6], 0.05 + 0.35 * u[false, 6:8]])
+        return np.clip(b, 0.0, 1.0)
+
+
+FAULT_DRAWS = 8
+"""Uniform draws per box of :meth:`BoxNoise.apply_faults`."""
+
 
 class ObservationAdapter:
     """Maps batched env observations to the keys a feature configuration feeds the policy:

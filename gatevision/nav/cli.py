@@ -419,7 +419,9 @@ def distill_parser(base=None) -> argparse.ArgumentParser:
                         "as best_student.zip (0: off)")
     p.add_argument("--randomize", nargs="*", default=list(d.randomize), metavar="CONDITION",
                    help="domain randomization of the rollouts: each episode draws one of these robustness-suite "
-                        "conditions (or none), e.g. current latency murky")
+                        "conditions (or none), e.g. current latency murky; 'detector-faults' (box students) shows "
+                        "the student misses and false boxes in 1/(n+1) of the episodes while the teacher reads the "
+                        "clean box")
     p.add_argument("--episode-steps", type=int, default=d.episode_steps, help="L_episode in physics steps")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--resume", action="store_true", help="continue the run in --out (finished rounds are kept)")

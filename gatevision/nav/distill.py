@@ -34,7 +34,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from gatevision.features.adapter import BoxNoise, ObservationAdapter
+from gatevision.features.adapter import FAULT_DRAWS, BoxNoise, ObservationAdapter
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
@@ -53,6 +53,48 @@ still collapsed; the cause was underfitting (see ``DistillConfig.epochs``)."""
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
 evaluation ranges (1000.., 10 000.., 100 000..) for any seed >= 1, and from one another."""
+
+FAULTS = "detector-faults"
+"""The robustness condition a distillation randomizes on the student's input, not in the env."""
+FAULT_STREAM = 0xFA17
+"""Random stream (with the episode seed) of an episode's fault draws, apart from the env's."""
+
+
+def env_randomize(names) -> tuple[str, ...]:
+    """The ``randomize`` names that are env variants (all but :data:`FAULTS`)."""
+    return tuple(n for n in names if n != FAULTS)
+
+
+class FaultPlan:
+    """Detector faults as domain randomization (``randomize`` holding 'detector-faults'): an
+    episode shows the student the robustness suite's faults (misses and false boxes, at the
+    ``detector-faults`` condition's rates) with probability 1 / (len(randomize) + 1), the share
+    each env condition gets. Whether an episode is faulted, and its faults' uniform draws, are
+    functions of the episode seed only, so the rollout (where the student drives on the faulty
+    box) and the training (where its box is recomputed from the recorded frame) see the same
+    faults without storing boxes; the teacher always reads the clean box."""
+
+    def __init__(self, randomize) -> None:
+        from gatevision.nav.robust import CONDITIONS
+
+        names = tuple(dict.fromkeys(randomize))
+        self.model = CONDITIONS[FAULTS].detector_faults if FAULTS in names else None
+        self.share = 1.0 / (len(names) + 1) if self.model is not None else 0.0
+
+    @property
+    def active(self) -> bool:
+        return self.model is not None
+
+    def faulted(self, seed: int) -> bool:
+        return self.active and bool(np.random.default_rng([int(seed), FAULT_STREAM]).random() < self.share)
+
+    def draws(self, seed: int, n: int) -> np.ndarray:
+        """The (n, FAULT_DRAWS) draws of an episode's first n frames (a prefix of any longer call's)."""
+        return np.random.default_rng([int(seed), FAULT_STREAM, 1]).random((n, FAULT_DRAWS))
+
+    def apply(self, boxes: np.ndarray, draws: np.ndarray) -> np.ndarray:
+        return self.model.apply_faults(boxes, draws)
+
 
 
 @dataclass(frozen=True)
@@ -144,7 +186,10 @@ class DistillConfig:
     ``rounds`` run. Deterministic: the scores come from seeded, deterministic rollouts."""
     randomize: tuple[str, ...] = ()
     """Domain randomization of the rollouts: robustness-suite condition names
-    (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none."""
+    (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none. 'detector-faults'
+    may be one of them (for students that read the detector's box): it acts on what the student
+    reads, not on the env, so it is drawn apart (see :class:`FaultPlan`), and the teacher
+    always reads the clean box: the labels say what to do as if the detector had not failed."""
     episode_steps: int = 4000
     """L_episode (physics steps)."""
     jpeg_quality: int = 95
@@ -160,7 +205,10 @@ class DistillConfig:
         NavEnvConfig(camera=self.camera, image_size=None)  # validates the camera's name
         from gatevision.nav.robust import randomization
 
-        randomization(self.randomize)  # unknown names fail here
+        randomization(env_randomize(self.randomize))  # unknown names fail here
+        if FAULTS in self.randomize and not spec.reads_box:
+            raise ValueError(f"--randomize {FAULTS} acts on the detector's box, and a {self.features!r} student "
+                             f"reads no box; pick a '-bb' or 'bbox' configuration or leave {FAULTS} out")
         if spec.is_oracle:
             raise ValueError("the student must read its own sensors: 'oracle-bb' is the teacher's configuration")
         if self.validation_episodes < 0:
@@ -297,8 +345,10 @@ class _SpaceEnv(gym.Env):
 class _Recorder:
     """Per-env buffers of (what the student saw, teacher action, executed action)."""
 
-    def __init__(self, n_envs: int, quality: int) -> None:
+    def __init__(self, n_envs: int, quality: int, faults: FaultPlan | None = None, max_frames: int = 0) -> None:
         self.quality = quality
+        self.faults, self.max_frames = faults, max_frames
+        """Faults shown to the student, and the most frames an episode can have (draws per episode)."""
         self.pending: dict[int, dict] = {}
         self.buffers: dict[int, dict] = {}
         self.episodes: list[dict] = []
@@ -308,6 +358,17 @@ class _Recorder:
     def begin(self, slot: int, seed: int, obs: dict, info: dict) -> None:
         self.pending[slot] = obs
         self.buffers[slot] = {"seed": seed, "frames": [], **{k: [] for k in ROUND_KEYS[:-1]}}
+        if self.faults is not None and self.faults.faulted(seed):  # this episode's fault draws, to replay
+            self.buffers[slot]["fault_draws"] = self.faults.draws(seed, self.max_frames)
+
+    def student_box(self, box: np.ndarray) -> np.ndarray:
+        """The batch of detector boxes with each faulted episode's fault of its current frame."""
+        box = np.array(box, dtype=np.float32, copy=True)
+        for slot, buf in self.buffers.items():
+            if "fault_draws" in buf:
+                i = len(buf["frames"])
+                box[slot:slot + 1] = self.faults.apply(box[slot:slot + 1], buf["fault_draws"][i:i + 1])
+        return box
 
     def _push(self, slot: int) -> None:
         obs, buf = self.pending[slot], self.buffers[slot]
@@ -337,7 +398,8 @@ def _pack_round(episodes: list[dict]) -> dict[str, np.ndarray]:
     offsets = np.cumsum([0] + [len(f) for f in frames]).astype(np.int64)
     out = {"jpeg": np.concatenate(frames).astype(np.uint8) if frames else np.zeros(0, np.uint8), "offsets": offsets,
            "seeds": np.array([e["seed"] for e in episodes], np.int64),
-           "lengths": np.array([e["length"] for e in episodes], np.int64)}
+           "lengths": np.array([e["length"] for e in episodes], np.int64),
+           "faulted": np.array(["fault_draws" in e for e in episodes], bool)}
     for k in ROUND_KEYS[:-1]:
         dtype = bool if k == "episode_start" else np.float32
         out[k] = np.concatenate([np.asarray(e[k], dtype) for e in episodes])
@@ -384,6 +446,8 @@ class DaggerData:
         start = int(d["lengths"][:e].sum())
         sl = slice(start, start + int(d["lengths"][e]))
         out = {k: d[k][sl] for k in ROUND_KEYS}
+        out["seed"] = int(d["seeds"][e])
+        out["faulted"] = bool(d["faulted"][e]) if "faulted" in d else False  # rounds before FaultPlan: none
         offs = d["offsets"][sl.start:sl.stop + 1]
         out["frames"] = [d["jpeg"][offs[i]:offs[i + 1]] for i in range(len(offs) - 1)]
         return out
@@ -410,8 +474,10 @@ class _Featurizer:
     inputs (the detector's box: 20 bytes a frame) in the cache and decodes only the frames
     again: the detector runs once per recorded frame, not once per epoch."""
 
-    def __init__(self, adapter: ObservationAdapter) -> None:
+    def __init__(self, adapter: ObservationAdapter, faults: FaultPlan | None = None) -> None:
         self.adapter = adapter
+        self.faults = faults
+        """Replays the recorded episodes' detector faults on the recomputed box (None: the clean box)."""
         self.keeps_image = adapter.spec.keeps_image
         self.cache: dict[tuple[int, int], dict[str, np.ndarray]] = {}
         self.cached_bytes = 0
@@ -433,6 +499,8 @@ class _Featurizer:
             for k, e in zip(todo, eps):
                 n = len(e["imu"])
                 out[k] = {name: v[start:start + n] for name, v in feats.items()}
+                if e["faulted"] and self.faults is not None:
+                    out[k]["bbox"] = self.faults.apply(out[k]["bbox"], self.faults.draws(e["seed"], n))
                 out[k]["teacher_action"] = e["teacher_action"]
                 start += n
                 kept = {name: v for name, v in out[k].items() if name != "image"}
@@ -592,7 +660,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
 
     env_cfg = NavEnvConfig(image_size=image_size, oracle=True, privileged=True, reward_form=cfg.reward_form,
                            start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera,
-                           randomize=randomization(cfg.randomize))
+                           randomize=randomization(env_randomize(cfg.randomize)))
     space = GateNavEnv.observation_space_for(env_cfg)
     spec = get_feature(cfg.features)
     adapter = ObservationAdapter(spec, space, cfg.detector, spinning=False, camera=cfg.camera)
@@ -606,7 +674,8 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     if done_rounds:
         student.policy.load_state_dict(sb3.RecurrentPPO.load(out / f"student_round_{done_rounds - 1:03d}.zip",
                                                              device="cpu").policy.state_dict())
-    featurize = _Featurizer(adapter)
+    faults = FaultPlan(cfg.randomize)
+    featurize = _Featurizer(adapter, faults)
     writer = _writer(out / "tb")
     t_start = time.perf_counter()
     deadline = t_start + cfg.minutes * 60 if cfg.minutes else None
@@ -633,7 +702,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             if data.path(r).exists():  # rolled out before an interruption: same data, not rolled out again
                 round_data = data.load(r)
             else:
-                round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar, teacher)
+                round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar, teacher, faults)
                 data.write(r, round_data)
             data.rounds.append(round_data)
             outcomes = _outcomes(round_data)
@@ -663,6 +732,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             validation = _validate(student, train_cfg, cfg) if cfg.validation_episodes else None
             row = {"round": r, "beta": beta, "episodes": int(len(round_data["lengths"])),
                    "frames": int(len(round_data["episode"])), "total_frames": data.frames(),
+                   "faulted_episodes": int(round_data["faulted"].sum()) if "faulted" in round_data else 0,
                    "data_mb": data.nbytes() / 2 ** 20, "success_rate": outcomes,
                    "teacher_student_gap": float(np.abs(round_data["teacher_action"] - round_data["executed_action"]).mean()),
                    "losses": fit["losses"], "rollout_s": t1 - t0, "train_s": time.perf_counter() - t1}
@@ -752,18 +822,22 @@ def _outcomes(round_data: dict) -> float:
 
 
 def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: ObservationAdapter, student, r: int,
-             beta: float, bar, teacher=None) -> dict[str, np.ndarray]:
+             beta: float, bar, teacher=None, faults: FaultPlan | None = None) -> dict[str, np.ndarray]:
     from gatevision.nav.evaluate import model_policy
 
     rng = np.random.default_rng([cfg.seed, r, 0])
-    recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality)
+    recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality, faults if faults is not None and faults.active else None,
+                         max_frames=cfg.episode_steps + 1)  # >= decisions + 1 (a decision is >= 1 physics step)
     teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector, cfg.teacher_search,
                                 cfg.teacher_threshold)
     student_act = model_policy(student)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:
         t = teacher(obs, starts)
-        s = np.clip(student_act(adapter(obs), starts), -1.0, 1.0)
+        seen = adapter(obs)
+        if recorder.faults is not None:  # the teacher read the clean box; the student sees the faults
+            seen["bbox"] = recorder.student_box(seen["bbox"])
+        s = np.clip(student_act(seen, starts), -1.0, 1.0)
         use_teacher = rng.random(len(t)) < beta
         executed = np.where(use_teacher[:, None], t, s).astype(np.float32)
         recorder.teacher_actions[:] = t
