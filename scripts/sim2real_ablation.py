@@ -10,7 +10,7 @@ textures and visibility-aware labels: the generator's ``transfer`` look), ``mixe
 images ``all``, half ``paper``) and ``no-<group>`` (``all`` but one group: a camera effect,
 ``surface``, ``gate-family``, ``hard-negatives``, ``optics``, ``pool-texture`` or
 ``visibility``: every drawn gate labelled, seen or not), and evaluates each on one held-out test split rendered
-with ``all`` (seed ``--seed + 1``), on one rendered with the paper's look (same seed: the
+with ``all`` (seed ``--test-seed``, default ``--seed + 1``), on one rendered with the paper's look (same seed: the
 look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
@@ -78,7 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n", type=int, default=4000, help="training images per variant")
     p.add_argument("--test-n", type=int, default=200, help="test images (each variant's, and the all-on split)")
     p.add_argument("--image-size", type=int, default=None, help="render size (default: the preset's input)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the training datasets' seed")
+    p.add_argument("--test-seed", type=int, default=None,
+                   help="the two held-out splits' seed (default --seed + 1); keep it when adding a seed, so every "
+                        "seed's rows are scored on the same images (e.g. --seed 2 --test-seed 1 --train-seed 1)")
+    p.add_argument("--train-seed", type=int, default=None, help="the detector trainings' seed (default: the preset's)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--eval-data", default=None, help="a real YOLO-layout folder (test split) to evaluate on")
     p.add_argument("--unlabelled-negative", action="store_true")
@@ -93,15 +97,21 @@ def main(argv: list[str] | None = None) -> int:
     tcfg = PRESETS[args.preset]
     if args.steps:
         tcfg = replace(tcfg, steps=args.steps, checkpoint_every=min(tcfg.checkpoint_every, args.steps))
+    if args.train_seed is not None:
+        tcfg = replace(tcfg, seed=args.train_seed)
+    test_seed = args.seed + 1 if args.test_seed is None else args.test_seed
+    if test_seed == args.seed:
+        raise SystemExit(f"--test-seed {test_seed} equals --seed: the held-out splits would be drawn like the training "
+                         f"data; pick another")
     size = args.image_size or tcfg.model.input_size
     from gatevision.sim.camera import CameraConfig
 
     base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
     held_out = out / "test_all_on"
-    generate(replace(variant_config("all", base), seed=args.seed + 1, n=1), held_out, workers=args.workers,
+    generate(replace(variant_config("all", base), seed=test_seed, n=1), held_out, workers=args.workers,
              progress=True)
     paper_look = out / "test_paper"
-    generate(replace(variant_config("paper", base), seed=args.seed + 1, n=1), paper_look, workers=args.workers,
+    generate(replace(variant_config("paper", base), seed=test_seed, n=1), paper_look, workers=args.workers,
              progress=True)
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
     for v in args.variants:
@@ -112,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         generate(variant_config(v, base), data, workers=args.workers, progress=True)
         run = out / "runs" / v
         train(tcfg, data, run, resume=(run / "last.pt").exists(), progress=True)
-        row = {"preset": args.preset, "n": args.n, "best": str(run / "best.pt"),
+        row = {"preset": args.preset, "n": args.n, "best": str(run / "best.pt"), "data_seed": args.seed,
+               "test_seed": test_seed, "train_seed": tcfg.seed,
                "all_on": _metrics(run / "best.pt", held_out), "paper_look": _metrics(run / "best.pt", paper_look)}
         if args.eval_data:
             row["real"] = _metrics(run / "best.pt", args.eval_data,
