@@ -152,3 +152,29 @@ def test_suite_servo_threshold_names_the_column(detector):
     assert act(obs, np.array([True]))[0, 0] > 0 and plain["servo"][0](1)(obs, np.array([True]))[0, 0] == 0
     with pytest.raises(ValueError, match="no servo"):
         suite_controllers(["teacher.zip"], detector, 64, servo_threshold="0.2")
+
+
+def test_suite_by_water_tabulates_a_cell_by_the_water_its_seeds_drew(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("by_water", Path(__file__).parents[1] / "scripts" /
+                                                  "suite_by_water.py")
+    by_water = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(by_water)
+    seeds = list(range(300_000, 300_006))
+    cell = tmp_path / "murky__servo.json"
+    cell.write_text(json.dumps({"episodes": [{"seed": s, "outcome": "success" if s % 2 else "timeout"}
+                                             for s in seeds]}))
+    assert by_water.main([str(cell), "--json", str(tmp_path / "w.json")]) == 0
+    rows = json.loads((tmp_path / "w.json").read_text())["rows"]
+    water = by_water.water_of_seeds("murky", seeds)
+    assert sum(r["episodes"] for r in rows) == 6 and {r["water"] for r in rows} == {w for w, _ in water.values()}
+    assert all(w.startswith("williamson2022:") for w, _ in water.values())  # the murky condition's types
+    for r in rows:
+        mine = [s for s in seeds if water[s][0] == r["water"]]
+        assert r["outcomes"]["servo"].get("success", 0) == sum(s % 2 for s in mine)
+    assert "| murky |" not in capsys.readouterr().out  # rows are waters, not conditions
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(ValueError, match="not a robustness-suite cell file"):
+        by_water.load_cell(tmp_path / "bad.json")

@@ -261,7 +261,9 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
             "--variants", "no-snow", "--workers", "1", "--eval-data", str(out / "test_all_on")]
     assert ablation.main(args) == 0
     result = json.loads((out / "ablation.json").read_text())
-    assert set(result["no-snow"]) == {"preset", "n", "best", "all_on", "paper_look", "real"}
+    assert set(result["no-snow"]) == {"preset", "n", "best", "all_on", "paper_look", "real", "data_seed", "test_seed",
+                                      "train_seed"}
+    assert (result["no-snow"]["data_seed"], result["no-snow"]["test_seed"], result["no-snow"]["train_seed"]) == (0, 1, 0)
     assert (out / "test_paper" / "dataset.json").is_file()
     assert "| no-snow |" in (out / "ablation.md").read_text()
     assert ablation.main(args) == 0  # finished variants are kept
@@ -269,6 +271,8 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args + ["--reference", result["no-snow"]["best"]]) == 0  # a detector trained elsewhere
     ref = json.loads((out / "ablation.json").read_text())["ref:best.pt"]
     assert ref["paper_look"] == result["no-snow"]["paper_look"] and "| ref:best.pt |" in (out / "ablation.md").read_text()
+    with pytest.raises(SystemExit, match="--test-seed 1 equals --seed"):  # held-out images drawn like training ones
+        ablation.main(args + ["--seed", "1", "--test-seed", "1"])
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("no-fog", DatagenConfig())
     every = ablation.variant_config("all", DatagenConfig())
