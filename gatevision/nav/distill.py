@@ -15,7 +15,9 @@ Vision-FC and DP layers, LSTM), saved as a normal controller ``.zip``.
 Data on disk (``DIR/data/round_NNN.npz``, one file per round, written atomically): the
 frames as JPEG bytes (quality 95 like the detector's training images) with offsets, and
 float32 arrays ``imu`` (N, 9), ``depth`` (N, 1), ``oracle`` (N, 5), ``privileged`` (N, 9),
-``teacher_action`` / ``executed_action`` (N, 4), ``episode_start`` (N,), ``episode`` (N,).
+``teacher_action`` / ``executed_action`` (N, 4), ``episode_start`` (N,), ``episode`` (N,),
+and per episode ``seeds``, ``lengths``, ``success`` and ``faulted`` (shown detector faults, see
+:class:`FaultPlan`; absent in rounds written before it).
 Detector taps are recomputed from the frames when training (one batched ONNX call per
 minibatch), so memory stays at the size of the JPEGs; only box-only inputs are cached.
 """
@@ -94,7 +96,6 @@ class FaultPlan:
 
     def apply(self, boxes: np.ndarray, draws: np.ndarray) -> np.ndarray:
         return self.model.apply_faults(boxes, draws)
-
 
 
 @dataclass(frozen=True)
