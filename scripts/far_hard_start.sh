@@ -11,7 +11,8 @@
 #   OUT=runs/far13 STEPS=1500 STUDENTS="bbox basic-bb" SEED=0 bash scripts/far_hard_start.sh
 #   SHARE=runs/far13 OUT=runs/far14_t96 STUDENTS=bbox DISTILL_ARGS="--tbptt 96" bash scripts/far_hard_start.sh
 #     (SHARE: reuse another run's datasets, fine-tuned detector, detector scores and servo runs;
-#      DISTILL_ARGS: extra flags for the students' `gatevision-nav distill`)
+#      DISTILL_ARGS: extra flags for the students' `gatevision-nav distill`;
+#      TEACHER: the students' teacher, default servo-detector)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
@@ -23,6 +24,7 @@ SEED=${SEED:-0}
 EVAL_SEED=${EVAL_SEED:-100000}
 SHARE=${SHARE:-}
 DISTILL_ARGS=${DISTILL_ARGS:-}
+TEACHER=${TEACHER:-servo-detector}
 mkdir -p "$OUT"
 if [ -n "$SHARE" ]; then  # link what does not depend on the students' seed or recipe
   for item in dataset eval_far eval_near detector servo_hard servo_sweep_hard \
@@ -70,7 +72,7 @@ ev servo_sweep_hard hard 50 --policy servo-sweep --features bbox
 # 5. students distilled with the far detector from the sweeping servo on a unity + hard mix
 #    (session 10's recipe, README), scored on hard (50) and unity (100)
 for f in $STUDENTS; do
-  [ -f "$OUT/$f/student.zip" ] || "$BIN/gatevision-nav" distill --features "$f" --teacher servo-detector \
+  [ -f "$OUT/$f/student.zip" ] || "$BIN/gatevision-nav" distill --features "$f" --teacher "$TEACHER" \
     --teacher-search sweep --start unity --randomize hard-start --detector "$DET" --rounds 8 \
     --episodes-per-round 40 --seed "$SEED" --out "$OUT/$f" --no-progress --resume $DISTILL_ARGS
   model="$OUT/$f/best_student.zip"; [ -f "$model" ] || model="$OUT/$f/student.zip"
