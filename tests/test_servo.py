@@ -119,3 +119,53 @@ def test_eval_servo_threshold_flag_names_the_run_and_is_refused_for_a_model(tmp_
     assert resolve(EvalRequest(policy="servo", features="oracle-bb", servo_threshold="0.5")).servo_threshold is None
     with pytest.raises(ValueError, match="servo-threshold"):
         resolve(EvalRequest(policy="model", model="x.zip", servo_threshold="0.3"))
+
+
+def _drive(servo, yaw, n, conf=0.0, depth=2.7):
+    return [servo(box(conf) if conf else NOTHING, depth, yaw=yaw) for _ in range(n)]
+
+
+def test_star_drives_its_legs_out_and_back_after_a_blind_turn():
+    """A full clockwise turn with no box at all (imu[8] falls 10 deg per decision), then the
+    legs 0, +90 (left), -90, 180 deg of the start heading, each out and back: turning on the
+    spot while more than 20 deg off, the decisions counting only while driving; then a new turn."""
+    c = ServoConfig(search="star", leg_decisions=3)
+    servo = VisualServo(c)
+    for k in range(36):
+        a = servo(NOTHING, 1.8, yaw=-10.0 * k)
+        assert a[0] == 0.0 and a[3] > 0
+    legs = []
+    for heading in (0.0, 180.0, 90.0, -90.0, -90.0, 90.0, 180.0, 0.0):  # out, back per leg
+        a = servo(NOTHING, 2.7, yaw=heading + 60.0)  # 60 deg left of the segment: turn right on the spot
+        assert a[0] == 0.0 and a[3] == pytest.approx(1.0)
+        a = servo(NOTHING, 2.7, yaw=heading - 45.0)  # 45 deg right of it: turn left on the spot
+        assert a[0] == 0.0 and a[3] == pytest.approx(-1.0)
+        drives = _drive(servo, heading + 6.0, 3)  # within 20 deg: drive, correcting 6/30
+        assert all(d[0] == c.sweep_speed and d[3] == pytest.approx(0.2) for d in drives)
+        legs.append(heading)
+    a = servo(NOTHING, 2.7, yaw=0.0)  # all 8 segments done: a new turn on the spot
+    assert a[0] == 0.0 and a[3] == pytest.approx(c.search_yaw)
+    # the legs hold leg_depth: 1 m too shallow -> full set point down
+    servo = VisualServo(c)
+    for k in range(37):
+        a = servo(NOTHING, 1.7, yaw=-10.0 * k)
+    assert a[0] == c.sweep_speed and a[2] == pytest.approx(-1.0)
+
+
+def test_star_puts_a_cue_first_and_a_seen_gate_ends_it():
+    """The turn's peak confidence 0.3 at -100 deg: the first leg heads there, the 90-deg
+    legs within 45 deg of it (-90) are dropped; a confident box ends the legs (approach), and
+    the search after it starts with a full turn again."""
+    servo = VisualServo(ServoConfig(search="star", leg_decisions=2))
+    for k in range(36):
+        servo(box(0.3 if k == 10 else 0.0), 1.8, yaw=-10.0 * k)
+    assert servo._star_plan(-100.0) == [[-100.0, 2.0], [80.0, 2.0], [0.0, 2.0], [-180.0, 2.0],
+                                        [90.0, 2.0], [-90.0, 2.0], [-180.0, 2.0], [0.0, 2.0]]
+    a = servo(NOTHING, 2.7, yaw=-100.0)
+    assert a[0] > 0 and a[3] == pytest.approx(0.0)
+    a = servo(box(0.9), 2.7, yaw=-100.0)  # the gate shows: approach, no legs left
+    assert a[0] > 0 and not servo.legs
+    assert all(servo(NOTHING, 2.7, yaw=-100.0 - 10.0 * k)[0] == 0.0 for k in range(30))
+    with pytest.raises(ValueError, match="leg_decisions"):
+        ServoConfig(search="star", leg_decisions=0)
+    assert all(VisualServo(ServoConfig(search="star"))(NOTHING, 1.8)[0] == 0.0 for _ in range(100))  # no yaw: spins

@@ -186,7 +186,8 @@ def eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--pilot", default=None, help="an exported pilot .onnx (gatevision-nav export) instead of --model")
     p.add_argument("--policy", choices=("model", *SERVO_POLICIES), default="model",
                    help="model (--model or --pilot), servo (the visual-servo baseline: spins while searching) or "
-                        "servo-sweep (the servo, driving forward along the likeliest bearing after each full turn)")
+                        "servo-sweep (the servo, driving forward along the likeliest bearing after each full turn), "
+                        "servo-star (the servo, driving out-and-back legs from its start after a blind turn: turbid water)")
     p.add_argument("--episodes", type=int, default=None, help="episodes (default 100; --suite: 30 per cell)")
     p.add_argument("--seed", type=int, default=None, help="first episode seed (default 1000; --suite: 300000)")
     p.add_argument("--envs", type=int, default=2, help="envs stepped side by side (one detector call per step)")
@@ -199,7 +200,7 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="robust: every --controllers on every named condition of the robustness suite "
                         "(currents, latency, murky water, detector faults, ...; see gatevision.nav.robust)")
     p.add_argument("--controllers", nargs="+", default=None,
-                   help="--suite: controllers to compare: 'servo', 'servo-sweep', shipped names (bbox, basic-bb, teacher), "
+                   help="--suite: controllers to compare: 'servo', 'servo-sweep', 'servo-star', shipped names (bbox, basic-bb, teacher), "
                         "controller .zip files or pilot .onnx files (default: servo and the shipped students)")
     p.add_argument("--conditions", nargs="+", default=None, help="--suite: a subset of the conditions (default: all)")
     p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",
@@ -276,8 +277,9 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=d.epochs,
                    help="--method distill: passes over the aggregate per round (None: distill's default)")
     p.add_argument("--teacher-search", choices=SEARCHES, default=d.teacher_search,
-                   help="--method distill: how a servo teacher searches: spin on the spot, or sweep (drive on "
-                        "along the best cue's heading after each full turn)")
+                   help="--method distill: how a servo teacher searches: spin on the spot, sweep (drive on "
+                        "along the best cue's heading after each full turn) or star (out-and-back legs after a "
+                        "blind turn)")
     p.add_argument("--start", choices=START_CHOICES, default=d.start,
                    help="start preset of every run's training and evaluation")
     p.add_argument("--stop-success", type=float, default=d.stop_success,

@@ -114,7 +114,8 @@ class DistillConfig:
     """How a servo teacher searches while it sees no gate (``ServoConfig.search``): 'spin' on
     the spot (the classical servo) or 'sweep' (after each full turn, drive along the heading of
     the best cue; the ``servo-sweep`` baseline, 0.92 vs 0.82 on the hard start with the main
-    detector, README). Only for the servo teachers."""
+    detector, README) or 'star' (after a blind turn, out-and-back legs from where it ended: the
+    ``servo-star`` baseline, for turbid water). Only for the servo teachers."""
     teacher_threshold: str | None = None
     """A servo teacher's box confidence threshold (``nav.servo.servo_threshold``): None, the
     servo's 0.5; 'detector', the operating threshold saved in ``detector`` (for a detector whose

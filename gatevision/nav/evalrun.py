@@ -31,8 +31,9 @@ class EvalRequest:
     pilot: str | None = None
     """An exported pilot .onnx instead of ``model``."""
     policy: str = "model"
-    """'model' (``model`` or ``pilot``), 'servo' (the visual-servo baseline) or 'servo-sweep'
-    (the servo with a search that moves between turns: ``nav.servo.SERVO_POLICIES``)."""
+    """'model' (``model`` or ``pilot``), 'servo' (the visual-servo baseline), 'servo-sweep'
+    (the servo with a search that moves between turns) or 'servo-star' (out-and-back legs from
+    the start after a blind turn): ``nav.servo.SERVO_POLICIES``."""
     features: str | None = None
     """Evaluate with another features configuration of the same inputs (e.g. a controller
     trained on ``oracle-bb`` reading the real detector's ``bbox``); the servo's box source."""

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 
-SEARCHES = ("spin", "sweep")
+SEARCHES = ("spin", "sweep", "star")
 """The servo's search behaviours (``ServoConfig.search``)."""
 
 SERVO_TEACHERS = ("servo", "servo-detector", "servo-gated")
@@ -73,26 +73,44 @@ class ServoConfig:
     """'spin': turn on the spot until the gate shows (the classical baseline); 'sweep': after
     each full turn without a confident box, drive ``sweep_decisions`` along the heading of the
     turn's highest box confidence (if it reached ``cue_confidence``; else straight on), then
-    turn again. Needs the IMU's yaw angle (``imu[8]``); without it 'sweep' spins."""
+    turn again; 'star': after a full turn without a confident box, drive the ``star_legs`` out
+    and back from where the turn ended, then turn again (a search for water too turbid to see
+    the gate from the start). 'sweep' and 'star' need the IMU's yaw angle (``imu[8]``); without
+    it they spin."""
     sweep_decisions: int = 20
     """Decisions driven forward between two search turns (20 x 0.2 s = 4 s, about 4.5 m)."""
     cue_confidence: float = 0.1
     """Lowest peak confidence of a turn that is followed as the gate's bearing."""
     sweep_speed: float = 1.0
-    """Forward set point of the run between two search turns."""
+    """Forward set point of the run between two search turns (and of the star's legs)."""
+    star_legs: tuple[float, ...] = (0.0, 90.0, -90.0, 180.0)
+    """'star': headings of the legs, degrees counter-clockwise from the start heading (the zero
+    of ``imu[8]``), each driven ``leg_decisions`` out and as many back from where the first
+    full turn without a confident box ended; a turn's peak confidence >= ``cue_confidence``
+    puts its heading first (and drops the legs within 45 deg of it). The order suits a robot
+    put in the water facing the gate or square to it (the ``unity`` start's coin flip)."""
+    leg_decisions: int = 30
+    """Decisions driven out (and back) on each star leg (30 x 0.2 s = 6 s, about 7 m at full
+    set point: past a gate 5.9 +- 1 m away)."""
+    leg_depth: float = 2.7
+    """Depth held on the star's legs, m: the pool's gate depth (``PoolSpec.gate_depth``), so a
+    leg that meets an unseen gate crosses the plane at the opening's nominal height."""
 
     def __post_init__(self) -> None:
         if self.search not in SEARCHES:
             raise ValueError(f"ServoConfig.search must be one of {SEARCHES}, got {self.search!r}")
-        for name in ("sweep_decisions", "commit_decisions"):
+        for name in ("sweep_decisions", "commit_decisions", "leg_decisions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ServoConfig.{name} must be >= 1, got {getattr(self, name)}")
 
 
-SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep")}
+SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep"),
+                  "servo-star": ServoConfig(search="star")}
 """The servo baselines by name (``gatevision-nav eval --policy``, the robustness suite's
 ``--controllers``): ``servo`` spins on the spot while it searches (the classical baseline the
-README's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``)."""
+README's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``),
+``servo-star`` drives out-and-back legs from its start after a blind turn (``search='star'``:
+turbid water, where the gate is invisible from the start)."""
 
 
 class VisualServo:
@@ -112,6 +130,31 @@ class VisualServo:
         self.turned, self.prev_yaw = 0.0, yaw
         self.peak_conf, self.peak_yaw = 0.0, None
         self.run_left, self.run_yaw = 0, None
+        self.legs: list[list[float]] = []  # the star's [heading, decisions left] segments
+
+    def _star_plan(self, cue: float | None) -> list[list[float]]:
+        """The star's segments: each leg's heading out, then back (heading + 180)."""
+        c = self.config
+        headings = [] if cue is None else [cue]
+        headings += [h for h in c.star_legs if cue is None or abs(_wrap(h - cue)) > 45.0]
+        return [[_wrap(h + back), float(c.leg_decisions)] for h in headings for back in (0.0, 180.0)]
+
+    def _leg(self, depth: float, yaw: float) -> np.ndarray:
+        """One decision of the star's current segment: turn on the spot to its heading, then
+        drive it (the decisions count only while driving) at ``leg_depth``."""
+        c = self.config
+        heading, left = self.legs[0]
+        err = _wrap(yaw - heading)
+        vertical = float(np.clip(2.0 * (depth - c.leg_depth), -1, 1))
+        yaw_action = float(np.clip(err / 30.0, -1, 1))  # imu[8] is ccw, the action's yaw cw
+        if abs(err) > 20.0:
+            return np.array([0.0, 0.0, vertical, yaw_action], dtype=np.float32)
+        self.legs[0][1] = left - 1
+        if self.legs[0][1] <= 0:
+            self.legs.pop(0)
+            if not self.legs:  # every leg driven: turn again where it ended
+                self._new_turn(yaw)
+        return np.array([c.sweep_speed, 0.0, vertical, yaw_action], dtype=np.float32)
 
     def _search(self, conf: float, depth: float, yaw: float | None) -> np.ndarray:
         c = self.config
@@ -119,6 +162,8 @@ class VisualServo:
         spin = np.array([0.0, 0.0, vertical, c.search_yaw * self.last_side], dtype=np.float32)
         if c.search == "spin" or yaw is None:
             return spin
+        if self.legs:
+            return self._leg(depth, yaw)
         if self.run_left > 0:  # the run between two turns: hold the chosen heading
             self.run_left -= 1
             if self.run_left == 0:
@@ -134,6 +179,9 @@ class VisualServo:
         if self.turned < 360.0:
             return spin
         target = self.peak_yaw if self.peak_conf >= c.cue_confidence else None
+        if c.search == "star":
+            self.legs = self._star_plan(target)
+            return self._leg(depth, yaw)
         self.run_left, self.run_yaw = c.sweep_decisions, target
         return self._search(conf, depth, yaw)
 
