@@ -125,6 +125,20 @@ def test_suite_table_cells_and_cache(tmp_path, detector):
                                                       env=NavEnvConfig(image_size=64)))},
               tmp_path, conditions=["current"], episodes=2, progress=False)
     assert (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns != mtime
+    # a controller with a source file: its cells follow the file's bytes, not only its name
+    source = tmp_path / "student.zip"
+    source.write_bytes(b"one")
+    run_suite({"student": (servo_policy, cfg, str(source))}, tmp_path, conditions=["current"], episodes=1,
+              progress=False)
+    cell = tmp_path / "cells" / "current__student.json"
+    mtime = cell.stat().st_mtime_ns
+    run_suite({"student": (servo_policy, cfg, str(source))}, tmp_path, conditions=["current"], episodes=1,
+              progress=False)
+    assert cell.stat().st_mtime_ns == mtime  # same file: reused
+    source.write_bytes(b"two")  # a new model under the same name: evaluated again
+    run_suite({"student": (servo_policy, cfg, str(source))}, tmp_path, conditions=["current"], episodes=1,
+              progress=False)
+    assert cell.stat().st_mtime_ns != mtime and json.loads(cell.read_text())["key"]["controller_file"]
     with pytest.raises(ValueError, match="unknown condition"):
         run_suite(controllers, tmp_path, conditions=["storm"], episodes=2, progress=False)
     assert len(CONDITIONS) >= 12
@@ -147,6 +161,7 @@ def test_suite_servo_threshold_names_the_column(detector):
     plain = suite_controllers(["servo"], detector, 64)
     low = suite_controllers(["servo", "servo-sweep"], detector, 64, servo_threshold="0.2")
     assert list(plain) == ["servo"] and list(low) == ["servo@0.2", "servo-sweep@0.2"]
+    assert len(plain["servo"]) == 2  # a servo has no file: its cache key is the detector's alone
     act = low["servo@0.2"][0](1)  # acts on a 0.3 box: drives forward, where the 0.5 servo searches
     obs = {"bbox": np.array([[0.3, 0.5, 0.5, 0.1, 0.1]], np.float32), "depth": np.array([[1.8]])}
     assert act(obs, np.array([True]))[0, 0] > 0 and plain["servo"][0](1)(obs, np.array([True]))[0, 0] == 0

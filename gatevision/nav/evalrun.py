@@ -205,7 +205,8 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
 
 def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None,
                       servo_threshold: str | None = None) -> dict:
-    """name -> (make_policy, NavTrainConfig) for the robustness suite; every controller reads
+    """name -> (make_policy, NavTrainConfig[, source file]) for the robustness suite (a learned
+    controller or pilot carries its file, so the suite's cells follow the file); every controller reads
     the real detector (the servo its box, acting on boxes above ``servo_threshold``: see
     ``nav.servo.servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
     from gatevision import weights
@@ -237,14 +238,15 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             pilot = PilotPolicy(name)
             cfg = NavTrainConfig.from_dict(pilot.config)
             out[f"pilot:{Path(name).stem}"] = (lambda n, p=pilot: (setattr(p, "state", None), p.step)[1],
-                                               replace(cfg, detector=detector or cfg.detector))
+                                               replace(cfg, detector=detector or cfg.detector), name)
         else:
-            model, cfg = load_controller(resolve_model(name), device="cpu")
+            source = resolve_model(name)
+            model, cfg = load_controller(source, device="cpu")
             if not cfg.spec.needs_detector:
                 raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
                                  f"controllers (the oracle box is not available on a robot)")
             out[Path(name).stem if name.endswith(".zip") else name] = (
-                lambda n, m=model: model_policy(m), replace(cfg, detector=detector or cfg.detector))
+                lambda n, m=model: model_policy(m), replace(cfg, detector=detector or cfg.detector), str(source))
     return out
 
 

@@ -110,8 +110,10 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: list[str] | None = None,
               episodes: int = 30, seed: int = SUITE_SEED, n_envs: int = 2, progress: bool = True) -> dict:
     """Evaluate every controller on every condition. ``controllers``: name -> (make_policy,
-    NavTrainConfig) where ``make_policy(n_envs)`` gives a fresh policy. Results are kept per
-    (condition, controller) in ``out/cells/`` and reused when the suite is run again."""
+    NavTrainConfig) or (make_policy, NavTrainConfig, source file) where ``make_policy(n_envs)``
+    gives a fresh policy. Results are kept per (condition, controller) in ``out/cells/`` and
+    reused when the suite is run again with the same detector file and, for a controller with a
+    source file (a ``.zip`` or pilot), the same file (SHA-256 of each)."""
     from gatevision.nav.evaluate import evaluate_policy
 
     names = conditions or list(CONDITIONS)
@@ -131,10 +133,12 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     for cname in names:
         cond = CONDITIONS[cname]
         cells[cname] = {}
-        for ctrl, (make_policy, cfg) in controllers.items():
+        for ctrl, (make_policy, cfg, *source) in controllers.items():
             path = out / "cells" / f"{cname}__{ctrl.replace('/', '_').replace(':', '_')}.json"
             key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
                    "detector": _file_digest(cfg.detector)}
+            if source and source[0] is not None:  # a servo has no file: its older cells stay valid
+                key["controller_file"] = _file_digest(source[0])
             if path.exists() and json.loads(path.read_text()).get("key") == key:
                 cells[cname][ctrl] = json.loads(path.read_text())["summary"]
             else:
