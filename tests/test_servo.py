@@ -168,4 +168,8 @@ def test_star_puts_a_cue_first_and_a_seen_gate_ends_it():
     assert all(servo(NOTHING, 2.7, yaw=-100.0 - 10.0 * k)[0] == 0.0 for k in range(30))
     with pytest.raises(ValueError, match="leg_decisions"):
         ServoConfig(search="star", leg_decisions=0)
+    with pytest.raises(ValueError, match="star_legs"):
+        ServoConfig(search="star", star_legs=())
+    with pytest.raises(ValueError, match="leg_depth"):
+        ServoConfig(search="star", leg_depth=-1.0)
     assert all(VisualServo(ServoConfig(search="star"))(NOTHING, 1.8)[0] == 0.0 for _ in range(100))  # no yaw: spins

@@ -102,6 +102,10 @@ class ServoConfig:
         for name in ("sweep_decisions", "commit_decisions", "leg_decisions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ServoConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not self.star_legs or not all(np.isfinite(h) for h in self.star_legs):
+            raise ValueError(f"ServoConfig.star_legs must be finite headings in degrees, got {self.star_legs!r}")
+        if not self.leg_depth > 0:
+            raise ValueError(f"ServoConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
 
 
 SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep"),
