@@ -121,8 +121,8 @@ def test_eval_servo_threshold_flag_names_the_run_and_is_refused_for_a_model(tmp_
         resolve(EvalRequest(policy="model", model="x.zip", servo_threshold="0.3"))
 
 
-def _drive(servo, yaw, n, conf=0.0, depth=2.7):
-    return [servo(box(conf) if conf else NOTHING, depth, yaw=yaw) for _ in range(n)]
+def _drive(servo, yaw, n, depth=2.7):
+    return [servo(NOTHING, depth, yaw=yaw) for _ in range(n)]
 
 
 def test_star_drives_its_legs_out_and_back_after_a_blind_turn():
@@ -134,7 +134,6 @@ def test_star_drives_its_legs_out_and_back_after_a_blind_turn():
     for k in range(36):
         a = servo(NOTHING, 1.8, yaw=-10.0 * k)
         assert a[0] == 0.0 and a[3] > 0
-    legs = []
     for heading in (0.0, 180.0, 90.0, -90.0, -90.0, 90.0, 180.0, 0.0):  # out, back per leg
         a = servo(NOTHING, 2.7, yaw=heading + 60.0)  # 60 deg left of the segment: turn right on the spot
         assert a[0] == 0.0 and a[3] == pytest.approx(1.0)
@@ -142,7 +141,6 @@ def test_star_drives_its_legs_out_and_back_after_a_blind_turn():
         assert a[0] == 0.0 and a[3] == pytest.approx(-1.0)
         drives = _drive(servo, heading + 6.0, 3)  # within 20 deg: drive, correcting 6/30
         assert all(d[0] == c.sweep_speed and d[3] == pytest.approx(0.2) for d in drives)
-        legs.append(heading)
     a = servo(NOTHING, 2.7, yaw=0.0)  # all 8 segments done: a new turn on the spot
     assert a[0] == 0.0 and a[3] == pytest.approx(c.search_yaw)
     # the legs hold leg_depth: 1 m too shallow -> full set point down
