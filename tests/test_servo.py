@@ -171,3 +171,55 @@ def test_star_puts_a_cue_first_and_a_seen_gate_ends_it():
     with pytest.raises(ValueError, match="leg_depth"):
         ServoConfig(search="star", leg_depth=-1.0)
     assert all(VisualServo(ServoConfig(search="star"))(NOTHING, 1.8)[0] == 0.0 for _ in range(100))  # no yaw: spins
+
+
+def test_escape_backs_off_steps_aside_and_drives_past_a_still_box():
+    """A confident, centred, small box (approach: forward 0.8 x (1 - 0) scaled by growth) that
+    stays put for ``stall_decisions`` decisions means blocked: 3 decisions back at -0.5, 4 right
+    at +0.6, 8 on at +0.5, then the approach again. Blocked again at once, the second step goes
+    left and twice as far (8 decisions)."""
+    c = ServoConfig(escape=True, stall_decisions=5, escape_back=3, escape_side=4, escape_forward=8)
+    servo = VisualServo(c)
+    still = np.array([1.0, 0.5, 0.5, 0.2, 0.1], np.float32)
+    first = servo(still, 2.0)  # the stall's reference box
+    assert first[0] > 0.3 and first[1] == 0.0
+    for _ in range(4):
+        assert servo(still, 2.0)[1] == 0.0  # 4 still decisions after the reference: not yet
+    actions = [servo(still, 2.0) for _ in range(3 + 4 + 8)]
+    assert all(a[0] == pytest.approx(-0.5) and a[1] == 0.0 for a in actions[:3])
+    assert all(a[0] == 0.0 and a[1] == pytest.approx(0.6) for a in actions[3:7])
+    assert all(a[0] == pytest.approx(0.5) and a[1] == 0.0 for a in actions[7:])
+    assert servo(still, 2.0)[0] == pytest.approx(first[0])  # approaching again, a new reference
+    for _ in range(5):
+        servo(still, 2.0)
+    second = [servo(still, 2.0) for _ in range(2 + 8)]  # the 5th still decision started the escape
+    assert sum(a[1] == pytest.approx(-0.6) for a in second) == 8
+
+
+def test_escape_ignores_a_growing_box_and_commit_stalls_count_too():
+    c = ServoConfig(escape=True)
+    servo = VisualServo(c)
+    for k in range(40):  # a box growing 2% of the image per decision: moving, never blocked
+        a = servo(np.array([1.0, 0.5, 0.5, 0.1 + 0.015 * k, 0.1], np.float32), 2.0)
+        assert servo.escape_phase is None and a[0] >= 0.0
+    servo = VisualServo(c)
+    wide = np.array([1.0, 0.5, 0.5, 0.8, 0.5], np.float32)
+    assert servo(wide, 2.0)[0] == 1.0 and servo.commit_left == c.commit_decisions  # commits
+    for _ in range(c.stall_decisions):  # the stall's reference, then 4 still decisions
+        assert servo(wide, 2.0)[0] == 1.0
+    assert servo(wide, 2.0)[0] == pytest.approx(-0.5) and servo.commit_left == 0  # blocked while committed
+    plain = VisualServo()  # escape off: the commit drives on into the obstacle
+    for _ in range(10):
+        assert plain(wide, 2.0)[0] == 1.0
+
+
+def test_escape_config_errors_and_teacher_flag():
+    with pytest.raises(ValueError, match="stall_decisions"):
+        ServoConfig(escape=True, stall_decisions=0)
+    with pytest.raises(ValueError, match="stall_tolerance"):
+        ServoConfig(stall_tolerance=0.0)
+    from gatevision.nav.distill import DistillConfig
+
+    with pytest.raises(ValueError, match="teacher_escape"):
+        DistillConfig(features="bbox", teacher="runs/x/teacher.zip", teacher_escape=True)
+    assert DistillConfig(features="bbox", teacher="servo-gated", teacher_escape=True).teacher_escape

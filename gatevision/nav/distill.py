@@ -116,6 +116,10 @@ class DistillConfig:
     the best cue; the ``servo-sweep`` baseline, 0.92 vs 0.82 on the hard start with the main
     detector, README) or 'star' (after a blind turn, out-and-back legs from where it ended: the
     ``servo-star`` baseline, for turbid water). Only for the servo teachers."""
+    teacher_escape: bool = False
+    """A servo teacher that steps around what blocks its approach (``ServoConfig.escape``: a box
+    that stops moving while it drives means it is blocked; the ``servo-escape`` baseline). Only
+    for the servo teachers."""
     teacher_threshold: str | None = None
     """A servo teacher's box confidence threshold (``nav.servo.servo_threshold``): None, the
     servo's 0.5; 'detector', the operating threshold saved in ``detector`` (for a detector whose
@@ -231,6 +235,9 @@ class DistillConfig:
         if self.teacher_search != "spin" and self.teacher not in SERVO_TEACHERS:
             raise ValueError(f"teacher_search={self.teacher_search!r} is for the servo teachers "
                              f"({', '.join(SERVO_TEACHERS)}), not the controller {self.teacher!r}")
+        if self.teacher_escape and self.teacher not in SERVO_TEACHERS:
+            raise ValueError(f"teacher_escape is for the servo teachers ({', '.join(SERVO_TEACHERS)}), "
+                             f"not the controller {self.teacher!r}")
         if self.teacher_threshold is not None:
             if self.teacher not in SERVO_TEACHERS:
                 raise ValueError(f"teacher_threshold is for the servo teachers ({', '.join(SERVO_TEACHERS)}), "
@@ -290,16 +297,16 @@ class Teacher:
     """The teacher's action for a batch of env observations (its own privileged inputs)."""
 
     def __init__(self, spec: str, space, n_envs: int, detector: str | None, search: str = "spin",
-                 threshold: str | float | None = None) -> None:
+                 threshold: str | float | None = None, escape: bool = False) -> None:
         from gatevision.nav.evaluate import model_policy, servo_policy
 
         self.name = spec
         if spec in SERVO_TEACHERS:
-            servo_cfg = ServoConfig(search=search, threshold=servo_threshold(threshold, detector))
+            servo_cfg = ServoConfig(search=search, threshold=servo_threshold(threshold, detector), escape=escape)
             servo = servo_policy(n_envs, servo_cfg)  # the sweep steers by imu[8]; the spin ignores it
-        elif search != "spin" or threshold is not None:
-            raise ValueError(f"search={search!r} / threshold={threshold!r} are for the servo teachers, not the "
-                             f"controller {spec!r}")
+        elif search != "spin" or threshold is not None or escape:
+            raise ValueError(f"search={search!r} / threshold={threshold!r} / escape={escape} are for the servo "
+                             f"teachers, not the controller {spec!r}")
         if spec == "servo":
             self.adapter = None
             self.act = lambda obs, starts: servo({"bbox": obs["oracle"], "depth": obs["depth"], "imu": obs["imu"]},
@@ -312,9 +319,13 @@ class Teacher:
                 self.act = lambda obs, starts: servo(self.adapter(obs), starts)
             else:
                 gate = DetectionGate(n_envs, servo_cfg.threshold, GATE_MEMORY)
-                self.act = lambda obs, starts: servo(
-                    {"bbox": gate(obs["oracle"], self.adapter(obs)["bbox"], starts), "depth": obs["depth"],
-                     "imu": obs["imu"]}, starts)
+
+                def gated(obs, starts):
+                    detected = self.adapter(obs)["bbox"]  # also the escape's cue: what the student sees
+                    return servo({"bbox": gate(obs["oracle"], detected, starts), "depth": obs["depth"],
+                                  "imu": obs["imu"], "cue": detected}, starts)
+
+                self.act = gated
         else:
             from gatevision.nav.sb3 import load_controller
 
@@ -831,7 +842,7 @@ def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: Observat
     recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality, faults if faults is not None and faults.active else None,
                          max_frames=cfg.episode_steps + 1)  # >= decisions + 1 (a decision is >= 1 physics step)
     teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector, cfg.teacher_search,
-                                cfg.teacher_threshold)
+                                cfg.teacher_threshold, cfg.teacher_escape)
     student_act = model_policy(student)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:

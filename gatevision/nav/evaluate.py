@@ -29,7 +29,8 @@ def model_policy(model, deterministic: bool = True):
 
 def servo_policy(n_envs: int, config: ServoConfig | None = None):
     """The visual-servo baseline on the ``bbox`` key (detector or oracle box); the IMU's yaw
-    angle (``imu[8]``) goes with it where the observation has one (``search='sweep'``)."""
+    angle (``imu[8]``) goes with it where the observation has one (``search='sweep'``), and a
+    ``cue`` key's box (the detector's raw box, for ``escape``) where it has one."""
     servos = [VisualServo(config) for _ in range(n_envs)]
 
     def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:
@@ -37,11 +38,12 @@ def servo_policy(n_envs: int, config: ServoConfig | None = None):
         if n > len(servos):
             raise ValueError(f"the servo policy was built for {len(servos)} envs, got observations of {n}")
         out = np.zeros((n, 4), dtype=np.float32)
-        imu = obs.get("imu")
+        imu, cue = obs.get("imu"), obs.get("cue")
         for i, servo in enumerate(servos[:n]):
             if episode_start[i]:
                 servo.reset()
-            out[i] = servo(obs["bbox"][i], float(obs["depth"][i, 0]), None if imu is None else float(imu[i, 8]))
+            out[i] = servo(obs["bbox"][i], float(obs["depth"][i, 0]), None if imu is None else float(imu[i, 8]),
+                           None if cue is None else cue[i])
         return out
 
     return act

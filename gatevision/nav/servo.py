@@ -10,7 +10,10 @@ Behaviour, from a box [C, x, y, w, h] (oracle or detector) and the depth sensor:
 - centre and approach: yaw rate and vertical set points proportional to the box's offset
   from the image centre; forward speed falls as the box grows;
 - commit: once the box is wide and centred, drive straight ahead (heading and depth held)
-  for a fixed time, so it passes through although the gate leaves the view up close.
+  for a fixed time, so it passes through although the gate leaves the view up close;
+- escape (``escape=True``): a box that stops moving while the servo drives at it means the
+  vehicle is blocked (a buoy's rope or a post on the line to the gate): back off, step
+  sideways, drive on, then approach again.
 """
 
 from __future__ import annotations
@@ -95,26 +98,52 @@ class ServoConfig:
     leg_depth: float = 2.7
     """Depth held on the star's legs, m: the pool's gate depth (``PoolSpec.gate_depth``), so a
     leg that meets an unseen gate crosses the plane at the opening's nominal height."""
+    escape: bool = False
+    """Step around what blocks the approach. The servo cannot see an obstacle, but it sees
+    that the image stops changing: ``stall_decisions`` driving decisions in a row (approach or
+    commit) whose box (the ``cue`` box: the detector's raw box, whatever its confidence) stays
+    within ``stall_tolerance`` (centre and size, image fractions) of where the stall began, or
+    search-turn decisions that turn less than 2 degrees in all, count as blocked (moving at
+    0.3 m/s or more, a box 15 m away grows by more than that in 1 s). Then it backs off for ``escape_back`` decisions, steps sideways for
+    ``escape_side`` decisions (right first, then left and twice as far, alternating and growing
+    while it stays blocked), drives ``escape_forward`` decisions straight on and approaches
+    again. Designed on the suite's ``obstacle`` cell, where what blocks the servo is the buoy
+    cluster's anchor rope at the height it flies (README, session 17)."""
+    stall_decisions: int = 5
+    """Driving decisions with a still box that count as blocked (1 s)."""
+    stall_tolerance: float = 0.01
+    """Largest change of the box's centre and size (image fractions) that counts as still."""
+    escape_back: int = 3
+    """Decisions backed off (half set point) once blocked."""
+    escape_side: int = 4
+    """Decisions of the first sideways step (0.6 set point, about 0.5 m: the vehicle's 0.30 m
+    width past a rope or a post, with margin)."""
+    escape_forward: int = 8
+    """Decisions driven straight on (half set point, about 1.2 m) after the sideways step."""
 
     def __post_init__(self) -> None:
         if self.search not in SEARCHES:
             raise ValueError(f"ServoConfig.search must be one of {SEARCHES}, got {self.search!r}")
-        for name in ("sweep_decisions", "commit_decisions", "leg_decisions"):
+        for name in ("sweep_decisions", "commit_decisions", "leg_decisions", "stall_decisions", "escape_back",
+                     "escape_side", "escape_forward"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ServoConfig.{name} must be >= 1, got {getattr(self, name)}")
         if not self.star_legs or not all(np.isfinite(h) for h in self.star_legs):
             raise ValueError(f"ServoConfig.star_legs must be finite headings in degrees, got {self.star_legs!r}")
         if not self.leg_depth > 0:
             raise ValueError(f"ServoConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
+        if not self.stall_tolerance > 0:
+            raise ValueError(f"ServoConfig.stall_tolerance must be > 0, got {self.stall_tolerance}")
 
 
 SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep"),
-                  "servo-star": ServoConfig(search="star")}
+                  "servo-star": ServoConfig(search="star"), "servo-escape": ServoConfig(escape=True)}
 """The servo baselines by name (``gatevision-nav eval --policy``, the robustness suite's
 ``--controllers``): ``servo`` spins on the spot while it searches (the classical baseline the
 README's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``),
 ``servo-star`` drives out-and-back legs from its start after a blind turn (``search='star'``:
-turbid water, where the gate is invisible from the start)."""
+turbid water, where the gate is invisible from the start), ``servo-escape`` spins and climbs
+around what blocks its approach (``escape=True``)."""
 
 
 class VisualServo:
@@ -128,6 +157,65 @@ class VisualServo:
         self.last_side = 1.0
         self.commit_left = 0
         self._new_turn(None)
+        self._end_stall()
+        self.escape_phase: str | None = None  # 'back', 'side', 'past' while escaping
+        self.escape_left, self.escapes = 0, 0
+
+    def _end_stall(self) -> None:
+        self.stall_box: tuple[float, ...] | None = None
+        self.stall_count = 0
+        self.spin_ref: float | None = None
+        self.spin_count = 0
+
+    def _stalled(self, cue: np.ndarray, moving: bool) -> bool:
+        """Count a driving decision towards the stall rule (``ServoConfig.escape``): the cue box
+        (x, y, w, h) still, within ``stall_tolerance`` of where the stall began. No box (w = 0,
+        an oracle that sees nothing) does not count."""
+        c = self.config
+        box, ref = tuple(float(v) for v in cue[1:5]), self.stall_box
+        if not moving or box[2] <= 0.0 or ref is None or max(abs(a - b) for a, b in zip(box, ref)) > c.stall_tolerance:
+            self.stall_box, self.stall_count = box, 0
+            return False
+        self.stall_count += 1
+        return self.stall_count >= c.stall_decisions
+
+    def _spin_blocked(self, yaw: float, action: np.ndarray) -> bool:
+        """A search turn that does not turn (less than 2 deg in ``stall_decisions``) is blocked."""
+        if abs(action[3]) < 0.1 or action[0] != 0.0:
+            self.spin_ref, self.spin_count = None, 0
+            return False
+        if self.spin_ref is None or abs(_wrap(yaw - self.spin_ref)) > 2.0:
+            self.spin_ref, self.spin_count = yaw, 0
+            return False
+        self.spin_count += 1
+        return self.spin_count >= self.config.stall_decisions
+
+    def _start_escape(self) -> np.ndarray:
+        self.commit_left = 0
+        self.escapes += 1
+        self.escape_phase, self.escape_left = "back", self.config.escape_back
+        return self._escape()
+
+    def _escape(self) -> np.ndarray:
+        """One decision of the escape: back off, step sideways, drive past."""
+        c = self.config
+        self.escape_left -= 1
+        phase = self.escape_phase
+        if phase == "back":
+            action = [-0.5, 0.0, 0.0, 0.0]
+        elif phase == "side":
+            action = [0.0, 0.6 if self.escapes % 2 else -0.6, 0.0, 0.0]
+        else:
+            action = [0.5, 0.0, 0.0, 0.0]
+        if self.escape_left <= 0:
+            if phase == "back":
+                self.escape_phase, self.escape_left = "side", c.escape_side * (1 if self.escapes == 1 else 2)
+            elif phase == "side":
+                self.escape_phase, self.escape_left = "past", c.escape_forward
+            else:
+                self.escape_phase = None
+                self._end_stall()
+        return np.array(action, dtype=np.float32)
 
     def _new_turn(self, yaw: float | None) -> None:
         """Start a search turn at heading ``yaw`` (deg): nothing turned, no peak yet."""
@@ -189,18 +277,29 @@ class VisualServo:
         self.run_left, self.run_yaw = c.sweep_decisions, target
         return self._search(conf, depth, yaw)
 
-    def __call__(self, bbox: np.ndarray, depth: float, yaw: float | None = None) -> np.ndarray:
+    def __call__(self, bbox: np.ndarray, depth: float, yaw: float | None = None,
+                 cue: np.ndarray | None = None) -> np.ndarray:
         """Action for a box [C, x, y, w, h], the depth (m) and, for ``search='sweep'``, the
-        IMU's yaw angle in degrees (``imu[8]``, counter-clockwise positive)."""
+        IMU's yaw angle in degrees (``imu[8]``, counter-clockwise positive). ``cue``: the box
+        whose stillness means blocked (``escape``), whatever its confidence: the detector's raw
+        box where ``bbox`` is a gated or oracle one (default: ``bbox``)."""
         c = self.config
-        conf, x, y, w, _ = (float(v) for v in bbox)
+        conf, x, y, w, h = (float(v) for v in bbox)
         if not np.isfinite(conf) or not np.isfinite(depth):
             raise ValueError(f"servo input must be finite: box confidence {conf}, depth {depth}")
+        cue = np.asarray(bbox if cue is None else cue, dtype=np.float64)
+        if self.escape_phase is not None:
+            return self._escape()
         if self.commit_left > 0:
             self.commit_left -= 1
+            if c.escape and self._stalled(cue, True):
+                return self._start_escape()
             return np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
         if conf < c.threshold:
-            return self._search(conf, depth, None if yaw is None else float(yaw))
+            action = self._search(conf, depth, None if yaw is None else float(yaw))
+            if c.escape and yaw is not None and self._spin_blocked(float(yaw), action):
+                return self._start_escape()
+            return action
         self._new_turn(None if yaw is None else float(yaw))
         dx, dy = x - 0.5, y - 0.5
         self.last_side = 1.0 if dx >= 0 else -1.0
@@ -212,6 +311,8 @@ class VisualServo:
         forward *= float(np.clip(1.0 - 2.0 * abs(dx), 0.0, 1.0))  # turn first when far off-centre
         yaw = float(np.clip(c.k_yaw * dx, -1, 1))
         vertical = float(np.clip(-c.k_vertical * dy, -1, 1))
+        if c.escape and self._stalled(cue, forward > 0.05):
+            return self._start_escape()
         return np.array([forward, 0.0, vertical, yaw], dtype=np.float32)
 
 
