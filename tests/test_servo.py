@@ -175,7 +175,7 @@ def test_star_puts_a_cue_first_and_a_seen_gate_ends_it():
 
 def test_escape_backs_off_steps_aside_and_drives_past_a_still_box():
     """A confident, centred, small box (approach: forward 0.8 x (1 - 0) scaled by growth) that
-    stays put for ``stall_decisions`` decisions means blocked: 3 decisions back at -0.5, 4 right
+    stays put (or jitters by 1%) for ``stall_decisions`` decisions means blocked: 3 decisions back at -0.5, 4 right
     at +0.6, 8 on at +0.5, then the approach again. Blocked again at once, the second step goes
     left and twice as far (8 decisions)."""
     c = ServoConfig(escape=True, stall_decisions=5, escape_back=3, escape_side=4, escape_forward=8)
@@ -183,8 +183,9 @@ def test_escape_backs_off_steps_aside_and_drives_past_a_still_box():
     still = np.array([1.0, 0.5, 0.5, 0.2, 0.1], np.float32)
     first = servo(still, 2.0)  # the stall's reference box
     assert first[0] > 0.3 and first[1] == 0.0
-    for _ in range(4):
-        assert servo(still, 2.0)[1] == 0.0  # 4 still decisions after the reference: not yet
+    for k in range(4):  # 4 still decisions after the reference: not yet
+        jitter = still + np.array([0, 0.01, -0.01, 0.004 * (-1) ** k, 0.002], np.float32)
+        assert servo(jitter, 2.0)[1] == 0.0
     actions = [servo(still, 2.0) for _ in range(3 + 4 + 8)]
     assert all(a[0] == pytest.approx(-0.5) and a[1] == 0.0 for a in actions[:3])
     assert all(a[0] == 0.0 and a[1] == pytest.approx(0.6) for a in actions[3:7])
@@ -199,13 +200,13 @@ def test_escape_backs_off_steps_aside_and_drives_past_a_still_box():
 def test_escape_ignores_a_growing_box_and_commit_stalls_count_too():
     c = ServoConfig(escape=True)
     servo = VisualServo(c)
-    for k in range(40):  # a box growing 2% of the image per decision: moving, never blocked
-        a = servo(np.array([1.0, 0.5, 0.5, 0.1 + 0.015 * k, 0.1], np.float32), 2.0)
+    for k in range(60):  # a box widening 0.9% per decision (a gate 9 m away at 0.375 m/s): never blocked
+        a = servo(np.array([1.0, 0.5, 0.5, 0.1 * 1.009 ** k, 0.05 * 1.009 ** k], np.float32), 2.0)
         assert servo.escape_phase is None and a[0] >= 0.0
     servo = VisualServo(c)
     wide = np.array([1.0, 0.5, 0.5, 0.8, 0.5], np.float32)
     assert servo(wide, 2.0)[0] == 1.0 and servo.commit_left == c.commit_decisions  # commits
-    for _ in range(c.stall_decisions):  # the stall's reference, then 4 still decisions
+    for _ in range(c.stall_decisions):  # the stall's reference, then 5 still decisions
         assert servo(wide, 2.0)[0] == 1.0
     assert servo(wide, 2.0)[0] == pytest.approx(-0.5) and servo.commit_left == 0  # blocked while committed
     plain = VisualServo()  # escape off: the commit drives on into the obstacle

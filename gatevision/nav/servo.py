@@ -101,18 +101,22 @@ class ServoConfig:
     escape: bool = False
     """Step around what blocks the approach. The servo cannot see an obstacle, but it sees
     that the image stops changing: ``stall_decisions`` driving decisions in a row (approach or
-    commit) whose box (the ``cue`` box: the detector's raw box, whatever its confidence) stays
-    within ``stall_tolerance`` (centre and size, image fractions) of where the stall began, or
-    search-turn decisions that turn less than 2 degrees in all, count as blocked (moving at
-    0.3 m/s or more, a box 15 m away grows by more than that in 1 s). Then it backs off for ``escape_back`` decisions, steps sideways for
+    commit) whose box (the ``cue`` box: the detector's raw box, whatever its confidence) keeps
+    its centre within ``stall_tolerance`` and its size (w + h) within ``stall_growth`` of where
+    the stall began, or search-turn decisions that turn less than 2 degrees in all, count as
+    blocked (driving at 0.375 m/s or more, a box 9 m away widens by 5% in 1.2 s, and where the
+    servo approaches from 15 m it drives at 1 m/s: 8%; the detector's box on a still view
+    jitters by up to 2% in w + h). Then it backs off for ``escape_back`` decisions, steps sideways for
     ``escape_side`` decisions (right first, then left and twice as far, alternating and growing
     while it stays blocked), drives ``escape_forward`` decisions straight on and approaches
     again. Designed on the suite's ``obstacle`` cell, where what blocks the servo is the buoy
     cluster's anchor rope at the height it flies (README, session 17)."""
-    stall_decisions: int = 5
-    """Driving decisions with a still box that count as blocked (1 s)."""
-    stall_tolerance: float = 0.01
-    """Largest change of the box's centre and size (image fractions) that counts as still."""
+    stall_decisions: int = 6
+    """Driving decisions with a still box that count as blocked (1.2 s)."""
+    stall_tolerance: float = 0.02
+    """Largest move of the box's centre (image fractions) that counts as still."""
+    stall_growth: float = 0.04
+    """Largest relative change of the box's size (w + h) that counts as still."""
     escape_back: int = 3
     """Decisions backed off (half set point) once blocked."""
     escape_side: int = 4
@@ -132,8 +136,9 @@ class ServoConfig:
             raise ValueError(f"ServoConfig.star_legs must be finite headings in degrees, got {self.star_legs!r}")
         if not self.leg_depth > 0:
             raise ValueError(f"ServoConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
-        if not self.stall_tolerance > 0:
-            raise ValueError(f"ServoConfig.stall_tolerance must be > 0, got {self.stall_tolerance}")
+        if not self.stall_tolerance > 0 or not self.stall_growth > 0:
+            raise ValueError(f"ServoConfig.stall_tolerance and stall_growth must be > 0, got "
+                             f"{self.stall_tolerance} and {self.stall_growth}")
 
 
 SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep"),
@@ -168,13 +173,16 @@ class VisualServo:
         self.spin_count = 0
 
     def _stalled(self, cue: np.ndarray, moving: bool) -> bool:
-        """Count a driving decision towards the stall rule (``ServoConfig.escape``): the cue box
-        (x, y, w, h) still, within ``stall_tolerance`` of where the stall began. No box (w = 0,
-        an oracle that sees nothing) does not count."""
+        """Count a driving decision towards the stall rule (``ServoConfig.escape``): the cue
+        box's centre within ``stall_tolerance`` and its size (w + h: a box clipped at the
+        image's width still grows in height) within ``stall_growth`` (relative) of where the
+        stall began. No box (w = 0, an oracle that sees nothing) does not count."""
         c = self.config
-        box, ref = tuple(float(v) for v in cue[1:5]), self.stall_box
-        if not moving or box[2] <= 0.0 or ref is None or max(abs(a - b) for a, b in zip(box, ref)) > c.stall_tolerance:
-            self.stall_box, self.stall_count = box, 0
+        x, y, w, h = (float(v) for v in cue[1:5])
+        ref = self.stall_box
+        if (not moving or w <= 0.0 or ref is None or max(abs(x - ref[0]), abs(y - ref[1])) > c.stall_tolerance
+                or abs(w + h - ref[2]) > c.stall_growth * ref[2]):
+            self.stall_box, self.stall_count = (x, y, w + h), 0
             return False
         self.stall_count += 1
         return self.stall_count >= c.stall_decisions
