@@ -224,3 +224,22 @@ def test_escape_config_errors_and_teacher_flag():
     with pytest.raises(ValueError, match="teacher_escape"):
         DistillConfig(features="bbox", teacher="runs/x/teacher.zip", teacher_escape=True)
     assert DistillConfig(features="bbox", teacher="servo-gated", teacher_escape=True).teacher_escape
+
+
+def test_servo_policy_reads_the_cue_key_for_the_stall_rule():
+    """The gated teacher's box is the oracle's (still whenever the detector's box is, but also
+    exactly still where it has none); the stall rule reads the observation's ``cue`` box."""
+    from gatevision.nav.evaluate import servo_policy
+
+    act = servo_policy(1, ServoConfig(escape=True))
+    still = np.array([[1.0, 0.5, 0.5, 0.2, 0.1]], np.float32)
+    starts = np.array([True])
+    for k in range(12):  # the cue moves: the vehicle moves, whatever the gated box does
+        cue = still * np.array([1, 1, 1, 1.05 ** k, 1.05 ** k], np.float32)
+        a = act({"bbox": still, "depth": np.array([[2.0]]), "cue": cue}, starts)
+        starts = np.array([False])
+        assert a[0, 0] > 0.0
+    for _ in range(6):
+        act({"bbox": still, "depth": np.array([[2.0]]), "cue": still}, starts)
+    a = act({"bbox": still, "depth": np.array([[2.0]]), "cue": still}, starts)
+    assert a[0, 0] == pytest.approx(-0.5)  # the cue stood still: blocked
