@@ -219,6 +219,8 @@ def test_escape_config_errors_and_teacher_flag():
         ServoConfig(escape=True, stall_decisions=0)
     with pytest.raises(ValueError, match="stall_tolerance"):
         ServoConfig(stall_tolerance=0.0)
+    with pytest.raises(ValueError, match="cue box must be finite"):
+        VisualServo(ServoConfig(escape=True))(box(1.0), 2.0, cue=np.array([1.0, np.nan, 0.5, 0.1, 0.1]))
     from gatevision.nav.distill import DistillConfig
 
     with pytest.raises(ValueError, match="teacher_escape"):

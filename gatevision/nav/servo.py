@@ -107,8 +107,8 @@ class ServoConfig:
     blocked (driving at 0.375 m/s or more, a box 9 m away widens by 5% in 1.2 s, and where the
     servo approaches from 15 m it drives at 1 m/s: 8%; the detector's box on a still view
     jitters by up to 2% in w + h). Then it backs off for ``escape_back`` decisions, steps sideways for
-    ``escape_side`` decisions (right first, then left and twice as far, alternating and growing
-    while it stays blocked), drives ``escape_forward`` decisions straight on and approaches
+    ``escape_side`` decisions (right first; each later escape of the episode steps the other
+    way and twice as far, i.e. across to the other side), drives ``escape_forward`` decisions straight on and approaches
     again. Designed on the suite's ``obstacle`` cell, where what blocks the servo is the buoy
     cluster's anchor rope at the height it flies (README, session 17)."""
     stall_decisions: int = 6
@@ -296,6 +296,8 @@ class VisualServo:
         if not np.isfinite(conf) or not np.isfinite(depth):
             raise ValueError(f"servo input must be finite: box confidence {conf}, depth {depth}")
         cue = np.asarray(bbox if cue is None else cue, dtype=np.float64)
+        if c.escape and not np.all(np.isfinite(cue)):
+            raise ValueError(f"servo cue box must be finite, got {cue}")
         if self.escape_phase is not None:
             return self._escape()
         if self.commit_left > 0:
