@@ -202,7 +202,7 @@ def test_escape_ignores_a_growing_box_and_commit_stalls_count_too():
     servo = VisualServo(c)
     for k in range(60):  # a box widening 0.9% per decision (a gate 9 m away at 0.375 m/s): never blocked
         a = servo(np.array([1.0, 0.5, 0.5, 0.1 * 1.009 ** k, 0.05 * 1.009 ** k], np.float32), 2.0)
-        assert servo.escape_phase is None and a[0] >= 0.0
+        assert servo.reflex.phase is None and a[0] >= 0.0
     servo = VisualServo(c)
     wide = np.array([1.0, 0.5, 0.5, 0.8, 0.5], np.float32)
     assert servo(wide, 2.0)[0] == 1.0 and servo.commit_left == c.commit_decisions  # commits
@@ -245,3 +245,39 @@ def test_servo_policy_reads_the_cue_key_for_the_stall_rule():
         act({"bbox": still, "depth": np.array([[2.0]]), "cue": still}, starts)
     a = act({"bbox": still, "depth": np.array([[2.0]]), "cue": still}, starts)
     assert a[0, 0] == pytest.approx(-0.5)  # the cue stood still: blocked
+
+
+def test_escape_policy_overrides_a_pinned_controller_and_steps_it_every_decision():
+    from gatevision.nav.evaluate import escape_policy
+
+    calls = []
+
+    def forward(obs, starts):  # a controller that drives at the gate whatever it sees
+        calls.append(len(obs["bbox"]))
+        return np.tile(np.array([0.7, 0.0, 0.1, 0.0], np.float32), (len(obs["bbox"]), 1))
+
+    act = escape_policy(forward, 2)
+    still = np.array([[0.9, 0.5, 0.5, 0.3, 0.2], [0.9, 0.5, 0.5, 0.3, 0.2]], np.float32)
+    growing = still.copy()
+    outs = []
+    for k in range(1 + 6 + 3):
+        growing[1, 3:5] = still[1, 3:5] * 1.05 ** k  # env 1 moves, env 0 is pinned
+        outs.append(act({"bbox": growing.copy(), "imu": np.zeros((2, 9))}, np.array([k == 0, k == 0])))
+    assert len(calls) == 10  # the controller ran on every decision, also while overridden
+    assert all(o[1, 0] == pytest.approx(0.7) for o in outs)  # the moving env keeps its controller
+    assert all(o[0, 0] == pytest.approx(0.7) for o in outs[:6])
+    assert [round(float(o[0, 0]), 2) for o in outs[6:9]] == [-0.5, -0.5, -0.5]  # pinned: backs off
+    assert outs[9][0, 1] == pytest.approx(0.6)  # then steps right
+    out = act({"bbox": still, "imu": np.zeros((2, 9))}, np.array([True, True]))  # a new episode ends it
+    assert out[0, 0] == pytest.approx(0.7)
+    with pytest.raises(ValueError, match="reads the detector's box"):
+        act({"basic": np.zeros((2, 3))}, np.array([False, False]))
+
+
+def test_escape_policy_frees_a_blocked_turn():
+    from gatevision.nav.evaluate import escape_policy
+
+    act = escape_policy(lambda obs, starts: np.array([[0.0, 0.0, 0.0, 0.8]], np.float32), 1)
+    nothing = np.zeros((1, 5), np.float32)  # no box: only the yaw angle can tell
+    out = [act({"bbox": nothing, "imu": np.zeros((1, 9))}, np.array([k == 0])) for k in range(7)]
+    assert all(o[0, 3] == pytest.approx(0.8) for o in out[:6]) and out[6][0, 0] == pytest.approx(-0.5)

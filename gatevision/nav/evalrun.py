@@ -203,6 +203,11 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
     write_video(frames, path)
 
 
+ESCAPE_SUFFIX = "+escape"
+"""A learned controller's suite name with this suffix runs with the servo's escape reflex on top
+(``nav.evaluate.escape_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
+
+
 def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None,
                       servo_threshold: str | None = None) -> dict:
     """name -> (make_policy, NavTrainConfig[, source file]) for the robustness suite (a learned
@@ -210,7 +215,7 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
     the real detector (the servo its box, acting on boxes above ``servo_threshold``: see
     ``nav.servo.servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
     from gatevision import weights
-    from gatevision.nav.evaluate import model_policy, servo_policy
+    from gatevision.nav.evaluate import escape_policy, model_policy, servo_policy
     from gatevision.nav.sb3 import load_controller
     from gatevision.nav.train import NavTrainConfig
 
@@ -240,13 +245,17 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             out[f"pilot:{Path(name).stem}"] = (lambda n, p=pilot: (setattr(p, "state", None), p.step)[1],
                                                replace(cfg, detector=detector or cfg.detector), name)
         else:
-            source = resolve_model(name)
+            base, reflex = (name[:-len(ESCAPE_SUFFIX)], True) if name.endswith(ESCAPE_SUFFIX) else (name, False)
+            source = resolve_model(base)
             model, cfg = load_controller(source, device="cpu")
             if not cfg.spec.needs_detector:
                 raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
                                  f"controllers (the oracle box is not available on a robot)")
-            out[Path(name).stem if name.endswith(".zip") else name] = (
-                lambda n, m=model: model_policy(m), replace(cfg, detector=detector or cfg.detector), str(source))
+            if reflex and not cfg.spec.reads_box:
+                raise ValueError(f"{name!r}: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+            label = (Path(base).stem if base.endswith(".zip") else base) + (ESCAPE_SUFFIX if reflex else "")
+            make = (lambda n, m=model: escape_policy(model_policy(m), n)) if reflex else (lambda n, m=model: model_policy(m))
+            out[label] = (make, replace(cfg, detector=detector or cfg.detector), str(source))
     return out
 
 

@@ -12,7 +12,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import FeatureSpec
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
-from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo, servo_config
+from gatevision.nav.servo import SERVO_POLICIES, Escape, ServoConfig, VisualServo, servo_config
 
 
 def model_policy(model, deterministic: bool = True):
@@ -45,6 +45,37 @@ def servo_policy(n_envs: int, config: ServoConfig | None = None):
             out[i] = servo(obs["bbox"][i], float(obs["depth"][i, 0]), None if imu is None else float(imu[i, 8]),
                            None if cue is None else cue[i])
         return out
+
+    return act
+
+
+def escape_policy(policy, n_envs: int, config: ServoConfig | None = None):
+    """``policy`` (any ``act(obs, episode_start)`` that reads the detector's ``bbox`` key) with
+    the servo's escape reflex on top (``nav.servo.Escape``): when the box stands still while the
+    policy drives forward, or the policy turns on the spot and the IMU's yaw angle does not
+    move, the reflex backs off, steps aside and drives past, then hands back. The policy is
+    stepped on every decision (its memory sees every frame); only its actions are overridden.
+    A hand-written safety layer, named ``<controller>+escape`` in the suite."""
+    config = config or ServoConfig(escape=True)
+    reflexes = [Escape(config) for _ in range(n_envs)]
+
+    def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:
+        if "bbox" not in obs:
+            raise ValueError("the escape reflex reads the detector's box: the controller's features have no 'bbox' "
+                             f"(got {sorted(obs)})")
+        actions = np.array(policy(obs, episode_start), dtype=np.float32, copy=True)
+        if len(actions) > len(reflexes):
+            raise ValueError(f"the escape reflex was built for {len(reflexes)} envs, got {len(actions)} actions")
+        imu = obs.get("imu")
+        for i, reflex in enumerate(reflexes[:len(actions)]):
+            if episode_start[i]:
+                reflex.reset()
+            if reflex.active:
+                actions[i] = reflex.step()
+            elif reflex.stalled(np.asarray(obs["bbox"][i], np.float64), actions[i, 0] > 0.05) or (
+                    imu is not None and reflex.spin_blocked(float(imu[i, 8]), actions[i])):
+                actions[i] = reflex.start()
+        return actions
 
     return act
 

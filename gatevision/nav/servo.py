@@ -151,6 +151,87 @@ turbid water, where the gate is invisible from the start), ``servo-escape`` spin
 around what blocks its approach (``escape=True``)."""
 
 
+class Escape:
+    """The escape reflex (``ServoConfig.escape``): the stall rule on a cue box and the yaw
+    angle, and the back-off / step-aside / drive-past sequence. The servo runs it inside its
+    own modes; ``nav.evaluate.escape_policy`` puts it on top of any controller that reads the
+    detector's box."""
+
+    def __init__(self, config: ServoConfig) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: not escaping, no stall counted, no escape yet."""
+        self.phase: str | None = None  # 'back', 'side', 'past' while escaping
+        self.left, self.escapes = 0, 0
+        self._end_stall()
+
+    @property
+    def active(self) -> bool:
+        return self.phase is not None
+
+    def _end_stall(self) -> None:
+        self.stall_box: tuple[float, ...] | None = None
+        self.stall_count = 0
+        self.spin_ref: float | None = None
+        self.spin_count = 0
+
+    def stalled(self, cue: np.ndarray, moving: bool) -> bool:
+        """Count a driving decision towards the stall rule: the cue box's centre within
+        ``stall_tolerance`` and its size (w + h: a box clipped at the image's width still grows
+        in height) within ``stall_growth`` (relative) of where the stall began. No box (w = 0,
+        an oracle that sees nothing) does not count."""
+        c = self.config
+        x, y, w, h = (float(v) for v in cue[1:5])
+        ref = self.stall_box
+        if (not moving or w <= 0.0 or ref is None or max(abs(x - ref[0]), abs(y - ref[1])) > c.stall_tolerance
+                or abs(w + h - ref[2]) > c.stall_growth * ref[2]):
+            self.stall_box, self.stall_count = (x, y, w + h), 0
+            return False
+        self.stall_count += 1
+        return self.stall_count >= c.stall_decisions
+
+    def spin_blocked(self, yaw: float, action: np.ndarray) -> bool:
+        """A turn on the spot (|forward| <= 0.05, |yaw| >= 0.1) that turns less than 2 deg in
+        ``stall_decisions`` decisions is blocked."""
+        if abs(action[3]) < 0.1 or abs(action[0]) > 0.05:
+            self.spin_ref, self.spin_count = None, 0
+            return False
+        if self.spin_ref is None or abs(_wrap(yaw - self.spin_ref)) > 2.0:
+            self.spin_ref, self.spin_count = yaw, 0
+            return False
+        self.spin_count += 1
+        return self.spin_count >= self.config.stall_decisions
+
+    def start(self) -> np.ndarray:
+        """Begin an escape; its first action."""
+        self.escapes += 1
+        self.phase, self.left = "back", self.config.escape_back
+        return self.step()
+
+    def step(self) -> np.ndarray:
+        """One decision of the escape: back off, step sideways, drive past."""
+        c = self.config
+        self.left -= 1
+        phase = self.phase
+        if phase == "back":
+            action = [-0.5, 0.0, 0.0, 0.0]
+        elif phase == "side":
+            action = [0.0, 0.6 if self.escapes % 2 else -0.6, 0.0, 0.0]
+        else:
+            action = [0.5, 0.0, 0.0, 0.0]
+        if self.left <= 0:
+            if phase == "back":
+                self.phase, self.left = "side", c.escape_side * (1 if self.escapes == 1 else 2)
+            elif phase == "side":
+                self.phase, self.left = "past", c.escape_forward
+            else:
+                self.phase = None
+                self._end_stall()
+        return np.array(action, dtype=np.float32)
+
+
 class VisualServo:
     """``servo(bbox, depth) -> action`` with internal mode; ``reset()`` between episodes."""
 
@@ -162,68 +243,7 @@ class VisualServo:
         self.last_side = 1.0
         self.commit_left = 0
         self._new_turn(None)
-        self._end_stall()
-        self.escape_phase: str | None = None  # 'back', 'side', 'past' while escaping
-        self.escape_left, self.escapes = 0, 0
-
-    def _end_stall(self) -> None:
-        self.stall_box: tuple[float, ...] | None = None
-        self.stall_count = 0
-        self.spin_ref: float | None = None
-        self.spin_count = 0
-
-    def _stalled(self, cue: np.ndarray, moving: bool) -> bool:
-        """Count a driving decision towards the stall rule (``ServoConfig.escape``): the cue
-        box's centre within ``stall_tolerance`` and its size (w + h: a box clipped at the
-        image's width still grows in height) within ``stall_growth`` (relative) of where the
-        stall began. No box (w = 0, an oracle that sees nothing) does not count."""
-        c = self.config
-        x, y, w, h = (float(v) for v in cue[1:5])
-        ref = self.stall_box
-        if (not moving or w <= 0.0 or ref is None or max(abs(x - ref[0]), abs(y - ref[1])) > c.stall_tolerance
-                or abs(w + h - ref[2]) > c.stall_growth * ref[2]):
-            self.stall_box, self.stall_count = (x, y, w + h), 0
-            return False
-        self.stall_count += 1
-        return self.stall_count >= c.stall_decisions
-
-    def _spin_blocked(self, yaw: float, action: np.ndarray) -> bool:
-        """A search turn that does not turn (less than 2 deg in ``stall_decisions``) is blocked."""
-        if abs(action[3]) < 0.1 or action[0] != 0.0:
-            self.spin_ref, self.spin_count = None, 0
-            return False
-        if self.spin_ref is None or abs(_wrap(yaw - self.spin_ref)) > 2.0:
-            self.spin_ref, self.spin_count = yaw, 0
-            return False
-        self.spin_count += 1
-        return self.spin_count >= self.config.stall_decisions
-
-    def _start_escape(self) -> np.ndarray:
-        self.commit_left = 0
-        self.escapes += 1
-        self.escape_phase, self.escape_left = "back", self.config.escape_back
-        return self._escape()
-
-    def _escape(self) -> np.ndarray:
-        """One decision of the escape: back off, step sideways, drive past."""
-        c = self.config
-        self.escape_left -= 1
-        phase = self.escape_phase
-        if phase == "back":
-            action = [-0.5, 0.0, 0.0, 0.0]
-        elif phase == "side":
-            action = [0.0, 0.6 if self.escapes % 2 else -0.6, 0.0, 0.0]
-        else:
-            action = [0.5, 0.0, 0.0, 0.0]
-        if self.escape_left <= 0:
-            if phase == "back":
-                self.escape_phase, self.escape_left = "side", c.escape_side * (1 if self.escapes == 1 else 2)
-            elif phase == "side":
-                self.escape_phase, self.escape_left = "past", c.escape_forward
-            else:
-                self.escape_phase = None
-                self._end_stall()
-        return np.array(action, dtype=np.float32)
+        self.reflex = Escape(self.config)
 
     def _new_turn(self, yaw: float | None) -> None:
         """Start a search turn at heading ``yaw`` (deg): nothing turned, no peak yet."""
@@ -298,17 +318,18 @@ class VisualServo:
         cue = np.asarray(bbox if cue is None else cue, dtype=np.float64)
         if c.escape and not np.all(np.isfinite(cue)):
             raise ValueError(f"servo cue box must be finite, got {cue}")
-        if self.escape_phase is not None:
-            return self._escape()
+        if self.reflex.active:
+            return self.reflex.step()
         if self.commit_left > 0:
             self.commit_left -= 1
-            if c.escape and self._stalled(cue, True):
-                return self._start_escape()
+            if c.escape and self.reflex.stalled(cue, True):
+                self.commit_left = 0
+                return self.reflex.start()
             return np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
         if conf < c.threshold:
             action = self._search(conf, depth, None if yaw is None else float(yaw))
-            if c.escape and yaw is not None and self._spin_blocked(float(yaw), action):
-                return self._start_escape()
+            if c.escape and yaw is not None and self.reflex.spin_blocked(float(yaw), action):
+                return self.reflex.start()
             return action
         self._new_turn(None if yaw is None else float(yaw))
         dx, dy = x - 0.5, y - 0.5
@@ -321,8 +342,8 @@ class VisualServo:
         forward *= float(np.clip(1.0 - 2.0 * abs(dx), 0.0, 1.0))  # turn first when far off-centre
         yaw = float(np.clip(c.k_yaw * dx, -1, 1))
         vertical = float(np.clip(-c.k_vertical * dy, -1, 1))
-        if c.escape and self._stalled(cue, forward > 0.05):
-            return self._start_escape()
+        if c.escape and self.reflex.stalled(cue, forward > 0.05):
+            return self.reflex.start()
         return np.array([forward, 0.0, vertical, yaw], dtype=np.float32)
 
 
