@@ -8,6 +8,10 @@ are kept between calls.
     pilot.reset()                                   # a new run
     action = pilot(frame_rgb, imu, depth)           # [v_forward, v_right, v_up, yaw_rate] in [-1, 1]
 
+``GatePilot(..., escape=True)`` adds the escape reflex (``gatevision.reflex``) for a pilot that
+reads the detector's box: pinned against something it cannot see (a rope, a post), it backs
+off, steps aside and drives past (README, "Session 17").
+
 The IMU is the env's 9 values (linear acceleration m/s^2, angular velocity rad/s, roll/pitch/
 yaw in degrees from the start heading; body axes x forward, y left, z up) and depth in m.
 """
@@ -20,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from gatevision.features.registry import get_feature
+from gatevision.reflex import Escape, EscapeConfig
 from gatevision.tinyyolo.runtime import GateDetector
 
 MAP_TAPS = ("basic", "raw")
@@ -67,9 +72,14 @@ class PilotPolicy:
 class GatePilot:
     """Detector + exported policy for one vehicle, from a raw camera frame of any size."""
 
-    def __init__(self, pilot: str | Path, detector: str | Path | None = None, threads: int | None = 1) -> None:
+    def __init__(self, pilot: str | Path, detector: str | Path | None = None, threads: int | None = 1,
+                 escape: bool | EscapeConfig = False) -> None:
         self.policy = PilotPolicy(pilot, threads=threads)
         self.spec = get_feature(self.policy.features)
+        if escape and not self.spec.reads_box:
+            raise ValueError(f"escape=True: the escape reflex reads the detector's box, and this pilot's "
+                             f"{self.policy.features!r} has none")
+        self.reflex = Escape(escape if isinstance(escape, EscapeConfig) else None) if escape else None
         self.detector = None
         if self.spec.needs_detector:
             if detector is None:
@@ -83,6 +93,8 @@ class GatePilot:
     def reset(self) -> None:
         """Start a new run: the recurrent state is cleared at the next call."""
         self._start = True
+        if self.reflex is not None:
+            self.reflex.reset()
 
     def __call__(self, frame: np.ndarray, imu, depth) -> np.ndarray:
         imu = np.asarray(imu, np.float32).reshape(1, 9)
@@ -100,4 +112,9 @@ class GatePilot:
             obs["image"] = cv2.resize(np.asarray(frame, np.uint8), (size, size), interpolation=cv2.INTER_AREA)[None]
         action = self.policy.step(obs, np.array([self._start]))[0]
         self._start = False
+        if self.reflex is not None:  # the policy stepped anyway: its memory sees every frame
+            if self.reflex.active:
+                return self.reflex.step()
+            if self.reflex.stalled(obs["bbox"][0], action[0] > 0.05) or self.reflex.spin_blocked(float(imu[0, 8]), action):
+                return self.reflex.start()
         return action

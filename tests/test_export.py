@@ -71,6 +71,14 @@ def test_gate_pilot_from_a_frame_and_eval_agreement(tmp_path, detector, capsys):
 
         GatePilot(tmp_path / "pilot.onnx", detector=detector)(np.zeros((64, 64, 3), np.uint8), [np.nan] * 9, 1.0)
     assert nav_main(["eval", "--pilot", str(tmp_path / "nope.onnx")]) == 2
+    # the escape reflex on the robot: the same frame again and again is a pinned vehicle
+    pilot = GatePilot(tmp_path / "pilot.onnx", detector=detector, escape=True)
+    frame = np.zeros((64, 64, 3), np.uint8)
+    acts = [pilot(frame, np.zeros(9), 1.0) for _ in range(8)]
+    assert acts[0][0] > 0.05 and all(a[0] > 0.05 for a in acts[:6])
+    assert acts[6][0] == pytest.approx(-0.5) and acts[7][0] == pytest.approx(-0.5)  # backs off
+    pilot.reset()
+    assert np.allclose(pilot(frame, np.zeros(9), 1.0), acts[0])  # a new run: the policy's own action again
 
 
 def test_eval_with_other_features_falls_back_to_the_shipped_detector():

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from gatevision.nav.servo import ServoConfig, VisualServo
+from gatevision.reflex import EscapeConfig
 
 NOTHING = np.zeros(5, np.float32)
 
@@ -178,7 +179,7 @@ def test_escape_backs_off_steps_aside_and_drives_past_a_still_box():
     stays put (or jitters by 1%) for ``stall_decisions`` decisions means blocked: 3 decisions back at -0.5, 4 right
     at +0.6, 8 on at +0.5, then the approach again. Blocked again at once, the second step goes
     left and twice as far (8 decisions)."""
-    c = ServoConfig(escape=True, stall_decisions=5, escape_back=3, escape_side=4, escape_forward=8)
+    c = ServoConfig(escape=True, reflex=EscapeConfig(stall_decisions=5, escape_back=3, escape_side=4, escape_forward=8))
     servo = VisualServo(c)
     still = np.array([1.0, 0.5, 0.5, 0.2, 0.1], np.float32)
     first = servo(still, 2.0)  # the stall's reference box
@@ -206,7 +207,7 @@ def test_escape_ignores_a_growing_box_and_commit_stalls_count_too():
     servo = VisualServo(c)
     wide = np.array([1.0, 0.5, 0.5, 0.8, 0.5], np.float32)
     assert servo(wide, 2.0)[0] == 1.0 and servo.commit_left == c.commit_decisions  # commits
-    for _ in range(c.stall_decisions):  # the stall's reference, then 5 still decisions
+    for _ in range(c.reflex.stall_decisions):  # the stall's reference, then 5 still decisions
         assert servo(wide, 2.0)[0] == 1.0
     assert servo(wide, 2.0)[0] == pytest.approx(-0.5) and servo.commit_left == 0  # blocked while committed
     plain = VisualServo()  # escape off: the commit drives on into the obstacle
@@ -215,10 +216,10 @@ def test_escape_ignores_a_growing_box_and_commit_stalls_count_too():
 
 
 def test_escape_config_errors_and_teacher_flag():
-    with pytest.raises(ValueError, match="stall_decisions"):
-        ServoConfig(escape=True, stall_decisions=0)
+    with pytest.raises(ValueError, match="EscapeConfig.stall_decisions"):
+        EscapeConfig(stall_decisions=0)
     with pytest.raises(ValueError, match="stall_tolerance"):
-        ServoConfig(stall_tolerance=0.0)
+        EscapeConfig(stall_tolerance=0.0)
     with pytest.raises(ValueError, match="cue box must be finite"):
         VisualServo(ServoConfig(escape=True))(box(1.0), 2.0, cue=np.array([1.0, np.nan, 0.5, 0.1, 0.1]))
     from gatevision.nav.distill import DistillConfig

@@ -12,7 +12,8 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import FeatureSpec
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
-from gatevision.nav.servo import SERVO_POLICIES, Escape, ServoConfig, VisualServo, servo_config
+from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo, servo_config
+from gatevision.reflex import Escape, EscapeConfig
 
 
 def model_policy(model, deterministic: bool = True):
@@ -49,14 +50,13 @@ def servo_policy(n_envs: int, config: ServoConfig | None = None):
     return act
 
 
-def escape_policy(policy, n_envs: int, config: ServoConfig | None = None):
+def escape_policy(policy, n_envs: int, config: EscapeConfig | None = None):
     """``policy`` (any ``act(obs, episode_start)`` that reads the detector's ``bbox`` key) with
-    the servo's escape reflex on top (``nav.servo.Escape``): when the box stands still while the
+    the servo's escape reflex on top (``gatevision.reflex.Escape``): when the box stands still while the
     policy drives forward, or the policy turns on the spot and the IMU's yaw angle does not
     move, the reflex backs off, steps aside and drives past, then hands back. The policy is
     stepped on every decision (its memory sees every frame); only its actions are overridden.
     A hand-written safety layer, named ``<controller>+escape`` in the suite."""
-    config = config or ServoConfig(escape=True)
     reflexes = [Escape(config) for _ in range(n_envs)]
 
     def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:

@@ -18,9 +18,11 @@ Behaviour, from a box [C, x, y, w, h] (oracle or detector) and the depth sensor:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from gatevision.reflex import Escape, EscapeConfig, wrap_deg as _wrap
 
 
 SEARCHES = ("spin", "sweep", "star")
@@ -99,46 +101,23 @@ class ServoConfig:
     """Depth held on the star's legs, m: the pool's gate depth (``PoolSpec.gate_depth``), so a
     leg that meets an unseen gate crosses the plane at the opening's nominal height."""
     escape: bool = False
-    """Step around what blocks the approach. The servo cannot see an obstacle, but it sees
-    that the image stops changing: ``stall_decisions`` driving decisions in a row (approach or
-    commit) whose box (the ``cue`` box: the detector's raw box, whatever its confidence) keeps
-    its centre within ``stall_tolerance`` and its size (w + h) within ``stall_growth`` of where
-    the stall began, or search-turn decisions that turn less than 2 degrees in all, count as
-    blocked (driving at 0.375 m/s or more, a box 9 m away widens by 5% in 1.2 s, and where the
-    servo approaches from 15 m it drives at 1 m/s: 8%; the detector's box on a still view
-    jitters by up to 2% in w + h). Then it backs off for ``escape_back`` decisions, steps sideways for
-    ``escape_side`` decisions (right first; each later escape of the episode steps the other
-    way and twice as far, i.e. across to the other side), drives ``escape_forward`` decisions straight on and approaches
-    again. Designed on the suite's ``obstacle`` cell, where what blocks the servo is the buoy
-    cluster's anchor rope at the height it flies (README, session 17)."""
-    stall_decisions: int = 6
-    """Driving decisions with a still box that count as blocked (1.2 s)."""
-    stall_tolerance: float = 0.02
-    """Largest move of the box's centre (image fractions) that counts as still."""
-    stall_growth: float = 0.04
-    """Largest relative change of the box's size (w + h) that counts as still."""
-    escape_back: int = 3
-    """Decisions backed off (half set point) once blocked."""
-    escape_side: int = 4
-    """Decisions of the first sideways step (0.6 set point, about 0.5 m: the vehicle's 0.30 m
-    width past a rope or a post, with margin)."""
-    escape_forward: int = 8
-    """Decisions driven straight on (half set point, about 1.2 m) after the sideways step."""
+    """Step around what blocks the approach (``gatevision.reflex.Escape``, configured by
+    ``reflex``): the servo cannot see an obstacle, but it sees the image stop changing. Designed
+    on the suite's ``obstacle`` cell, where what blocks the servo is the buoy cluster's anchor
+    rope at the height it flies (README, session 17)."""
+    reflex: EscapeConfig = field(default_factory=EscapeConfig)
+    """The escape reflex's stall rule and manoeuvre (used with ``escape=True``)."""
 
     def __post_init__(self) -> None:
         if self.search not in SEARCHES:
             raise ValueError(f"ServoConfig.search must be one of {SEARCHES}, got {self.search!r}")
-        for name in ("sweep_decisions", "commit_decisions", "leg_decisions", "stall_decisions", "escape_back",
-                     "escape_side", "escape_forward"):
+        for name in ("sweep_decisions", "commit_decisions", "leg_decisions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ServoConfig.{name} must be >= 1, got {getattr(self, name)}")
         if not self.star_legs or not all(np.isfinite(h) for h in self.star_legs):
             raise ValueError(f"ServoConfig.star_legs must be finite headings in degrees, got {self.star_legs!r}")
         if not self.leg_depth > 0:
             raise ValueError(f"ServoConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
-        if not self.stall_tolerance > 0 or not self.stall_growth > 0:
-            raise ValueError(f"ServoConfig.stall_tolerance and stall_growth must be > 0, got "
-                             f"{self.stall_tolerance} and {self.stall_growth}")
 
 
 SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep"),
@@ -147,89 +126,8 @@ SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="swe
 ``--controllers``): ``servo`` spins on the spot while it searches (the classical baseline the
 README's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``),
 ``servo-star`` drives out-and-back legs from its start after a blind turn (``search='star'``:
-turbid water, where the gate is invisible from the start), ``servo-escape`` spins and climbs
+turbid water, where the gate is invisible from the start), ``servo-escape`` spins and steps
 around what blocks its approach (``escape=True``)."""
-
-
-class Escape:
-    """The escape reflex (``ServoConfig.escape``): the stall rule on a cue box and the yaw
-    angle, and the back-off / step-aside / drive-past sequence. The servo runs it inside its
-    own modes; ``nav.evaluate.escape_policy`` puts it on top of any controller that reads the
-    detector's box."""
-
-    def __init__(self, config: ServoConfig) -> None:
-        self.config = config
-        self.reset()
-
-    def reset(self) -> None:
-        """A new episode: not escaping, no stall counted, no escape yet."""
-        self.phase: str | None = None  # 'back', 'side', 'past' while escaping
-        self.left, self.escapes = 0, 0
-        self._end_stall()
-
-    @property
-    def active(self) -> bool:
-        return self.phase is not None
-
-    def _end_stall(self) -> None:
-        self.stall_box: tuple[float, ...] | None = None
-        self.stall_count = 0
-        self.spin_ref: float | None = None
-        self.spin_count = 0
-
-    def stalled(self, cue: np.ndarray, moving: bool) -> bool:
-        """Count a driving decision towards the stall rule: the cue box's centre within
-        ``stall_tolerance`` and its size (w + h: a box clipped at the image's width still grows
-        in height) within ``stall_growth`` (relative) of where the stall began. No box (w = 0,
-        an oracle that sees nothing) does not count."""
-        c = self.config
-        x, y, w, h = (float(v) for v in cue[1:5])
-        ref = self.stall_box
-        if (not moving or w <= 0.0 or ref is None or max(abs(x - ref[0]), abs(y - ref[1])) > c.stall_tolerance
-                or abs(w + h - ref[2]) > c.stall_growth * ref[2]):
-            self.stall_box, self.stall_count = (x, y, w + h), 0
-            return False
-        self.stall_count += 1
-        return self.stall_count >= c.stall_decisions
-
-    def spin_blocked(self, yaw: float, action: np.ndarray) -> bool:
-        """A turn on the spot (|forward| <= 0.05, |yaw| >= 0.1) that turns less than 2 deg in
-        ``stall_decisions`` decisions is blocked."""
-        if abs(action[3]) < 0.1 or abs(action[0]) > 0.05:
-            self.spin_ref, self.spin_count = None, 0
-            return False
-        if self.spin_ref is None or abs(_wrap(yaw - self.spin_ref)) > 2.0:
-            self.spin_ref, self.spin_count = yaw, 0
-            return False
-        self.spin_count += 1
-        return self.spin_count >= self.config.stall_decisions
-
-    def start(self) -> np.ndarray:
-        """Begin an escape; its first action."""
-        self.escapes += 1
-        self.phase, self.left = "back", self.config.escape_back
-        return self.step()
-
-    def step(self) -> np.ndarray:
-        """One decision of the escape: back off, step sideways, drive past."""
-        c = self.config
-        self.left -= 1
-        phase = self.phase
-        if phase == "back":
-            action = [-0.5, 0.0, 0.0, 0.0]
-        elif phase == "side":
-            action = [0.0, 0.6 if self.escapes % 2 else -0.6, 0.0, 0.0]
-        else:
-            action = [0.5, 0.0, 0.0, 0.0]
-        if self.left <= 0:
-            if phase == "back":
-                self.phase, self.left = "side", c.escape_side * (1 if self.escapes == 1 else 2)
-            elif phase == "side":
-                self.phase, self.left = "past", c.escape_forward
-            else:
-                self.phase = None
-                self._end_stall()
-        return np.array(action, dtype=np.float32)
 
 
 class VisualServo:
@@ -243,7 +141,7 @@ class VisualServo:
         self.last_side = 1.0
         self.commit_left = 0
         self._new_turn(None)
-        self.reflex = Escape(self.config)
+        self.reflex = Escape(self.config.reflex)
 
     def _new_turn(self, yaw: float | None) -> None:
         """Start a search turn at heading ``yaw`` (deg): nothing turned, no peak yet."""
@@ -384,11 +282,6 @@ def servo_config(name: str, threshold: str | float | None = None,
 def servo_label(name: str, threshold: float | None) -> str:
     """A servo's name in tables and file names: ``servo``, or ``servo@0.185`` with another threshold."""
     return name if threshold is None else f"{name}@{threshold:.3g}"
-
-
-def _wrap(deg: float) -> float:
-    """An angle difference in degrees wrapped to [-180, 180)."""
-    return (deg + 180.0) % 360.0 - 180.0
 
 
 def run_servo_episode(env, servo: VisualServo, seed: int | None = None, box_fn=None) -> dict:
