@@ -282,3 +282,19 @@ def test_escape_policy_frees_a_blocked_turn():
     nothing = np.zeros((1, 5), np.float32)  # no box: only the yaw angle can tell
     out = [act({"bbox": nothing, "imu": np.zeros((1, 9))}, np.array([k == 0])) for k in range(7)]
     assert all(o[0, 3] == pytest.approx(0.8) for o in out[:6]) and out[6][0, 0] == pytest.approx(-0.5)
+
+
+def test_eval_escape_flag_names_the_run_and_is_refused_where_it_cannot_act(tmp_path):
+    from gatevision.nav.evalrun import EvalRequest, resolve, suite_controllers
+
+    with pytest.raises(ValueError, match="servo-escape"):
+        resolve(EvalRequest(policy="servo", escape=True))
+    r = resolve(EvalRequest(model="bbox", escape=True))
+    act = r.make_policy(1)
+    obs = {"bbox": np.array([[0.9, 0.5, 0.5, 0.3, 0.2]], np.float32), "imu": np.zeros((1, 9), np.float32),
+           "depth": np.array([[2.0]], np.float32)}
+    assert act(obs, np.array([True])).shape == (1, 4)
+    names = suite_controllers(["bbox+escape", "bbox"], None, None)
+    assert list(names) == ["bbox+escape", "bbox"] and names["bbox+escape"][2] == names["bbox"][2]
+    with pytest.raises(ValueError, match="not the detector"):  # the oracle-box teacher is not deployable
+        suite_controllers(["teacher+escape"], None, None)

@@ -212,6 +212,10 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="the servo's box confidence threshold (--policy servo/servo-sweep, the suite's servos): a "
                         "number in (0, 1), or 'detector' for the detector file's saved operating threshold "
                         "(default: the servo's 0.5)")
+    p.add_argument("--escape", action="store_true",
+                   help="--model / --pilot with the escape reflex on top: pinned against something it cannot see (the "
+                        "detector's box still while it drives), back off, step aside, drive past (the suite's name "
+                        "for it: <controller>+escape; the servo's own: --policy servo-escape)")
     return p
 
 
@@ -234,6 +238,9 @@ def _eval(argv) -> int:
 
         from gatevision.nav.evalrun import suite_controllers
 
+        if args.escape:
+            raise ValueError("--suite takes the reflex per controller: name it <controller>+escape in --controllers "
+                             "(e.g. bbox+escape), not --escape")
         controllers = suite_controllers(args.controllers, args.detector, args.image_size, args.servo_threshold)
         result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,
                            episodes=args.episodes or 30, seed=300_000 if args.seed is None else args.seed,

@@ -22,6 +22,11 @@ DEFAULT_SEED = 1000
 selection's SELECTION_SEED range and the main job's EVAL_SEED range)."""
 
 
+ESCAPE_SUFFIX = "+escape"
+"""A learned controller's suite name with this suffix runs with the servo's escape reflex on top
+(``nav.evaluate.escape_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
+
+
 @dataclass(frozen=True)
 class EvalRequest:
     """What to evaluate and how (the fields of ``gatevision-nav eval``'s flags)."""
@@ -65,6 +70,9 @@ class EvalRequest:
     servo_threshold: str | None = None
     """--policy servo / servo-sweep: the box confidence the servo acts on (None: its 0.5;
     'detector': the detector file's saved operating threshold; or a number in (0, 1))."""
+    escape: bool = False
+    """A learned controller or pilot with the escape reflex on top (``nav.evaluate.escape_policy``;
+    its name gets ``+escape``); the servo's own is ``--policy servo-escape``."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +92,7 @@ def resolve(req: EvalRequest) -> Resolved:
     """The controller and env config of ``req``: the model's own config (or the pilot's, or the
     servo's), with ``features``, ``detector`` (given, else the shipped one where the features or
     the servo need one) and the env overrides applied; a camera mismatch is refused."""
-    from gatevision.nav.evaluate import model_policy, servo_policy
+    from gatevision.nav.evaluate import escape_policy, model_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
     model_path = resolve_model(req.model)
@@ -94,6 +102,9 @@ def resolve(req: EvalRequest) -> Resolved:
         raise ValueError(f"policy must be one of {('model', *SERVO_POLICIES)}, got {req.policy!r}")
     if req.servo_threshold is not None and req.policy not in SERVO_POLICIES:
         raise ValueError(f"--servo-threshold is for --policy {' / '.join(SERVO_POLICIES)}, not {req.policy!r}")
+    if req.escape and req.policy != "model":
+        raise ValueError(f"--escape puts the reflex on a learned controller or pilot; for the servo use "
+                         f"--policy servo-escape, not --policy {req.policy} --escape")
     if req.policy in SERVO_POLICIES or req.features:
         detector = detector_for(req.features or "oracle-bb", detector)
     pilot = None
@@ -126,13 +137,18 @@ def resolve(req: EvalRequest) -> Resolved:
     if pilot is not None:
         def make_policy(n):
             pilot.state = None
-            return pilot.step
+            return escape_policy(pilot.step, n) if req.escape else pilot.step
     elif req.policy == "model":
-        make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
+        if req.escape:
+            make_policy = lambda n: escape_policy(model_policy(model), n)  # noqa: E731
+        else:
+            make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         servo_cfg, threshold = servo_config(req.policy, req.servo_threshold, cfg.detector)
         make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
         return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
+    if req.escape and not cfg.spec.reads_box:
+        raise ValueError(f"--escape: the escape reflex reads the detector's box, and {cfg.features!r} has none")
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
 
 
@@ -144,7 +160,8 @@ def run_eval(req: EvalRequest) -> dict:
     r = resolve(req)
     cfg, make_policy, model_path, pilot = r.cfg, r.make_policy, r.model_path, r.pilot
     policy_label = servo_label(req.policy, r.servo_threshold)
-    name = req.name or (f"pilot:{cfg.features}" if pilot else f"{policy_label}:{cfg.features}")
+    name = req.name or (f"pilot:{cfg.features}" if pilot else f"{policy_label}:{cfg.features}") + (
+        ESCAPE_SUFFIX if req.escape and not req.name else "")
     overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
     if req.protocol == "paper":
         if req.ray is not None:
@@ -156,6 +173,8 @@ def run_eval(req: EvalRequest) -> dict:
     elif req.ray is not None:
         if overrides:
             raise ValueError("--success-region paper is not available with --ray")
+        if req.escape:
+            raise ValueError("--escape is not available with --ray")
         spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)
@@ -201,11 +220,6 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
         done = terminated or truncated
     env.close()
     write_video(frames, path)
-
-
-ESCAPE_SUFFIX = "+escape"
-"""A learned controller's suite name with this suffix runs with the servo's escape reflex on top
-(``nav.evaluate.escape_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
 
 
 def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None,
