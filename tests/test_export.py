@@ -79,6 +79,10 @@ def test_gate_pilot_from_a_frame_and_eval_agreement(tmp_path, detector, capsys):
     assert acts[6][0] == pytest.approx(-0.5) and acts[7][0] == pytest.approx(-0.5)  # backs off
     pilot.reset()
     assert np.allclose(pilot(frame, np.zeros(9), 1.0), acts[0])  # a new run: the policy's own action again
+    from gatevision.nav.evalrun import suite_controllers
+
+    named = suite_controllers([str(tmp_path / "pilot.onnx") + "+escape"], detector, None)
+    assert list(named) == ["pilot:pilot+escape"] and named["pilot:pilot+escape"][2] == str(tmp_path / "pilot.onnx")
 
 
 def test_eval_with_other_features_falls_back_to_the_shipped_detector():

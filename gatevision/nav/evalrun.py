@@ -251,15 +251,23 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             out[servo_label(name, threshold)] = (lambda n, c=servo_cfg: servo_policy(n, c),
                                                  NavTrainConfig(features="bbox", detector=det,
                                                                 env=NavEnvConfig(image_size=image_size)))
-        elif name.endswith(".onnx"):
+            continue
+        base, reflex = (name[:-len(ESCAPE_SUFFIX)], True) if name.endswith(ESCAPE_SUFFIX) else (name, False)
+        if base.endswith(".onnx"):
             from gatevision.pilot import PilotPolicy
 
-            pilot = PilotPolicy(name)
+            pilot = PilotPolicy(base)
             cfg = NavTrainConfig.from_dict(pilot.config)
-            out[f"pilot:{Path(name).stem}"] = (lambda n, p=pilot: (setattr(p, "state", None), p.step)[1],
-                                               replace(cfg, detector=detector or cfg.detector), name)
+            if reflex and not cfg.spec.reads_box:
+                raise ValueError(f"{name!r}: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+
+            def make(n, p=pilot, reflex=reflex):
+                p.state = None
+                return escape_policy(p.step, n) if reflex else p.step
+
+            out[f"pilot:{Path(base).stem}" + (ESCAPE_SUFFIX if reflex else "")] = (
+                make, replace(cfg, detector=detector or cfg.detector), base)
         else:
-            base, reflex = (name[:-len(ESCAPE_SUFFIX)], True) if name.endswith(ESCAPE_SUFFIX) else (name, False)
             source = resolve_model(base)
             model, cfg = load_controller(source, device="cpu")
             if not cfg.spec.needs_detector:
