@@ -12,6 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 
+REFLEX_VERSION = 2
+"""Bumped when the reflex's behaviour changes (the suite's cells of escaping controllers follow
+it). 2: a full-view box and a turn that changes direction do not count as stalls (session 17)."""
+
+
 def wrap_deg(deg: float) -> float:
     """An angle difference in degrees wrapped to [-180, 180)."""
     return (deg + 180.0) % 360.0 - 180.0
@@ -19,10 +24,11 @@ def wrap_deg(deg: float) -> float:
 
 @dataclass(frozen=True)
 class EscapeConfig:
-    """The stall rule and the manoeuvre. ``stall_decisions`` driving decisions in a row whose
-    cue box (the detector's raw box, whatever its confidence) keeps its centre within
+    """The stall rule and the manoeuvre. A driving decision, then ``stall_decisions`` more in a row,
+    whose cue box (the detector's raw box, whatever its confidence) keeps its centre within
     ``stall_tolerance`` and its size (w + h) within ``stall_growth`` of where the stall began,
-    or turn-on-the-spot decisions that turn less than 2 degrees in all, count as blocked
+    or turn-on-the-spot decisions (always the same way) that turn less than 2 degrees in all,
+    count as blocked
     (driving at 0.375 m/s or more, a box 9 m away widens by 5% in 1.2 s, and where the servo
     approaches from 15 m it drives at 1 m/s: 8%; the detector's box on a still view jitters by
     up to 2% in w + h). Then it backs off for ``escape_back`` decisions, steps sideways for
@@ -31,7 +37,7 @@ class EscapeConfig:
     straight on and hands back."""
 
     stall_decisions: int = 6
-    """Driving decisions with a still box that count as blocked (1.2 s)."""
+    """Still decisions after the stall's first one that count as blocked (6 x 0.2 s = 1.2 s)."""
     stall_tolerance: float = 0.02
     """Largest move of the box's centre (image fractions) that counts as still."""
     stall_growth: float = 0.04
@@ -75,20 +81,35 @@ class Escape:
         return self.phase is not None
 
     def _end_stall(self) -> None:
+        self.reset_stall()
+        self.reset_spin()
+
+    def reset_stall(self) -> None:
+        """This decision was no drive towards a box: the still-box count starts again."""
         self.stall_box: tuple[float, ...] | None = None
         self.stall_count = 0
+
+    def reset_spin(self) -> None:
+        """This decision was no turn on the spot: the blocked-turn count starts again."""
         self.spin_ref: float | None = None
+        self.spin_sign = 0.0
         self.spin_count = 0
 
     def stalled(self, cue: np.ndarray, moving: bool) -> bool:
         """Count a driving decision towards the stall rule: the cue box's centre within
         ``stall_tolerance`` and its size (w + h: a box clipped at the image's width still grows
-        in height) within ``stall_growth`` (relative) of where the stall began. No box (w = 0,
-        an oracle that sees nothing) does not count."""
+        in height) within ``stall_growth`` (relative) of the stall's first decision; blocked
+        once ``stall_decisions`` decisions after that first one are still. No box (w = 0, an
+        oracle that sees nothing) and a box that fills the whole view (passing through the
+        gate, where a clipped box stops changing) do not count; nor does a decision that does
+        not drive (``moving`` False)."""
         c = self.config
         x, y, w, h = (float(v) for v in cue[1:5])
+        if not all(np.isfinite((x, y, w, h))):
+            raise ValueError(f"the escape reflex's cue box must be finite, got {list(cue)}")
         ref = self.stall_box
-        if (not moving or w <= 0.0 or ref is None or max(abs(x - ref[0]), abs(y - ref[1])) > c.stall_tolerance
+        if (not moving or w <= 0.0 or (w >= 0.98 and h >= 0.98) or ref is None
+                or max(abs(x - ref[0]), abs(y - ref[1])) > c.stall_tolerance
                 or abs(w + h - ref[2]) > c.stall_growth * ref[2]):
             self.stall_box, self.stall_count = (x, y, w + h), 0
             return False
@@ -96,13 +117,14 @@ class Escape:
         return self.stall_count >= c.stall_decisions
 
     def spin_blocked(self, yaw: float, action: np.ndarray) -> bool:
-        """A turn on the spot (|forward| <= 0.05, |yaw| >= 0.1) that turns less than 2 deg in
-        ``stall_decisions`` decisions is blocked."""
-        if abs(action[3]) < 0.1 or abs(action[0]) > 0.05:
-            self.spin_ref, self.spin_count = None, 0
-            return False
-        if self.spin_ref is None or abs(wrap_deg(yaw - self.spin_ref)) > 2.0:
-            self.spin_ref, self.spin_count = yaw, 0
+        """A turn on the spot (|forward| <= 0.05, |yaw| >= 0.1, always the same way) that turns
+        less than 2 deg from its first decision in the ``stall_decisions`` after it is blocked."""
+        if not np.isfinite(yaw):
+            raise ValueError(f"the escape reflex's yaw angle must be finite, got {yaw}")
+        turning = abs(action[3]) >= 0.1 and abs(action[0]) <= 0.05
+        sign = float(np.sign(action[3])) if turning else 0.0
+        if not turning or sign != self.spin_sign or self.spin_ref is None or abs(wrap_deg(yaw - self.spin_ref)) > 2.0:
+            self.spin_ref, self.spin_sign, self.spin_count = (yaw if turning else None), sign, 0
             return False
         self.spin_count += 1
         return self.spin_count >= self.config.stall_decisions
@@ -115,6 +137,8 @@ class Escape:
 
     def step(self) -> np.ndarray:
         """One decision of the escape: back off, step sideways, drive past."""
+        if not self.active:
+            raise RuntimeError("Escape.step() while not escaping: call start() when stalled")
         c = self.config
         self.left -= 1
         phase = self.phase

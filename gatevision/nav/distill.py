@@ -119,7 +119,10 @@ class DistillConfig:
     teacher_escape: bool = False
     """A servo teacher that steps around what blocks its approach (``ServoConfig.escape``: a box
     that stops moving while it drives means it is blocked; the ``servo-escape`` baseline). Only
-    for the servo teachers."""
+    for the servo teachers. The teacher's stall rule reads its own forward command, not the
+    executed (mixed) action: where a student hovers in front of a gate the teacher would drive
+    at, its labels can show an escape with no obstacle there. Measured (session 17, README): its
+    bbox student did not learn the escape; ``escape_policy`` puts it on top instead."""
     teacher_threshold: str | None = None
     """A servo teacher's box confidence threshold (``nav.servo.servo_threshold``): None, the
     servo's 0.5; 'detector', the operating threshold saved in ``detector`` (for a detector whose

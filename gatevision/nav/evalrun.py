@@ -72,7 +72,7 @@ class EvalRequest:
     'detector': the detector file's saved operating threshold; or a number in (0, 1))."""
     escape: bool = False
     """A learned controller or pilot with the escape reflex on top (``nav.evaluate.escape_policy``;
-    its name gets ``+escape``); the servo's own is ``--policy servo-escape``."""
+    its default name gets ``+escape``); the servo's own is ``--policy servo-escape``."""
 
 
 @dataclass(frozen=True)
@@ -253,6 +253,10 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
                                                                 env=NavEnvConfig(image_size=image_size)))
             continue
         base, reflex = (name[:-len(ESCAPE_SUFFIX)], True) if name.endswith(ESCAPE_SUFFIX) else (name, False)
+        if reflex and base in SERVO_POLICIES:
+            raise ValueError(f"{name!r}: the servo's escape is its own policy, --controllers servo-escape")
+        if not base:
+            raise ValueError(f"{name!r}: name a controller before {ESCAPE_SUFFIX!r}, e.g. bbox{ESCAPE_SUFFIX}")
         if base.endswith(".onnx"):
             from gatevision.pilot import PilotPolicy
 

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.nav.disturb import Disturbances
+from gatevision.reflex import REFLEX_VERSION, EscapeConfig
 from gatevision.sim.water import WaterConfig
 
 SUITE_SEED = 300_000
@@ -113,7 +114,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     NavTrainConfig) or (make_policy, NavTrainConfig, source file) where ``make_policy(n_envs)``
     gives a fresh policy. Results are kept per (condition, controller) in ``out/cells/`` and
     reused when the suite is run again with the same detector file and, for a controller with a
-    source file (a ``.zip`` or pilot), the same file (SHA-256 of each)."""
+    source file (a ``.zip`` or pilot), the same file (SHA-256 of each); for one with the escape
+    reflex (a name with 'escape'), the same ``EscapeConfig`` and ``reflex.REFLEX_VERSION``."""
     from gatevision.nav.evaluate import evaluate_policy
 
     names = conditions or list(CONDITIONS)
@@ -139,6 +141,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                    "detector": _file_digest(cfg.detector)}
             if source and source[0] is not None:  # a servo has no file: its older cells stay valid
                 key["controller_file"] = _file_digest(source[0])
+            if "escape" in ctrl:  # servo-escape, <controller>+escape: the reflex's settings and version
+                key["reflex"] = {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
             if path.exists() and json.loads(path.read_text()).get("key") == key:
                 cells[cname][ctrl] = json.loads(path.read_text())["summary"]
             else:

@@ -102,7 +102,8 @@ class ServoConfig:
     leg that meets an unseen gate crosses the plane at the opening's nominal height."""
     escape: bool = False
     """Step around what blocks the approach (``gatevision.reflex.Escape``, configured by
-    ``reflex``): the servo cannot see an obstacle, but it sees the image stop changing. Designed
+    ``reflex``): the servo cannot see an obstacle, but it sees the image stop changing (the
+    box still while it approaches or commits) or its search turn stop turning. Designed
     on the suite's ``obstacle`` cell, where what blocks the servo is the buoy cluster's anchor
     rope at the height it flies (README, session 17)."""
     reflex: EscapeConfig = field(default_factory=EscapeConfig)
@@ -111,6 +112,8 @@ class ServoConfig:
     def __post_init__(self) -> None:
         if self.search not in SEARCHES:
             raise ValueError(f"ServoConfig.search must be one of {SEARCHES}, got {self.search!r}")
+        if not isinstance(self.reflex, EscapeConfig):
+            raise TypeError(f"ServoConfig.reflex must be an EscapeConfig, got {type(self.reflex).__name__}")
         for name in ("sweep_decisions", "commit_decisions", "leg_decisions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ServoConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -220,14 +223,18 @@ class VisualServo:
             return self.reflex.step()
         if self.commit_left > 0:
             self.commit_left -= 1
+            if c.escape:
+                self.reflex.reset_spin()
             if c.escape and self.reflex.stalled(cue, True):
                 self.commit_left = 0
                 return self.reflex.start()
             return np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
         if conf < c.threshold:
             action = self._search(conf, depth, None if yaw is None else float(yaw))
-            if c.escape and yaw is not None and self.reflex.spin_blocked(float(yaw), action):
-                return self.reflex.start()
+            if c.escape:
+                self.reflex.reset_stall()
+                if yaw is not None and self.reflex.spin_blocked(float(yaw), action):
+                    return self.reflex.start()
             return action
         self._new_turn(None if yaw is None else float(yaw))
         dx, dy = x - 0.5, y - 0.5
@@ -240,8 +247,10 @@ class VisualServo:
         forward *= float(np.clip(1.0 - 2.0 * abs(dx), 0.0, 1.0))  # turn first when far off-centre
         yaw = float(np.clip(c.k_yaw * dx, -1, 1))
         vertical = float(np.clip(-c.k_vertical * dy, -1, 1))
-        if c.escape and self.reflex.stalled(cue, forward > 0.05):
-            return self.reflex.start()
+        if c.escape:
+            self.reflex.reset_spin()
+            if self.reflex.stalled(cue, forward > 0.05):
+                return self.reflex.start()
         return np.array([forward, 0.0, vertical, yaw], dtype=np.float32)
 
 
