@@ -289,12 +289,53 @@ def test_eval_escape_flag_names_the_run_and_is_refused_where_it_cannot_act(tmp_p
 
     with pytest.raises(ValueError, match="servo-escape"):
         resolve(EvalRequest(policy="servo", escape=True))
-    r = resolve(EvalRequest(model="bbox", escape=True))
-    act = r.make_policy(1)
     obs = {"bbox": np.array([[0.9, 0.5, 0.5, 0.3, 0.2]], np.float32), "imu": np.zeros((1, 9), np.float32),
            "depth": np.array([[2.0]], np.float32)}
-    assert act(obs, np.array([True])).shape == (1, 4)
+    runs = {}
+    for escape in (False, True):  # the shipped bbox on a still view of a centred gate: it drives at it
+        act = resolve(EvalRequest(model="bbox", escape=escape)).make_policy(1)
+        runs[escape] = [act(obs, np.array([k == 0]))[0] for k in range(8)]
+    assert all(a[0] > 0.05 for a in runs[False])
+    assert np.allclose(runs[True][:6], runs[False][:6])
+    assert runs[True][6][0] == pytest.approx(-0.5)  # the first still view and 6 more: blocked, it backs off
     names = suite_controllers(["bbox+escape", "bbox"], None, None)
     assert list(names) == ["bbox+escape", "bbox"] and names["bbox+escape"][2] == names["bbox"][2]
     with pytest.raises(ValueError, match="not the detector"):  # the oracle-box teacher is not deployable
         suite_controllers(["teacher+escape"], None, None)
+    with pytest.raises(ValueError, match="servo-escape"):
+        suite_controllers(["servo+escape"], None, None)
+    with pytest.raises(ValueError, match="name a controller"):
+        suite_controllers(["+escape"], None, None)
+
+
+def test_reflex_ignores_a_full_view_box_and_a_dithering_turn_and_refuses_bad_input():
+    from gatevision.reflex import Escape
+
+    reflex = Escape(EscapeConfig(stall_decisions=3))
+    full = np.array([1.0, 0.5, 0.5, 1.0, 1.0])  # passing through the gate: the clipped box stops changing
+    assert not any(reflex.stalled(full, True) for _ in range(10))
+    dither = [np.array([0.0, 0.0, 0.0, 0.3 * (-1) ** k]) for k in range(10)]  # left, right, left ...
+    assert not any(reflex.spin_blocked(15.0, a) for a in dither)
+    assert [reflex.spin_blocked(15.0, np.array([0.0, 0.0, 0.0, 0.3])) for _ in range(4)] == [False] * 3 + [True]
+    with pytest.raises(ValueError, match="finite"):
+        reflex.stalled(np.array([1.0, np.nan, 0.5, 0.2, 0.2]), True)
+    with pytest.raises(ValueError, match="finite"):
+        reflex.spin_blocked(float("nan"), np.array([0.0, 0.0, 0.0, 0.3]))
+    with pytest.raises(RuntimeError, match="not escaping"):
+        reflex.step()
+
+
+def test_servo_escapes_a_blocked_search_turn_and_alternates_its_side_steps():
+    c = ServoConfig(escape=True, reflex=EscapeConfig(stall_decisions=3, escape_back=1, escape_side=2, escape_forward=1))
+    servo = VisualServo(c)
+    sides = []
+    for _ in range(3):  # three escapes in one episode: right 2, left 4, right 4
+        for k in range(4):  # spinning (no box) while the yaw angle stays put: a blocked turn
+            a = servo(NOTHING, 1.8, yaw=30.0)
+        assert a[0] == pytest.approx(-0.5)  # the 4th blocked decision started the escape
+        steps = []
+        while servo.reflex.active:
+            steps.append(servo(NOTHING, 1.8, yaw=30.0))
+        sides.append([float(s[1]) for s in steps if s[1] != 0.0])
+    assert [len(s) for s in sides] == [2, 4, 4]
+    assert sides[0][0] > 0 and sides[1][0] < 0 and sides[2][0] > 0
