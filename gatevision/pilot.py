@@ -112,9 +112,6 @@ class GatePilot:
             obs["image"] = cv2.resize(np.asarray(frame, np.uint8), (size, size), interpolation=cv2.INTER_AREA)[None]
         action = self.policy.step(obs, np.array([self._start]))[0]
         self._start = False
-        if self.reflex is not None:  # the policy stepped anyway: its memory sees every frame
-            if self.reflex.active:
-                return self.reflex.step()
-            if self.reflex.stalled(obs["bbox"][0], action[0] > 0.05) or self.reflex.spin_blocked(float(imu[0, 8]), action):
-                return self.reflex.start()
+        if self.reflex is not None:
+            return self.reflex.override(action, obs["bbox"][0], float(imu[0, 8]))
         return action

@@ -129,6 +129,17 @@ class Escape:
         self.spin_count += 1
         return self.spin_count >= self.config.stall_decisions
 
+    def override(self, action: np.ndarray, cue: np.ndarray, yaw: float | None) -> np.ndarray:
+        """The reflex on top of a controller: ``action`` is the controller's for this decision
+        (it stepped anyway, so its memory sees every frame), ``cue`` the detector's box and
+        ``yaw`` the IMU's yaw angle (None: no blocked-turn rule). Returns the escape's action
+        while one runs or starts now, else ``action``."""
+        if self.active:
+            return self.step()
+        if self.stalled(cue, action[0] > 0.05) or (yaw is not None and self.spin_blocked(yaw, action)):
+            return self.start()
+        return action
+
     def start(self) -> np.ndarray:
         """Begin an escape; its first action."""
         self.escapes += 1

@@ -27,6 +27,12 @@ ESCAPE_SUFFIX = "+escape"
 (``nav.evaluate.escape_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
 
 
+def _check_reflex(what: str, cfg) -> None:
+    """The escape reflex reads the detector's box: refuse it for features without one."""
+    if not cfg.spec.reads_box:
+        raise ValueError(f"{what}: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+
+
 @dataclass(frozen=True)
 class EvalRequest:
     """What to evaluate and how (the fields of ``gatevision-nav eval``'s flags)."""
@@ -147,8 +153,8 @@ def resolve(req: EvalRequest) -> Resolved:
         servo_cfg, threshold = servo_config(req.policy, req.servo_threshold, cfg.detector)
         make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
         return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
-    if req.escape and not cfg.spec.reads_box:
-        raise ValueError(f"--escape: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+    if req.escape:
+        _check_reflex("--escape", cfg)
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
 
 
@@ -262,8 +268,8 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
 
             pilot = PilotPolicy(base)
             cfg = NavTrainConfig.from_dict(pilot.config)
-            if reflex and not cfg.spec.reads_box:
-                raise ValueError(f"{name!r}: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+            if reflex:
+                _check_reflex(name, cfg)
 
             def make(n, p=pilot, reflex=reflex):
                 p.state = None
@@ -277,8 +283,8 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             if not cfg.spec.needs_detector:
                 raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
                                  f"controllers (the oracle box is not available on a robot)")
-            if reflex and not cfg.spec.reads_box:
-                raise ValueError(f"{name!r}: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+            if reflex:
+                _check_reflex(name, cfg)
             label = (Path(base).stem if base.endswith(".zip") else base) + (ESCAPE_SUFFIX if reflex else "")
             make = (lambda n, m=model: escape_policy(model_policy(m), n)) if reflex else (lambda n, m=model: model_policy(m))
             out[label] = (make, replace(cfg, detector=detector or cfg.detector), str(source))

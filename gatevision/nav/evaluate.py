@@ -70,11 +70,7 @@ def escape_policy(policy, n_envs: int, config: EscapeConfig | None = None):
         for i, reflex in enumerate(reflexes[:len(actions)]):
             if episode_start[i]:
                 reflex.reset()
-            if reflex.active:
-                actions[i] = reflex.step()
-            elif reflex.stalled(np.asarray(obs["bbox"][i], np.float64), actions[i, 0] > 0.05) or (
-                    imu is not None and reflex.spin_blocked(float(imu[i, 8]), actions[i])):
-                actions[i] = reflex.start()
+            actions[i] = reflex.override(actions[i], obs["bbox"][i], None if imu is None else float(imu[i, 8]))
         return actions
 
     return act

@@ -225,9 +225,9 @@ class VisualServo:
             self.commit_left -= 1
             if c.escape:
                 self.reflex.reset_spin()
-            if c.escape and self.reflex.stalled(cue, True):
-                self.commit_left = 0
-                return self.reflex.start()
+                if self.reflex.stalled(cue, True):
+                    self.commit_left = 0
+                    return self.reflex.start()
             return np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
         if conf < c.threshold:
             action = self._search(conf, depth, None if yaw is None else float(yaw))
