@@ -339,3 +339,20 @@ def test_servo_escapes_a_blocked_search_turn_and_alternates_its_side_steps():
         sides.append([float(s[1]) for s in steps if s[1] != 0.0])
     assert [len(s) for s in sides] == [2, 4, 4]
     assert sides[0][0] > 0 and sides[1][0] < 0 and sides[2][0] > 0
+
+
+def test_obstacle_trace_script_pins_the_servo_and_frees_it_with_the_escape():
+    """Suite seed 300003 (oracle box, no camera): the servo is pinned on the buoy rope until the
+    time runs out, servo-escape passes after one escape (scripts/obstacle_trace.py)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    from obstacle_trace import trace
+
+    pinned, freed = trace("obstacle", False, [300003])[0], trace("obstacle", True, [300003])[0]
+    assert pinned["outcome"] == "timeout" and pinned["contacts"] > 300 and pinned["escapes"] == 0
+    assert freed["outcome"] == "success" and freed["escapes"] == 1
+    assert pinned["gate_z"] < pinned["buoys_z"] < pinned["start_z"]  # the buoys float above the gate's height
+    with pytest.raises(ValueError, match="obstacle or nominal"):
+        trace("murky", False, [300003])
