@@ -10,7 +10,8 @@ are kept between calls.
 
 ``GatePilot(..., escape=True)`` adds the escape reflex (``gatevision.reflex``) for a pilot that
 reads the detector's box: pinned against something it cannot see (a rope, a post), it backs
-off, steps aside and drives past (README, "Session 17").
+off, steps aside and drives past (README, "Session 17"); ``star=True`` the star search: after a
+full turn without a confident box (turbid water), legs out and back at the gate's depth.
 
 The IMU is the env's 9 values (linear acceleration m/s^2, angular velocity rad/s, roll/pitch/
 yaw in degrees from the start heading; body axes x forward, y left, z up) and depth in m.
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from gatevision.features.registry import get_feature
-from gatevision.reflex import Escape, EscapeConfig
+from gatevision.reflex import EscapeConfig, ReflexLayer, Reflexes, StarConfig
 from gatevision.tinyyolo.runtime import GateDetector
 
 MAP_TAPS = ("basic", "raw")
@@ -73,13 +74,15 @@ class GatePilot:
     """Detector + exported policy for one vehicle, from a raw camera frame of any size."""
 
     def __init__(self, pilot: str | Path, detector: str | Path | None = None, threads: int | None = 1,
-                 escape: bool | EscapeConfig = False) -> None:
+                 escape: bool | EscapeConfig = False, star: bool | StarConfig = False) -> None:
         self.policy = PilotPolicy(pilot, threads=threads)
         self.spec = get_feature(self.policy.features)
-        if escape and not self.spec.reads_box:
-            raise ValueError(f"escape=True: the escape reflex reads the detector's box, and this pilot's "
+        if (escape or star) and not self.spec.reads_box:
+            raise ValueError(f"escape / star: the reflexes read the detector's box, and this pilot's "
                              f"{self.policy.features!r} has none")
-        self.reflex = Escape(escape if isinstance(escape, EscapeConfig) else None) if escape else None
+        reflexes = Reflexes(escape=(escape if isinstance(escape, EscapeConfig) else EscapeConfig()) if escape else None,
+                            star=(star if isinstance(star, StarConfig) else StarConfig()) if star else None)
+        self.reflex = ReflexLayer(reflexes) if reflexes.suffix else None
         self.detector = None
         if self.spec.needs_detector:
             if detector is None:
@@ -113,5 +116,5 @@ class GatePilot:
         action = self.policy.step(obs, np.array([self._start]))[0]
         self._start = False
         if self.reflex is not None:
-            return self.reflex.override(action, obs["bbox"][0], float(imu[0, 8]))
+            return self.reflex.override(action, obs["bbox"][0], float(depth[0, 0]), float(imu[0, 8]))
         return action

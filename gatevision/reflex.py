@@ -1,9 +1,16 @@
-"""The escape reflex: what a robot that cannot see an obstacle does when one blocks it. It sees
-the image stop changing (the detector's box stands still while it drives, or a turn on the
-spot does not turn), then backs off, steps aside, drives past and hands back. Used by the
-visual servo (``ServoConfig.escape``), on top of a learned controller in the evaluation
-(``nav.evaluate.escape_policy``, the suite's ``<controller>+escape``) and on the robot
-(``GatePilot(escape=True)``). numpy only, so the onboard pilot needs nothing else."""
+"""Hand-written reflexes: what a robot does where its controller cannot help it.
+
+- The escape reflex (``Escape``): a robot that cannot see an obstacle sees the image stop
+  changing (the detector's box stands still while it drives, or a turn on the spot does not
+  turn), then backs off, steps aside, drives past and hands back.
+- The star search (``StarSearch``): in water too turbid to see the gate from where the robot
+  is, a full turn without a confident box is followed by legs driven out and back from there
+  at the gate's depth, until a confident box shows.
+
+Used by the visual servo (``ServoConfig.escape``, ``search='star'``), on top of a learned
+controller in the evaluation (``nav.evaluate.reflex_policy``, the suite's ``<controller>+escape``,
+``+star``, ``+escape+star``) and on the robot (``GatePilot(escape=..., star=...)``). numpy only,
+so the onboard pilot needs nothing else."""
 
 from __future__ import annotations
 
@@ -168,3 +175,195 @@ class Escape:
                 self.phase = None
                 self._end_stall()
         return np.array(action, dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class StarConfig:
+    """The star search: after a full turn (360 deg of yaw in all) without a box of confidence
+    ``threshold``, drive the ``legs`` out and back from where the turn ended, each
+    ``leg_decisions`` out and as many back at ``leg_depth``, then watch for a full turn again;
+    a confident box ends the search at once. Designed on the suite's ``murky`` cell (README,
+    session 16): the ``unity`` start puts the robot 5.9 +- 1 m from the gate, facing it or
+    turned 90 deg, and a leg along the start heading (or square to it) crosses the gate plane
+    inside the opening where the gate never showed."""
+
+    threshold: float = 0.5
+    """Box confidence that counts as seen (ends the search; the servo's default threshold)."""
+    legs: tuple[float, ...] = (0.0, 90.0, -90.0, 180.0)
+    """Headings of the legs, degrees counter-clockwise from the start heading (the zero of the
+    IMU's yaw angle, ``imu[8]``); a turn's peak confidence >= ``cue_confidence`` puts its heading
+    first (and drops the legs within 45 deg of it). The order suits a robot put in the water
+    facing the gate or square to it (the ``unity`` start's coin flip)."""
+    leg_decisions: int = 30
+    """Decisions driven out (and back) on each leg (30 x 0.2 s = 6 s, about 7 m at full set
+    point: past a gate 5.9 +- 1 m away)."""
+    leg_depth: float = 2.7
+    """Depth held on the legs, m: the pool's gate depth (``PoolSpec.gate_depth``), so a leg
+    that meets an unseen gate crosses the plane at the opening's nominal height."""
+    speed: float = 1.0
+    """Forward set point on the legs."""
+    cue_confidence: float = 0.1
+    """Lowest peak confidence of a turn that is followed as the gate's bearing."""
+    resume_decisions: int = 5
+    """Decisions of turning on the spot without a confident box, after a glimpse on a leg
+    handed back to the controller, that resume the legs (1 s: the controller lost the gate
+    and searches again). Added after tracing a ``murky`` episode (coastal 3C, seed 300002,
+    README session 18): the -90 deg leg brought the robot to 2.9 m from the gate, the box
+    reached 0.5 for a frame, the learned controller took over, lost it and spun there until
+    the time ran out."""
+
+    def __post_init__(self) -> None:
+        for name in ("leg_decisions", "resume_decisions"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"StarConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not self.legs or not all(np.isfinite(h) for h in self.legs):
+            raise ValueError(f"StarConfig.legs must be finite headings in degrees, got {self.legs!r}")
+        if not self.leg_depth > 0:
+            raise ValueError(f"StarConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
+        if not 0.0 < self.threshold < 1.0 or not 0.0 <= self.cue_confidence < 1.0:
+            raise ValueError(f"StarConfig.threshold must be in (0, 1) and cue_confidence in [0, 1), got "
+                             f"{self.threshold} and {self.cue_confidence}")
+        if not 0.0 < self.speed <= 1.0:
+            raise ValueError(f"StarConfig.speed must be in (0, 1], got {self.speed}")
+
+
+class StarSearch:
+    """The star search's legs (``plan``, ``leg``: the servo's ``search='star'`` drives them
+    from its own search turn) and, on top of any controller that reads the detector's box,
+    the watch for a blind full turn that starts them (``override``)."""
+
+    def __init__(self, config: StarConfig | None = None) -> None:
+        self.config = config or StarConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """A new episode: no legs, nothing turned, no peak."""
+        self.legs: list[list[float]] = []  # [heading, decisions left] segments
+        self.paused, self.spin_count = False, 0  # legs kept while the controller follows a glimpse
+        self._watch(None)
+        self.searches = 0
+
+    @property
+    def active(self) -> bool:
+        """The search is driving (legs planned and not handed back after a glimpse)."""
+        return bool(self.legs) and not self.paused
+
+    def plan(self, cue: float | None) -> None:
+        """Set up the legs: each leg's heading out, then back (heading + 180); ``cue`` (a
+        heading, deg) first where a turn's peak gave one."""
+        c = self.config
+        headings = [] if cue is None else [cue]
+        headings += [h for h in c.legs if cue is None or abs(wrap_deg(h - cue)) > 45.0]
+        self.legs = [[wrap_deg(h + back), float(c.leg_decisions)] for h in headings for back in (0.0, 180.0)]
+        self.paused = False
+        self.searches += 1
+
+    def leg(self, depth: float, yaw: float) -> np.ndarray:
+        """One decision of the current segment: turn on the spot to its heading, then drive it
+        (the decisions count only while driving) at ``leg_depth``."""
+        if not self.legs:
+            raise RuntimeError("StarSearch.leg() with no legs planned: call plan() first")
+        c = self.config
+        heading, left = self.legs[0]
+        err = wrap_deg(yaw - heading)
+        vertical = float(np.clip(2.0 * (depth - c.leg_depth), -1, 1))
+        yaw_action = float(np.clip(err / 30.0, -1, 1))  # imu[8] is ccw, the action's yaw cw
+        if abs(err) > 20.0:
+            return np.array([0.0, 0.0, vertical, yaw_action], dtype=np.float32)
+        self.legs[0][1] = left - 1
+        if self.legs[0][1] <= 0:
+            self.legs.pop(0)
+        return np.array([c.speed, 0.0, vertical, yaw_action], dtype=np.float32)
+
+    def override(self, action: np.ndarray, conf: float, depth: float, yaw: float) -> np.ndarray:
+        """The search on top of a controller: ``action`` is the controller's for this decision
+        (it stepped anyway), ``conf`` the detector's box confidence, ``depth`` (m) and ``yaw``
+        (``imu[8]``, deg) the sensors. The yaw turned while no confident box shows (whatever the
+        controller does) adds up, and a full turn starts the legs (from the turn's peak-
+        confidence heading first, if any). A confident box hands back to the controller at once;
+        if that happens on a leg, the legs are kept, and resume where they were if the
+        controller then turns on the spot for ``resume_decisions`` without a confident box (it
+        lost the glimpse and searches again: in turbid water the gate shows for a few frames
+        only) or turns a full circle. After the last leg the watch starts again where it ended."""
+        if not all(np.isfinite((conf, depth, yaw))):
+            raise ValueError(f"the star search's inputs must be finite: confidence {conf}, depth {depth}, yaw {yaw}")
+        c = self.config
+        if conf >= c.threshold:
+            self.paused = bool(self.legs)
+            self._watch(None)
+            self.spin_count = 0
+            return action
+        if self.legs and not self.paused:
+            out = self.leg(depth, yaw)
+            if not self.legs:  # every leg driven: watch for a full turn again from here
+                self._watch(yaw)
+            return out
+        if self.prev_yaw is not None:
+            self.turned += abs(wrap_deg(yaw - self.prev_yaw))
+        self.prev_yaw = yaw
+        if conf > self.peak_conf:
+            self.peak_conf, self.peak_yaw = conf, yaw
+        if self.paused:
+            spinning = abs(float(action[0])) <= 0.1 and abs(float(action[3])) >= 0.2
+            self.spin_count = self.spin_count + 1 if spinning else 0
+            if self.spin_count < c.resume_decisions and self.turned < 360.0:
+                return action
+            self.paused = False
+            return self.leg(depth, yaw)
+        if self.turned < 360.0:
+            return action
+        self.plan(self.peak_yaw if self.peak_conf >= c.cue_confidence else None)
+        return self.leg(depth, yaw)
+
+    def _watch(self, yaw: float | None) -> None:
+        """Start counting a turn afresh at ``yaw`` (None: at the next decision)."""
+        self.turned, self.prev_yaw, self.peak_conf, self.peak_yaw = 0.0, yaw, 0.0, None
+
+
+@dataclass(frozen=True)
+class Reflexes:
+    """The hand-written layers on top of a learned controller (``None``: that layer off). The
+    escape outranks the search: while one runs the search waits, and the stall rule does not
+    count a leg's drive (uniform haze gives a still box)."""
+
+    escape: EscapeConfig | None = None
+    star: StarConfig | None = None
+
+    @property
+    def suffix(self) -> str:
+        """The suite's name suffix: ``+escape``, ``+star``, ``+escape+star`` or ''."""
+        return ("+escape" if self.escape else "") + ("+star" if self.star else "")
+
+
+class ReflexLayer:
+    """``Reflexes`` for one vehicle: ``override(action, box, depth, yaw)`` per decision,
+    ``reset()`` per episode."""
+
+    def __init__(self, reflexes: Reflexes) -> None:
+        self.reflexes = reflexes
+        self.escape = Escape(reflexes.escape) if reflexes.escape else None
+        self.star = StarSearch(reflexes.star) if reflexes.star else None
+
+    def reset(self) -> None:
+        for layer in (self.escape, self.star):
+            if layer is not None:
+                layer.reset()
+
+    def override(self, action: np.ndarray, box: np.ndarray, depth: float | None, yaw: float | None) -> np.ndarray:
+        """The layers' action for this decision: ``box`` is the detector's raw box [C, x, y, w,
+        h], ``depth`` (m) and ``yaw`` (``imu[8]``, deg; None: no IMU, no search and no
+        blocked-turn rule)."""
+        if self.escape is not None and self.escape.active:
+            return self.escape.step()
+        searching = False
+        if self.star is not None and yaw is not None and depth is not None:
+            action = self.star.override(action, float(box[0]), float(depth), float(yaw))
+            searching = self.star.active
+        if self.escape is not None:
+            if searching:
+                self.escape.reset_stall()
+                if self.escape.spin_blocked(float(yaw), action):
+                    return self.escape.start()
+                return action
+            return self.escape.override(action, box, yaw)
+        return action

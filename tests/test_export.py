@@ -79,6 +79,18 @@ def test_gate_pilot_from_a_frame_and_eval_agreement(tmp_path, detector, capsys):
     assert acts[6][0] == pytest.approx(-0.5) and acts[7][0] == pytest.approx(-0.5)  # backs off
     pilot.reset()
     assert np.allclose(pilot(frame, np.zeros(9), 1.0), acts[0])  # a new run: the policy's own action again
+    # the star search on the robot: a full turn (the IMU's yaw angle) without a confident box
+    from gatevision.reflex import StarConfig
+
+    conf = float(pilot.detector(frame, outputs=("bbox",))["bbox"][0, 0])  # the untrained detector's
+    assert conf < 0.95
+    pilot = GatePilot(tmp_path / "pilot.onnx", detector=detector, star=StarConfig(threshold=0.96))
+    imu = np.zeros(9)
+    acts = []
+    for k in range(37):
+        imu[8] = -10.0 * k
+        acts.append(pilot(frame, imu, 1.7))
+    assert pilot.reflex.star.active and acts[36][0] == 1.0 and acts[36][2] == pytest.approx(-1.0)  # a leg, down
     from gatevision.nav.evalrun import suite_controllers
 
     named = suite_controllers([str(tmp_path / "pilot.onnx") + "+escape"], detector, None)

@@ -158,12 +158,12 @@ def test_star_puts_a_cue_first_and_a_seen_gate_ends_it():
     servo = VisualServo(ServoConfig(search="star", leg_decisions=2))
     for k in range(36):
         servo(box(0.3 if k == 10 else 0.0), 1.8, yaw=-10.0 * k)
-    assert servo._star_plan(-100.0) == [[-100.0, 2.0], [80.0, 2.0], [0.0, 2.0], [-180.0, 2.0],
-                                        [90.0, 2.0], [-90.0, 2.0], [-180.0, 2.0], [0.0, 2.0]]
-    a = servo(NOTHING, 2.7, yaw=-100.0)
+    a = servo(NOTHING, 2.7, yaw=-100.0)  # the turn is full: the first leg's first decision
     assert a[0] > 0 and a[3] == pytest.approx(0.0)
+    assert servo.star.legs == [[-100.0, 1.0], [80.0, 2.0], [0.0, 2.0], [-180.0, 2.0],
+                               [90.0, 2.0], [-90.0, 2.0], [-180.0, 2.0], [0.0, 2.0]]
     a = servo(box(0.9), 2.7, yaw=-100.0)  # the gate shows: approach, no legs left
-    assert a[0] > 0 and not servo.legs
+    assert a[0] > 0 and not servo.star.active
     assert all(servo(NOTHING, 2.7, yaw=-100.0 - 10.0 * k)[0] == 0.0 for k in range(30))
     with pytest.raises(ValueError, match="leg_decisions"):
         ServoConfig(search="star", leg_decisions=0)
@@ -271,7 +271,7 @@ def test_escape_policy_overrides_a_pinned_controller_and_steps_it_every_decision
     assert outs[9][0, 1] == pytest.approx(0.6)  # then steps right
     out = act({"bbox": still, "imu": np.zeros((2, 9))}, np.array([True, True]))  # a new episode ends it
     assert out[0, 0] == pytest.approx(0.7)
-    with pytest.raises(ValueError, match="reads the detector's box"):
+    with pytest.raises(ValueError, match="read the detector's box"):
         act({"basic": np.zeros((2, 3))}, np.array([False, False]))
 
 
@@ -356,3 +356,69 @@ def test_obstacle_trace_script_pins_the_servo_and_frees_it_with_the_escape():
     assert pinned["gate_z"] < pinned["buoys_z"] < pinned["start_z"]  # the buoys float above the gate's height
     with pytest.raises(ValueError, match="obstacle or nominal"):
         trace("murky", False, [300003])
+
+
+def test_star_search_on_a_learned_controller_drives_legs_after_a_blind_turn_and_hands_back():
+    """A controller that only spins (10 deg per decision clockwise, imu[8] falls) in water
+    where no box shows: its own actions pass for the 36 decisions of the first full turn, then
+    the legs start from there (the first along the start heading, 0 deg: from -360 = 0 the
+    heading is reached, so it drives at once, at full set point, 1 m too shallow -> down);
+    a confident box hands back to the controller at once and the watch starts again."""
+    from gatevision.reflex import StarConfig, StarSearch
+
+    star = StarSearch(StarConfig(leg_decisions=2))
+    spin = np.array([0.0, 0.0, 0.0, 0.5], np.float32)
+    out = [star.override(spin, 0.01, 1.7, -10.0 * k) for k in range(37)]
+    assert all(np.allclose(a, spin) for a in out[:36])  # 350 deg turned after 36 decisions
+    assert out[36][0] == 1.0 and out[36][2] == pytest.approx(-1.0) and star.active  # 360: the first leg
+    assert star.legs[0] == [0.0, 1.0] and [h for h, _ in star.legs] == [0.0, -180.0, 90.0, -90.0, -90.0, 90.0,
+                                                                         -180.0, 0.0]
+    a = star.override(spin, 0.9, 2.7, -360.0)  # a glimpse of the gate: the controller's action, legs kept
+    assert np.allclose(a, spin) and not star.active and star.turned == 0.0 and star.legs[0] == [0.0, 1.0]
+    drive = np.array([0.8, 0.0, 0.0, 0.1], np.float32)
+    assert all(np.allclose(star.override(drive, 0.01, 2.7, 0.0), drive) for _ in range(20))  # it approaches: its own
+    out = [star.override(spin, 0.01, 2.7, 0.0) for _ in range(5)]  # it lost the gate and spins again
+    assert all(np.allclose(a, spin) for a in out[:4]) and out[4][0] == 1.0 and star.legs[0][0] == -180.0
+    assert star.active  # the 5th spinning decision resumed the legs where they were (the first leg's last)
+    star.reset()
+    assert not star.legs and star.searches == 0
+    with pytest.raises(ValueError, match="finite"):
+        star.override(spin, float("nan"), 2.7, 0.0)
+    with pytest.raises(RuntimeError, match="plan"):
+        StarSearch().leg(2.7, 0.0)
+    with pytest.raises(ValueError, match="threshold"):
+        StarConfig(threshold=1.5)
+
+
+def test_escape_does_not_count_a_star_leg_through_uniform_haze_as_blocked():
+    """On a leg through turbid water the detector's raw box (confidence ~0.01) stays where it is
+    decision after decision: with the star search driving, that is no stall; the same still box
+    while the controller itself drives is one (7 decisions: blocked, back off)."""
+    from gatevision.reflex import ReflexLayer, Reflexes, StarConfig
+
+    haze = np.array([0.01, 0.5, 0.5, 0.2, 0.2], np.float32)
+    layer = ReflexLayer(Reflexes(escape=EscapeConfig(), star=StarConfig(leg_decisions=20)))
+    spin = np.array([0.0, 0.0, 0.0, 0.5], np.float32)
+    for k in range(36):
+        layer.override(spin, haze, 2.7, -10.0 * k)
+    legs = [layer.override(spin, haze, 2.7, 0.0) for _ in range(15)]  # the first leg: heading 0 reached
+    assert all(a[0] == 1.0 for a in legs) and layer.escape.escapes == 0
+    drive = np.array([0.7, 0.0, 0.0, 0.0], np.float32)
+    alone = ReflexLayer(Reflexes(escape=EscapeConfig()))
+    out = [alone.override(drive, haze, 2.7, 0.0) for _ in range(7)]
+    assert out[5][0] == pytest.approx(0.7) and out[6][0] == pytest.approx(-0.5)
+
+
+def test_suite_names_take_the_reflex_suffixes_in_either_order():
+    from gatevision.nav.evalrun import split_reflexes, suite_controllers
+
+    for name in ("bbox+escape+star", "bbox+star+escape"):
+        base, r = split_reflexes(name)
+        assert base == "bbox" and r.escape is not None and r.star is not None and r.suffix == "+escape+star"
+    assert split_reflexes("bbox+star")[1].suffix == "+star" and split_reflexes("bbox")[1].suffix == ""
+    assert split_reflexes("x+star+star")[0] == "x+star"  # each suffix once: the rest is the controller's name
+    assert list(suite_controllers(["bbox+star+escape"], None, None)) == ["bbox+escape+star"]
+    with pytest.raises(ValueError, match="servo-star"):
+        suite_controllers(["servo+star"], None, None)
+    with pytest.raises(ValueError, match="name a controller"):
+        suite_controllers(["+star"], None, None)

@@ -200,8 +200,9 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="robust: every --controllers on every named condition of the robustness suite "
                         "(currents, latency, murky water, detector faults, ...; see gatevision.nav.robust)")
     p.add_argument("--controllers", nargs="+", default=None,
-                   help="--suite: controllers to compare: 'servo', 'servo-sweep', 'servo-star', shipped names (bbox, basic-bb, teacher), "
-                        "controller .zip files or pilot .onnx files (default: servo and the shipped students)")
+                   help="--suite: controllers to compare: 'servo', 'servo-sweep', 'servo-star', 'servo-escape', shipped names (bbox, "
+                        "basic-bb, teacher), controller .zip files or pilot .onnx files (default: servo and the shipped "
+                        "students); a learned one with reflexes on top: NAME+escape, NAME+star, NAME+escape+star")
     p.add_argument("--conditions", nargs="+", default=None, help="--suite: a subset of the conditions (default: all)")
     p.add_argument("--protocol", choices=("seeded", "paper"), default="seeded",
                    help="seeded: --episodes seeded episodes; paper: the paper's final evaluation (Sec. 4.2), 5 runs "
@@ -216,6 +217,10 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="--model / --pilot with the escape reflex on top: pinned against something it cannot see (the "
                         "detector's box still while it drives), back off, step aside, drive past (the suite's name "
                         "for it: <controller>+escape; the servo's own: --policy servo-escape)")
+    p.add_argument("--star", action="store_true",
+                   help="--model / --pilot with the star search on top: after a full turn without a confident box, "
+                        "legs out and back at the gate's depth until one shows (turbid water; the suite's name: "
+                        "<controller>+star; the servo's own: --policy servo-star)")
     return p
 
 
@@ -238,9 +243,9 @@ def _eval(argv) -> int:
 
         from gatevision.nav.evalrun import suite_controllers
 
-        if args.escape:
-            raise ValueError("--suite takes the reflex per controller: name it <controller>+escape in --controllers "
-                             "(e.g. bbox+escape), not --escape")
+        if args.escape or args.star:
+            raise ValueError("--suite takes the reflexes per controller: name it <controller>+escape, +star or "
+                             "+escape+star in --controllers (e.g. bbox+escape), not --escape / --star")
         controllers = suite_controllers(args.controllers, args.detector, args.image_size, args.servo_threshold)
         result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,
                            episodes=args.episodes or 30, seed=300_000 if args.seed is None else args.seed,

@@ -13,6 +13,7 @@ from pathlib import Path
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.servo import SERVO_POLICIES, servo_config, servo_label
+from gatevision.reflex import EscapeConfig, Reflexes, StarConfig
 from gatevision.weights import detector_for, resolve_model
 
 DEFAULT_EPISODES = 100
@@ -24,13 +25,33 @@ selection's SELECTION_SEED range and the main job's EVAL_SEED range)."""
 
 ESCAPE_SUFFIX = "+escape"
 """A learned controller's suite name with this suffix runs with the servo's escape reflex on top
-(``nav.evaluate.escape_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
+(``nav.evaluate.reflex_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
+STAR_SUFFIX = "+star"
+"""... and with this one, the star search on top (``bbox+star``, ``bbox+escape+star``)."""
+
+
+def split_reflexes(name: str) -> tuple[str, Reflexes]:
+    """(controller name, reflexes) of a suite name: ``bbox+escape+star`` -> ('bbox', escape and
+    star on); each suffix at most once, in either order."""
+    base, on = name, set()
+    while True:
+        suffix = next((x for x in (ESCAPE_SUFFIX, STAR_SUFFIX) if base.endswith(x) and x not in on), None)
+        if suffix is None:
+            break
+        on.add(suffix)
+        base = base[:-len(suffix)]
+    return base, make_reflexes(ESCAPE_SUFFIX in on, STAR_SUFFIX in on)
+
+
+def make_reflexes(escape: bool, star: bool) -> Reflexes:
+    """The default-configured reflexes that are switched on."""
+    return Reflexes(escape=EscapeConfig() if escape else None, star=StarConfig() if star else None)
 
 
 def _check_reflex(what: str, cfg) -> None:
-    """The escape reflex reads the detector's box: refuse it for features without one."""
+    """The reflexes read the detector's box: refuse them for features without one."""
     if not cfg.spec.reads_box:
-        raise ValueError(f"{what}: the escape reflex reads the detector's box, and {cfg.features!r} has none")
+        raise ValueError(f"{what}: the reflexes read the detector's box, and {cfg.features!r} has none")
 
 
 @dataclass(frozen=True)
@@ -77,8 +98,11 @@ class EvalRequest:
     """--policy servo / servo-sweep: the box confidence the servo acts on (None: its 0.5;
     'detector': the detector file's saved operating threshold; or a number in (0, 1))."""
     escape: bool = False
-    """A learned controller or pilot with the escape reflex on top (``nav.evaluate.escape_policy``;
+    """A learned controller or pilot with the escape reflex on top (``nav.evaluate.reflex_policy``;
     its default name gets ``+escape``); the servo's own is ``--policy servo-escape``."""
+    star: bool = False
+    """A learned controller or pilot with the star search on top (its default name gets ``+star``);
+    the servo's own is ``--policy servo-star``."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +122,7 @@ def resolve(req: EvalRequest) -> Resolved:
     """The controller and env config of ``req``: the model's own config (or the pilot's, or the
     servo's), with ``features``, ``detector`` (given, else the shipped one where the features or
     the servo need one) and the env overrides applied; a camera mismatch is refused."""
-    from gatevision.nav.evaluate import escape_policy, model_policy, servo_policy
+    from gatevision.nav.evaluate import model_policy, reflex_policy, servo_policy
     from gatevision.nav.train import NavTrainConfig
 
     model_path = resolve_model(req.model)
@@ -108,9 +132,11 @@ def resolve(req: EvalRequest) -> Resolved:
         raise ValueError(f"policy must be one of {('model', *SERVO_POLICIES)}, got {req.policy!r}")
     if req.servo_threshold is not None and req.policy not in SERVO_POLICIES:
         raise ValueError(f"--servo-threshold is for --policy {' / '.join(SERVO_POLICIES)}, not {req.policy!r}")
-    if req.escape and req.policy != "model":
-        raise ValueError(f"--escape puts the reflex on a learned controller or pilot; for the servo use "
-                         f"--policy servo-escape, not --policy {req.policy} --escape")
+    reflexes = make_reflexes(req.escape, req.star)
+    if reflexes.suffix and req.policy != "model":
+        flag = "--escape" if req.escape else "--star"
+        raise ValueError(f"{flag} puts a reflex on a learned controller or pilot; for the servo use "
+                         f"--policy servo-{flag[2:]}, not --policy {req.policy} {flag}")
     if req.policy in SERVO_POLICIES or req.features:
         detector = detector_for(req.features or "oracle-bb", detector)
     pilot = None
@@ -143,18 +169,18 @@ def resolve(req: EvalRequest) -> Resolved:
     if pilot is not None:
         def make_policy(n):
             pilot.state = None
-            return escape_policy(pilot.step, n) if req.escape else pilot.step
+            return reflex_policy(pilot.step, n, reflexes) if reflexes.suffix else pilot.step
     elif req.policy == "model":
-        if req.escape:
-            make_policy = lambda n: escape_policy(model_policy(model), n)  # noqa: E731
+        if reflexes.suffix:
+            make_policy = lambda n: reflex_policy(model_policy(model), n, reflexes)  # noqa: E731
         else:
             make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         servo_cfg, threshold = servo_config(req.policy, req.servo_threshold, cfg.detector)
         make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
         return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
-    if req.escape:
-        _check_reflex("--escape", cfg)
+    if reflexes.suffix:
+        _check_reflex("--escape / --star", cfg)
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
 
 
@@ -167,7 +193,7 @@ def run_eval(req: EvalRequest) -> dict:
     cfg, make_policy, model_path, pilot = r.cfg, r.make_policy, r.model_path, r.pilot
     policy_label = servo_label(req.policy, r.servo_threshold)
     name = req.name or (f"pilot:{cfg.features}" if pilot else f"{policy_label}:{cfg.features}") + (
-        ESCAPE_SUFFIX if req.escape and not req.name else "")
+        make_reflexes(req.escape, req.star).suffix if not req.name else "")
     overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
     if req.protocol == "paper":
         if req.ray is not None:
@@ -179,8 +205,8 @@ def run_eval(req: EvalRequest) -> dict:
     elif req.ray is not None:
         if overrides:
             raise ValueError("--success-region paper is not available with --ray")
-        if req.escape:
-            raise ValueError("--escape is not available with --ray")
+        if req.escape or req.star:
+            raise ValueError("--escape / --star are not available with --ray")
         spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)
@@ -235,7 +261,7 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
     the real detector (the servo its box, acting on boxes above ``servo_threshold``: see
     ``nav.servo.servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
     from gatevision import weights
-    from gatevision.nav.evaluate import escape_policy, model_policy, servo_policy
+    from gatevision.nav.evaluate import model_policy, reflex_policy, servo_policy
     from gatevision.nav.sb3 import load_controller
     from gatevision.nav.train import NavTrainConfig
 
@@ -258,24 +284,26 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
                                                  NavTrainConfig(features="bbox", detector=det,
                                                                 env=NavEnvConfig(image_size=image_size)))
             continue
-        base, reflex = (name[:-len(ESCAPE_SUFFIX)], True) if name.endswith(ESCAPE_SUFFIX) else (name, False)
-        if reflex and base in SERVO_POLICIES:
-            raise ValueError(f"{name!r}: the servo's escape is its own policy, --controllers servo-escape")
+        base, reflexes = split_reflexes(name)
+        suffix = reflexes.suffix
+        if suffix and base in SERVO_POLICIES:
+            raise ValueError(f"{name!r}: the servo's reflexes are its own policies, --controllers servo-escape "
+                             f"or servo-star")
         if not base:
-            raise ValueError(f"{name!r}: name a controller before {ESCAPE_SUFFIX!r}, e.g. bbox{ESCAPE_SUFFIX}")
+            raise ValueError(f"{name!r}: name a controller before {suffix!r}, e.g. bbox{suffix}")
         if base.endswith(".onnx"):
             from gatevision.pilot import PilotPolicy
 
             pilot = PilotPolicy(base)
             cfg = NavTrainConfig.from_dict(pilot.config)
-            if reflex:
+            if suffix:
                 _check_reflex(name, cfg)
 
-            def make(n, p=pilot, reflex=reflex):
+            def make(n, p=pilot, r=reflexes):
                 p.state = None
-                return escape_policy(p.step, n) if reflex else p.step
+                return reflex_policy(p.step, n, r) if r.suffix else p.step
 
-            out[f"pilot:{Path(base).stem}" + (ESCAPE_SUFFIX if reflex else "")] = (
+            out[f"pilot:{Path(base).stem}" + suffix] = (
                 make, replace(cfg, detector=detector or cfg.detector), base)
         else:
             source = resolve_model(base)
@@ -283,10 +311,11 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             if not cfg.spec.needs_detector:
                 raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
                                  f"controllers (the oracle box is not available on a robot)")
-            if reflex:
+            if suffix:
                 _check_reflex(name, cfg)
-            label = (Path(base).stem if base.endswith(".zip") else base) + (ESCAPE_SUFFIX if reflex else "")
-            make = (lambda n, m=model: escape_policy(model_policy(m), n)) if reflex else (lambda n, m=model: model_policy(m))
+            label = (Path(base).stem if base.endswith(".zip") else base) + suffix
+            make = ((lambda n, m=model, r=reflexes: reflex_policy(model_policy(m), n, r)) if suffix
+                    else (lambda n, m=model: model_policy(m)))
             out[label] = (make, replace(cfg, detector=detector or cfg.detector), str(source))
     return out
 

@@ -13,7 +13,7 @@ from gatevision.features.registry import FeatureSpec
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
 from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo, servo_config
-from gatevision.reflex import Escape, EscapeConfig
+from gatevision.reflex import EscapeConfig, ReflexLayer, Reflexes
 
 
 def model_policy(model, deterministic: bool = True):
@@ -50,30 +50,37 @@ def servo_policy(n_envs: int, config: ServoConfig | None = None):
     return act
 
 
-def escape_policy(policy, n_envs: int, config: EscapeConfig | None = None):
+def reflex_policy(policy, n_envs: int, reflexes: Reflexes):
     """``policy`` (any ``act(obs, episode_start)`` that reads the detector's ``bbox`` key) with
-    the servo's escape reflex on top (``gatevision.reflex.Escape``): when the box stands still while the
-    policy drives forward, or the policy turns on the spot and the IMU's yaw angle does not
-    move, the reflex backs off, steps aside and drives past, then hands back. The policy is
-    stepped on every decision (its memory sees every frame); only its actions are overridden.
-    A hand-written safety layer, named ``<controller>+escape`` in the suite."""
-    reflexes = [Escape(config) for _ in range(n_envs)]
+    hand-written reflexes on top (``gatevision.reflex.ReflexLayer``): the escape (the box
+    standing still while the policy drives forward, or a turn on the spot whose yaw angle does
+    not move: back off, step aside, drive past) and the star search (a full turn without a
+    confident box: legs out and back at the gate's depth). The policy is stepped on every
+    decision (its memory sees every frame); only its actions are overridden. Hand-written
+    safety layers, named ``<controller>+escape``, ``+star``, ``+escape+star`` in the suite."""
+    layers = [ReflexLayer(reflexes) for _ in range(n_envs)]
 
     def act(obs: dict, episode_start: np.ndarray) -> np.ndarray:
         if "bbox" not in obs:
-            raise ValueError("the escape reflex reads the detector's box: the controller's features have no 'bbox' "
+            raise ValueError("the reflexes read the detector's box: the controller's features have no 'bbox' "
                              f"(got {sorted(obs)})")
         actions = np.array(policy(obs, episode_start), dtype=np.float32, copy=True)
-        if len(actions) > len(reflexes):
-            raise ValueError(f"the escape reflex was built for {len(reflexes)} envs, got {len(actions)} actions")
-        imu = obs.get("imu")
-        for i, reflex in enumerate(reflexes[:len(actions)]):
+        if len(actions) > len(layers):
+            raise ValueError(f"the reflexes were built for {len(layers)} envs, got {len(actions)} actions")
+        imu, depth = obs.get("imu"), obs.get("depth")
+        for i, layer in enumerate(layers[:len(actions)]):
             if episode_start[i]:
-                reflex.reset()
-            actions[i] = reflex.override(actions[i], obs["bbox"][i], None if imu is None else float(imu[i, 8]))
+                layer.reset()
+            actions[i] = layer.override(actions[i], obs["bbox"][i], None if depth is None else float(depth[i, 0]),
+                                        None if imu is None else float(imu[i, 8]))
         return actions
 
     return act
+
+
+def escape_policy(policy, n_envs: int, config: EscapeConfig | None = None):
+    """``reflex_policy`` with the escape reflex alone (``<controller>+escape``)."""
+    return reflex_policy(policy, n_envs, Reflexes(escape=config or EscapeConfig()))
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import numpy as np
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.nav.disturb import Disturbances
-from gatevision.reflex import REFLEX_VERSION, EscapeConfig
+from gatevision.reflex import REFLEX_VERSION, EscapeConfig, StarConfig
 from gatevision.sim.water import WaterConfig
 
 SUITE_SEED = 300_000
@@ -115,7 +115,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     gives a fresh policy. Results are kept per (condition, controller) in ``out/cells/`` and
     reused when the suite is run again with the same detector file and, for a controller with a
     source file (a ``.zip`` or pilot), the same file (SHA-256 of each); for one with the escape
-    reflex (a name with 'escape'), the same ``EscapeConfig`` and ``reflex.REFLEX_VERSION``."""
+    reflex (a name with 'escape'), the same ``EscapeConfig`` and ``reflex.REFLEX_VERSION``; for
+    one with the star search on top (``+star``), the same ``StarConfig`` too."""
     from gatevision.nav.evaluate import evaluate_policy
 
     names = conditions or list(CONDITIONS)
@@ -143,6 +144,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                 key["controller_file"] = _file_digest(source[0])
             if "escape" in ctrl:  # servo-escape, <controller>+escape: the reflex's settings and version
                 key["reflex"] = {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
+            if ctrl.endswith("+star") or "+star+" in ctrl:  # the star search on a learned controller
+                key["star"] = {**asdict(StarConfig()), "version": REFLEX_VERSION}
             if path.exists() and json.loads(path.read_text()).get("key") == key:
                 cells[cname][ctrl] = json.loads(path.read_text())["summary"]
             else:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gatevision.reflex import Escape, EscapeConfig, wrap_deg as _wrap
+from gatevision.reflex import Escape, EscapeConfig, StarConfig, StarSearch, wrap_deg as _wrap
 
 
 SEARCHES = ("spin", "sweep", "star")
@@ -137,7 +137,9 @@ class VisualServo:
     """``servo(bbox, depth) -> action`` with internal mode; ``reset()`` between episodes."""
 
     def __init__(self, config: ServoConfig | None = None) -> None:
-        self.config = config or ServoConfig()
+        self.config = c = config or ServoConfig()
+        self.star_config = StarConfig(threshold=c.threshold, legs=c.star_legs, leg_decisions=c.leg_decisions,
+                                      leg_depth=c.leg_depth, speed=c.sweep_speed, cue_confidence=c.cue_confidence)
         self.reset()
 
     def reset(self) -> None:
@@ -151,31 +153,15 @@ class VisualServo:
         self.turned, self.prev_yaw = 0.0, yaw
         self.peak_conf, self.peak_yaw = 0.0, None
         self.run_left, self.run_yaw = 0, None
-        self.legs: list[list[float]] = []  # the star's [heading, decisions left] segments
-
-    def _star_plan(self, cue: float | None) -> list[list[float]]:
-        """The star's segments: each leg's heading out, then back (heading + 180)."""
-        c = self.config
-        headings = [] if cue is None else [cue]
-        headings += [h for h in c.star_legs if cue is None or abs(_wrap(h - cue)) > 45.0]
-        return [[_wrap(h + back), float(c.leg_decisions)] for h in headings for back in (0.0, 180.0)]
+        self.star = StarSearch(self.star_config)  # the star's legs (search='star')
 
     def _leg(self, depth: float, yaw: float) -> np.ndarray:
-        """One decision of the star's current segment: turn on the spot to its heading, then
-        drive it (the decisions count only while driving) at ``leg_depth``."""
-        c = self.config
-        heading, left = self.legs[0]
-        err = _wrap(yaw - heading)
-        vertical = float(np.clip(2.0 * (depth - c.leg_depth), -1, 1))
-        yaw_action = float(np.clip(err / 30.0, -1, 1))  # imu[8] is ccw, the action's yaw cw
-        if abs(err) > 20.0:
-            return np.array([0.0, 0.0, vertical, yaw_action], dtype=np.float32)
-        self.legs[0][1] = left - 1
-        if self.legs[0][1] <= 0:
-            self.legs.pop(0)
-            if not self.legs:  # every leg driven: turn again where it ended
-                self._new_turn(yaw)
-        return np.array([c.sweep_speed, 0.0, vertical, yaw_action], dtype=np.float32)
+        """One decision of the star's current segment (``reflex.StarSearch.leg``); after the
+        last one the servo turns again where it ended."""
+        action = self.star.leg(depth, yaw)
+        if not self.star.active:
+            self._new_turn(yaw)
+        return action
 
     def _search(self, conf: float, depth: float, yaw: float | None) -> np.ndarray:
         c = self.config
@@ -183,7 +169,7 @@ class VisualServo:
         spin = np.array([0.0, 0.0, vertical, c.search_yaw * self.last_side], dtype=np.float32)
         if c.search == "spin" or yaw is None:
             return spin
-        if self.legs:
+        if self.star.active:
             return self._leg(depth, yaw)
         if self.run_left > 0:  # the run between two turns: hold the chosen heading
             self.run_left -= 1
@@ -201,7 +187,7 @@ class VisualServo:
             return spin
         target = self.peak_yaw if self.peak_conf >= c.cue_confidence else None
         if c.search == "star":
-            self.legs = self._star_plan(target)
+            self.star.plan(target)
             return self._leg(depth, yaw)
         self.run_left, self.run_yaw = c.sweep_decisions, target
         return self._search(conf, depth, yaw)
