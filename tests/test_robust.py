@@ -107,6 +107,25 @@ def test_wilson_interval_hand_values():
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
 
 
+def test_paired_comparison_hand_values():
+    """Exact McNemar: 6 wins and no loss is 2 / 2^6; 3 wins, 1 loss: 2 (1 + 4) / 16; no
+    discordant pair: 1. A paired tally over two conditions and the same seeds."""
+    from gatevision.nav.robust import mcnemar_exact, paired, paired_table
+
+    assert mcnemar_exact(6, 0) == pytest.approx(0.03125) and mcnemar_exact(0, 6) == pytest.approx(0.03125)
+    assert mcnemar_exact(3, 1) == pytest.approx(0.625) and mcnemar_exact(0, 0) == 1.0
+    assert mcnemar_exact(1, 1) == 1.0  # 2 * (1 + 2) / 4 = 1.5, capped at 1
+    with pytest.raises(ValueError, match=">= 0"):
+        mcnemar_exact(-1, 2)
+    outcomes = {"murky": {"servo": {1: False, 2: False, 3: True}, "star": {1: True, 2: True, 3: False}},
+                "nominal": {"servo": {1: True, 2: True, 3: True}, "star": {1: True, 2: True, 3: True}}}
+    pairs = paired(outcomes, "servo")
+    assert pairs["murky"]["star"] == {"wins": 2, "losses": 1, "episodes": 3, "p": 1.0}
+    assert pairs["nominal"]["star"]["wins"] == 0 and pairs["nominal"]["star"]["p"] == 1.0
+    text = paired_table(pairs, "servo")
+    assert "| murky | +2 -1 (p 1) |" in text and text.endswith("| 1 / 1 / 0, p < 0.05 in 0 |")
+
+
 def test_suite_table_cells_and_cache(tmp_path, detector):
     cfg = NavTrainConfig(features="bbox", detector=detector, env=NavEnvConfig(image_size=64))
     controllers = {"servo": (servo_policy, cfg)}
@@ -114,6 +133,7 @@ def test_suite_table_cells_and_cache(tmp_path, detector):
                        progress=False)
     assert set(result["cells"]) == {"nominal", "current", "detector-faults"}
     assert "| current |" in result["table"] and (tmp_path / "robust.png").is_file()
+    assert result["pairs"] == {} and not (tmp_path / "paired.json").exists()  # one controller: nothing to pair
     cell = json.loads((tmp_path / "cells" / "current__servo.json").read_text())
     assert [e["seed"] for e in cell["episodes"]] == [300_000, 300_001]
     mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
@@ -139,6 +159,16 @@ def test_suite_table_cells_and_cache(tmp_path, detector):
     run_suite({"student": (servo_policy, cfg, str(source))}, tmp_path, conditions=["current"], episodes=1,
               progress=False)
     assert cell.stat().st_mtime_ns != mtime and json.loads(cell.read_text())["key"]["controller_file"]
+    # a controller with the reflexes on top: their settings are in the key, and the cell is reused
+    # (the star's legs are a tuple, written to the file as a list: session 18 reran them every time)
+    both = {"student+escape+star": (servo_policy, cfg, str(source)), "student": (servo_policy, cfg, str(source))}
+    run_suite(both, tmp_path, conditions=["current"], episodes=1, progress=False)
+    cell = tmp_path / "cells" / "current__student+escape+star.json"
+    key, mtime = json.loads(cell.read_text())["key"], cell.stat().st_mtime_ns
+    assert key["star"]["legs"] == [0.0, 90.0, -90.0, 180.0] and key["reflex"]["stall_decisions"] == 6
+    result = run_suite(both, tmp_path, conditions=["current"], episodes=1, progress=False)
+    assert cell.stat().st_mtime_ns == mtime and set(result["pairs"]["current"]) == {"student"}
+    assert "student vs student+escape+star" in (tmp_path / "robust.md").read_text()
     with pytest.raises(ValueError, match="unknown condition"):
         run_suite(controllers, tmp_path, conditions=["storm"], episodes=2, progress=False)
     assert len(CONDITIONS) >= 12

@@ -108,6 +108,55 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def mcnemar_exact(wins: int, losses: int) -> float:
+    """Two-sided exact McNemar p-value of paired binary outcomes from their discordant pairs
+    (``wins``: A passed where B failed, ``losses`` the reverse): the binomial test of
+    min(wins, losses) out of wins + losses at p = 1/2."""
+    if wins < 0 or losses < 0:
+        raise ValueError(f"discordant pair counts must be >= 0, got {wins} and {losses}")
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    return min(1.0, 2 * sum(math.comb(n, i) for i in range(min(wins, losses) + 1)) / 2 ** n)
+
+
+def paired(outcomes: dict[str, dict[str, dict[int, bool]]], reference: str) -> dict[str, dict[str, dict]]:
+    """Each controller against ``reference`` on the same seeds, per condition: ``wins`` (episodes
+    it passed and the reference failed), ``losses`` (the reverse) and the exact McNemar p-value.
+    ``outcomes``: condition -> controller -> {seed: success}."""
+    out: dict[str, dict[str, dict]] = {}
+    for cname, row in outcomes.items():
+        ref = row[reference]
+        out[cname] = {}
+        for ctrl, res in row.items():
+            if ctrl == reference:
+                continue
+            common = sorted(set(ref) & set(res))
+            wins = sum(res[s] and not ref[s] for s in common)
+            losses = sum(ref[s] and not res[s] for s in common)
+            out[cname][ctrl] = {"wins": wins, "losses": losses, "episodes": len(common),
+                                "p": mcnemar_exact(wins, losses)}
+    return out
+
+
+def paired_table(pairs: dict[str, dict[str, dict]], reference: str) -> str:
+    """The paired comparison as markdown: per cell '+wins -losses (p)', and per controller the
+    conditions where it is ahead / level / behind the reference and where p < 0.05."""
+    ctrls = list(next(iter(pairs.values()))) if pairs else []
+    lines = ["| condition | " + " | ".join(f"{c} vs {reference}" for c in ctrls) + " |", "|---|" + "---|" * len(ctrls)]
+    for cname, row in pairs.items():
+        lines.append(f"| {cname} | " + " | ".join(
+            f"+{row[c]['wins']} -{row[c]['losses']} (p {row[c]['p']:.2g})" for c in ctrls) + " |")
+    tally = []
+    for c in ctrls:
+        diff = [row[c]["wins"] - row[c]["losses"] for row in pairs.values()]
+        sig = sum(row[c]["p"] < 0.05 for row in pairs.values())
+        tally.append(f"{sum(d > 0 for d in diff)} / {sum(d == 0 for d in diff)} / {sum(d < 0 for d in diff)}, "
+                     f"p < 0.05 in {sig}")
+    lines.append("| ahead / level / behind | " + " | ".join(tally) + " |")
+    return "\n".join(lines)
+
+
 def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: list[str] | None = None,
               episodes: int = 30, seed: int = SUITE_SEED, n_envs: int = 2, progress: bool = True) -> dict:
     """Evaluate every controller on every condition. ``controllers``: name -> (make_policy,
@@ -128,6 +177,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     out = Path(out)
     (out / "cells").mkdir(parents=True, exist_ok=True)
     cells: dict[str, dict[str, dict]] = {}
+    outcomes: dict[str, dict[str, dict[int, bool]]] = {}  # condition -> controller -> {seed: success}
     bar = None
     if progress:
         from tqdm import tqdm
@@ -135,7 +185,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
         bar = tqdm(total=len(names) * len(controllers), unit="cell", desc="robust suite", dynamic_ncols=True)
     for cname in names:
         cond = CONDITIONS[cname]
-        cells[cname] = {}
+        cells[cname], outcomes[cname] = {}, {}
         for ctrl, (make_policy, cfg, *source) in controllers.items():
             path = out / "cells" / f"{cname}__{ctrl.replace('/', '_').replace(':', '_')}.json"
             key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
@@ -146,8 +196,10 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                 key["reflex"] = {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
             if ctrl.endswith("+star") or "+star+" in ctrl:  # the star search on a learned controller
                 key["star"] = {**asdict(StarConfig()), "version": REFLEX_VERSION}
-            if path.exists() and json.loads(path.read_text()).get("key") == key:
-                cells[cname][ctrl] = json.loads(path.read_text())["summary"]
+            key = json.loads(json.dumps(key))  # as it reads back from the file (tuples -> lists)
+            saved = json.loads(path.read_text()) if path.exists() else None
+            if saved is not None and saved.get("key") == key:
+                cells[cname][ctrl], episodes_run = saved["summary"], saved["episodes"]
             else:
                 run_cfg = cfg.with_env(start=cond.start) if cond.start else cfg
                 result = evaluate_policy(make_policy(n_envs), run_cfg, episodes=episodes, seed=seed, n_envs=n_envs,
@@ -159,7 +211,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                 path.write_text(json.dumps({"key": key, "summary": summary, "episodes": [
                     {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]},
                     indent=2) + "\n")
-                cells[cname][ctrl] = summary
+                cells[cname][ctrl], episodes_run = summary, result["episodes"]
+            outcomes[cname][ctrl] = {int(e["seed"]): e["outcome"] == "success" for e in episodes_run}
             if bar:
                 bar.update(1)
     if bar:
@@ -170,9 +223,17 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
              f"same for every controller), real detector in the loop. Cells: success rate [95% Wilson interval] / "
              f"SPL.\n\n")
     legend = "\n".join(f"- **{c}**: {CONDITIONS[c].description}" for c in names)
-    (out / "robust.md").write_text(intro + text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
+    pairs, pair_text = {}, ""
+    if len(controllers) > 1:
+        reference = next(iter(controllers))
+        pairs = paired(outcomes, reference)
+        pair_text = (f"\n\nPaired against {reference} on the same seeds: +episodes passed where {reference} failed, "
+                     f"-the reverse, exact McNemar p-value; last row: conditions ahead / level / behind, and "
+                     f"how many of them separate at p < 0.05.\n\n" + paired_table(pairs, reference))
+        (out / "paired.json").write_text(json.dumps({"reference": reference, "pairs": pairs}, indent=2) + "\n")
+    (out / "robust.md").write_text(intro + text + pair_text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
     (out / "robust.json").write_text(json.dumps(cells, indent=2) + "\n")
-    return {"table": text, "cells": cells, "report": str(out / "robust.md"), "figure": str(figure)}
+    return {"table": text, "cells": cells, "pairs": pairs, "report": str(out / "robust.md"), "figure": str(figure)}
 
 
 def _file_digest(path) -> str | None:
@@ -203,7 +264,8 @@ def plot(cells: dict[str, dict[str, dict]], controllers: list[str], path: Path) 
     names = list(cells)
     x = np.arange(len(names))
     width = 0.8 / max(len(controllers), 1)
-    fig = Figure(figsize=(max(7.0, 0.75 * len(names) * max(len(controllers), 1) + 2), 4.2))
+    per_group = 0.3 * max(len(controllers), 1) + 0.4  # inches per condition; capped at a page's width
+    fig = Figure(figsize=(min(16.0, max(7.0, per_group * len(names) + 2)), 4.6))
     ax = fig.subplots()
     for k, c in enumerate(controllers):
         rates = np.array([cells[n][c]["success_rate"] for n in names])
@@ -215,8 +277,8 @@ def plot(cells: dict[str, dict[str, dict]], controllers: list[str], path: Path) 
     ax.set_xticks(x, names, rotation=30, ha="right")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate (95% CI)")
-    ax.set_title("robustness suite (real detector in the loop)")
-    ax.legend(fontsize=8, loc="lower left")
+    ax.set_title("robustness suite (real detector in the loop)", pad=24)
+    ax.legend(fontsize=8, ncol=min(len(controllers), 6), loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return path
