@@ -27,7 +27,7 @@ $BIN/gatevision-train-yolo eval --weights runs/main/detector/detector.onnx --dat
   --json "$OUT/det_square.json" > "$OUT/det_square.txt"
 for cam in paper square; do
   det=$([ $cam = paper ] && echo "$OUT/paper_det/detector.onnx" || echo runs/main/detector/detector.onnx)
-  [ -f "$OUT/servo_$cam/eval_servo-$cam.json" ] || \
+  [ -f "$OUT/servo_$cam/eval_servo-${cam}_hard-start.json" ] || \
     $BIN/gatevision-nav eval --policy servo --features bbox --detector "$det" --camera $cam --start hard \
       --episodes 50 --seed 100000 --out "$OUT/servo_$cam" --name servo-$cam > "$OUT/servo_$cam.log" 2>&1
 done

@@ -219,6 +219,8 @@ def run_eval(req: EvalRequest) -> dict:
     tag = name.replace(":", "_").replace("/", "_").replace(" (paper protocol)", "_paper-protocol")
     if req.success_region != "strict":
         tag += "_paper-region"
+    if req.start:  # a start other than the controller's own: runs of one controller on several starts
+        tag += f"_{cfg.start}-start"  # into one folder keep apart (session 18 overwrote one with another)
     summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": req.success_region,
                **result["summary"]}
     (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
