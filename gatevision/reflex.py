@@ -20,8 +20,14 @@ import numpy as np
 
 
 REFLEX_VERSION = 2
-"""Bumped when the reflex's behaviour changes (the suite's cells of escaping controllers follow
+"""Bumped when the escape reflex's behaviour changes (the suite's cells of escaping controllers follow
 it). 2: a full-view box and a turn that changes direction do not count as stalls (session 17)."""
+
+STAR_VERSION = 2
+"""Bumped when the star search's or ``ReflexLayer``'s behaviour changes (the suite's cells of
+``+star`` controllers follow it). 1: session 18's first suite run (``c19600e``: the turn counted
+as the sum of |yaw change|); 2: the net turn (a wobble or IMU noise no longer adds up), the watch
+restarted after a resumed leg's last decision (after a review)."""
 
 
 def wrap_deg(deg: float) -> float:
@@ -220,9 +226,10 @@ class StarConfig:
             raise ValueError(f"StarConfig.legs must be finite headings in degrees, got {self.legs!r}")
         if not self.leg_depth > 0:
             raise ValueError(f"StarConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
-        if not 0.0 < self.threshold < 1.0 or not 0.0 <= self.cue_confidence < 1.0:
-            raise ValueError(f"StarConfig.threshold must be in (0, 1) and cue_confidence in [0, 1), got "
-                             f"{self.threshold} and {self.cue_confidence}")
+        if not 0.0 < self.threshold < 1.0:
+            raise ValueError(f"StarConfig.threshold must be in (0, 1), got {self.threshold}")
+        if not 0.0 <= self.cue_confidence < 1.0:
+            raise ValueError(f"StarConfig.cue_confidence must be in [0, 1), got {self.cue_confidence}")
         if not 0.0 < self.speed <= 1.0:
             raise ValueError(f"StarConfig.speed must be in (0, 1], got {self.speed}")
 
@@ -279,7 +286,8 @@ class StarSearch:
         """The search on top of a controller: ``action`` is the controller's for this decision
         (it stepped anyway), ``conf`` the detector's box confidence, ``depth`` (m) and ``yaw``
         (``imu[8]``, deg) the sensors. The yaw turned while no confident box shows (whatever the
-        controller does) adds up, and a full turn starts the legs (from the turn's peak-
+        controller does) adds up, net of direction (a wobbling approach or the IMU's noise does not
+        make a turn), and a full turn starts the legs (from the turn's peak-
         confidence heading first, if any). A confident box hands back to the controller at once;
         if that happens on a leg, the legs are kept, and resume where they were if the
         controller then turns on the spot for ``resume_decisions`` without a confident box (it
@@ -294,26 +302,30 @@ class StarSearch:
             self.spin_count = 0
             return action
         if self.legs and not self.paused:
-            out = self.leg(depth, yaw)
-            if not self.legs:  # every leg driven: watch for a full turn again from here
-                self._watch(yaw)
-            return out
-        if self.prev_yaw is not None:
-            self.turned += abs(wrap_deg(yaw - self.prev_yaw))
+            return self._drive(depth, yaw)
+        if self.prev_yaw is not None:  # net turn: a wobble or IMU noise does not add up, a spin does
+            self.turned += wrap_deg(yaw - self.prev_yaw)
         self.prev_yaw = yaw
         if conf > self.peak_conf:
             self.peak_conf, self.peak_yaw = conf, yaw
         if self.paused:
             spinning = abs(float(action[0])) <= 0.1 and abs(float(action[3])) >= 0.2
             self.spin_count = self.spin_count + 1 if spinning else 0
-            if self.spin_count < c.resume_decisions and self.turned < 360.0:
+            if self.spin_count < c.resume_decisions and abs(self.turned) < 360.0:
                 return action
             self.paused = False
-            return self.leg(depth, yaw)
-        if self.turned < 360.0:
+            return self._drive(depth, yaw)
+        if abs(self.turned) < 360.0:
             return action
         self.plan(self.peak_yaw if self.peak_conf >= c.cue_confidence else None)
-        return self.leg(depth, yaw)
+        return self._drive(depth, yaw)
+
+    def _drive(self, depth: float, yaw: float) -> np.ndarray:
+        """One decision of the legs; after the last one the watch starts again from here."""
+        out = self.leg(depth, yaw)
+        if not self.legs:
+            self._watch(yaw)
+        return out
 
     def _watch(self, yaw: float | None) -> None:
         """Start counting a turn afresh at ``yaw`` (None: at the next decision)."""

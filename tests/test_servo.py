@@ -289,6 +289,9 @@ def test_eval_escape_flag_names_the_run_and_is_refused_where_it_cannot_act(tmp_p
 
     with pytest.raises(ValueError, match="servo-escape"):
         resolve(EvalRequest(policy="servo", escape=True))
+    with pytest.raises(ValueError, match="--policy servo-escape / --policy servo-star"):
+        resolve(EvalRequest(policy="servo", escape=True, star=True))
+    assert resolve(EvalRequest(model="bbox", star=True)).cfg.features == "bbox"
     obs = {"bbox": np.array([[0.9, 0.5, 0.5, 0.3, 0.2]], np.float32), "imu": np.zeros((1, 9), np.float32),
            "depth": np.array([[2.0]], np.float32)}
     runs = {}
@@ -416,9 +419,53 @@ def test_suite_names_take_the_reflex_suffixes_in_either_order():
         base, r = split_reflexes(name)
         assert base == "bbox" and r.escape is not None and r.star is not None and r.suffix == "+escape+star"
     assert split_reflexes("bbox+star")[1].suffix == "+star" and split_reflexes("bbox")[1].suffix == ""
-    assert split_reflexes("x+star+star")[0] == "x+star"  # each suffix once: the rest is the controller's name
+    with pytest.raises(ValueError, match="given twice"):
+        split_reflexes("x+star+star")
     assert list(suite_controllers(["bbox+star+escape"], None, None)) == ["bbox+escape+star"]
     with pytest.raises(ValueError, match="servo-star"):
         suite_controllers(["servo+star"], None, None)
     with pytest.raises(ValueError, match="name a controller"):
         suite_controllers(["+star"], None, None)
+
+
+def test_star_counts_the_net_turn_and_restarts_its_watch_after_the_last_leg():
+    """A wobbling approach (+-4 deg, 300 decisions: 2400 deg of |yaw change|) is no full turn;
+    a glimpse on the last leg's last decision, then 5 decisions of spinning: the resumed decision
+    ends the legs, and the watch starts afresh from there (nothing turned, no peak)."""
+    from gatevision.reflex import StarConfig, StarSearch
+
+    star = StarSearch(StarConfig(leg_decisions=1, legs=(0.0,)))
+    drive = np.array([0.6, 0.0, 0.0, 0.1], np.float32)
+    assert all(np.allclose(star.override(drive, 0.3, 2.7, 4.0 * (-1) ** k), drive) for k in range(300))
+    assert not star.legs and abs(star.turned) <= 8.0
+    spin = np.array([0.0, 0.0, 0.0, 0.5], np.float32)
+    for k in range(37):
+        star.override(spin, 0.01, 2.7, -10.0 * k)
+    # the wobble's 0.3 box at +4 deg is the turn's peak: the leg out heads there (the 0-deg leg
+    # within 45 deg of it is dropped), driven at once; the leg back (-176) is left
+    assert star.legs == [[-176.0, 1.0]]
+    star.override(spin, 0.9, 2.7, -176.0)  # a glimpse: paused
+    out = [star.override(spin, 0.01, 2.7, -176.0) for _ in range(5)]
+    assert out[4][0] == 1.0 and not star.legs  # resumed: the last decision of the last leg
+    assert star.turned == 0.0 and star.peak_conf == 0.0 and star.prev_yaw == -176.0
+
+
+def test_an_escape_during_a_star_leg_turn_then_the_legs_go_on():
+    """Turning on the spot towards a leg's heading while pinned (the yaw stuck): the escape's
+    blocked-turn rule fires (7 decisions), its back / side / past sequence runs (3 + 4 + 8) while the
+    search waits, then the legs go on where they were."""
+    from gatevision.reflex import ReflexLayer, Reflexes, StarConfig
+
+    layer = ReflexLayer(Reflexes(escape=EscapeConfig(), star=StarConfig()))
+    spin, haze = np.array([0.0, 0.0, 0.0, 0.5], np.float32), np.array([0.01, 0.5, 0.5, 0.2, 0.2], np.float32)
+    for k in range(37):  # the 37th decision completes the turn: the first leg (0 deg) drives
+        a = layer.override(spin, haze, 2.7, -10.0 * k)
+    assert a[0] == 1.0 and layer.star.active
+    out = [layer.override(spin, haze, 2.7, 90.0) for _ in range(7)]  # 90 deg off the leg: turn, stuck
+    assert all(a[0] == 0.0 and a[3] > 0 for a in out[:6]) and out[6][0] == pytest.approx(-0.5)
+    legs = [list(x) for x in layer.star.legs]
+    esc = [layer.override(spin, haze, 2.7, 90.0) for _ in range(3 + 4 + 8 - 1)]
+    assert not layer.escape.active and layer.star.legs == legs  # the search waited
+    assert esc[-1][0] == pytest.approx(0.5)
+    a = layer.override(spin, haze, 2.7, 5.0)  # unstuck, near the heading: the leg drives on
+    assert a[0] == 1.0 and layer.star.legs[0][1] == legs[0][1] - 1

@@ -35,9 +35,11 @@ def split_reflexes(name: str) -> tuple[str, Reflexes]:
     star on); each suffix at most once, in either order."""
     base, on = name, set()
     while True:
-        suffix = next((x for x in (ESCAPE_SUFFIX, STAR_SUFFIX) if base.endswith(x) and x not in on), None)
+        suffix = next((x for x in (ESCAPE_SUFFIX, STAR_SUFFIX) if base.endswith(x)), None)
         if suffix is None:
             break
+        if suffix in on:
+            raise ValueError(f"{name!r}: {suffix!r} given twice; name each reflex once, e.g. bbox+escape+star")
         on.add(suffix)
         base = base[:-len(suffix)]
     return base, make_reflexes(ESCAPE_SUFFIX in on, STAR_SUFFIX in on)
@@ -133,10 +135,11 @@ def resolve(req: EvalRequest) -> Resolved:
     if req.servo_threshold is not None and req.policy not in SERVO_POLICIES:
         raise ValueError(f"--servo-threshold is for --policy {' / '.join(SERVO_POLICIES)}, not {req.policy!r}")
     reflexes = make_reflexes(req.escape, req.star)
+    flags = " ".join(f for f, on in (("--escape", req.escape), ("--star", req.star)) if on)
     if reflexes.suffix and req.policy != "model":
-        flag = "--escape" if req.escape else "--star"
-        raise ValueError(f"{flag} puts a reflex on a learned controller or pilot; for the servo use "
-                         f"--policy servo-{flag[2:]}, not --policy {req.policy} {flag}")
+        own = " / ".join(f"--policy servo-{f[2:]}" for f in flags.split())
+        raise ValueError(f"{flags} puts reflexes on a learned controller or pilot; the servo has its own: "
+                         f"{own}, not --policy {req.policy} {flags}")
     if req.policy in SERVO_POLICIES or req.features:
         detector = detector_for(req.features or "oracle-bb", detector)
     pilot = None
@@ -180,7 +183,7 @@ def resolve(req: EvalRequest) -> Resolved:
         make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
         return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
     if reflexes.suffix:
-        _check_reflex("--escape / --star", cfg)
+        _check_reflex(flags, cfg)
     return Resolved(cfg=cfg, make_policy=make_policy, model_path=model_path, pilot=pilot)
 
 
@@ -206,7 +209,8 @@ def run_eval(req: EvalRequest) -> dict:
         if overrides:
             raise ValueError("--success-region paper is not available with --ray")
         if req.escape or req.star:
-            raise ValueError("--escape / --star are not available with --ray")
+            raise ValueError(f"{' '.join(f for f, on in (('--escape', req.escape), ('--star', req.star)) if on)} "
+                             f"not available with --ray (run without --ray)")
         spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)

@@ -15,7 +15,7 @@ import numpy as np
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.nav.disturb import Disturbances
-from gatevision.reflex import REFLEX_VERSION, EscapeConfig, StarConfig
+from gatevision.reflex import REFLEX_VERSION, STAR_VERSION, EscapeConfig, StarConfig
 from gatevision.sim.water import WaterConfig
 
 SUITE_SEED = 300_000
@@ -165,7 +165,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     reused when the suite is run again with the same detector file and, for a controller with a
     source file (a ``.zip`` or pilot), the same file (SHA-256 of each); for one with the escape
     reflex (a name with 'escape'), the same ``EscapeConfig`` and ``reflex.REFLEX_VERSION``; for
-    one with the star search on top (``+star``), the same ``StarConfig`` too."""
+    one with the star search on top (``+star``), the same ``StarConfig`` and ``reflex.STAR_VERSION``."""
     from gatevision.nav.evaluate import evaluate_policy
 
     names = conditions or list(CONDITIONS)
@@ -195,7 +195,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             if "escape" in ctrl:  # servo-escape, <controller>+escape: the reflex's settings and version
                 key["reflex"] = {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
             if ctrl.endswith("+star") or "+star+" in ctrl:  # the star search on a learned controller
-                key["star"] = {**asdict(StarConfig()), "version": REFLEX_VERSION}
+                key["star"] = {**asdict(StarConfig()), "version": STAR_VERSION}
             key = json.loads(json.dumps(key))  # as it reads back from the file (tuples -> lists)
             saved = json.loads(path.read_text()) if path.exists() else None
             if saved is not None and saved.get("key") == key:
@@ -231,6 +231,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                      f"-the reverse, exact McNemar p-value; last row: conditions ahead / level / behind, and "
                      f"how many of them separate at p < 0.05.\n\n" + paired_table(pairs, reference))
         (out / "paired.json").write_text(json.dumps({"reference": reference, "pairs": pairs}, indent=2) + "\n")
+    elif (out / "paired.json").exists():  # an earlier run's pairs do not describe this report
+        (out / "paired.json").unlink()
     (out / "robust.md").write_text(intro + text + pair_text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
     (out / "robust.json").write_text(json.dumps(cells, indent=2) + "\n")
     return {"table": text, "cells": cells, "pairs": pairs, "report": str(out / "robust.md"), "figure": str(figure)}

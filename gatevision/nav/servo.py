@@ -138,8 +138,10 @@ class VisualServo:
 
     def __init__(self, config: ServoConfig | None = None) -> None:
         self.config = c = config or ServoConfig()
-        self.star_config = StarConfig(threshold=c.threshold, legs=c.star_legs, leg_decisions=c.leg_decisions,
-                                      leg_depth=c.leg_depth, speed=c.sweep_speed, cue_confidence=c.cue_confidence)
+        self.star_config = None  # only the star search drives legs (its settings are validated then)
+        if c.search == "star":
+            self.star_config = StarConfig(threshold=c.threshold, legs=c.star_legs, leg_decisions=c.leg_decisions,
+                                          leg_depth=c.leg_depth, speed=c.sweep_speed, cue_confidence=c.cue_confidence)
         self.reset()
 
     def reset(self) -> None:
