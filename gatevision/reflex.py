@@ -185,7 +185,7 @@ class Escape:
 
 @dataclass(frozen=True)
 class StarConfig:
-    """The star search: after a full turn (360 deg of yaw in all) without a box of confidence
+    """The star search: after a full turn (a net 360 deg of yaw) without a box of confidence
     ``threshold``, drive the ``legs`` out and back from where the turn ended, each
     ``leg_decisions`` out and as many back at ``leg_depth``, then watch for a full turn again;
     a confident box ends the search at once. Designed on the suite's ``murky`` cell (README,
@@ -344,7 +344,7 @@ class Reflexes:
     @property
     def suffix(self) -> str:
         """The suite's name suffix: ``+escape``, ``+star``, ``+escape+star`` or ''."""
-        return ("+escape" if self.escape else "") + ("+star" if self.star else "")
+        return (ESCAPE_SUFFIX if self.escape else "") + (STAR_SUFFIX if self.star else "")
 
 
 class ReflexLayer:
@@ -379,3 +379,30 @@ class ReflexLayer:
                 return action
             return self.escape.override(action, box, yaw)
         return action
+
+
+ESCAPE_SUFFIX = "+escape"
+"""A learned controller's suite name with this suffix runs with the servo's escape reflex on top
+(``nav.evaluate.reflex_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
+STAR_SUFFIX = "+star"
+"""... and with this one, the star search on top (``bbox+star``, ``bbox+escape+star``)."""
+
+
+def split_reflexes(name: str) -> tuple[str, Reflexes]:
+    """(controller name, reflexes) of a suite name: ``bbox+escape+star`` -> ('bbox', escape and
+    star on); each suffix at most once, in either order."""
+    base, on = name, set()
+    while True:
+        suffix = next((x for x in (ESCAPE_SUFFIX, STAR_SUFFIX) if base.endswith(x)), None)
+        if suffix is None:
+            break
+        if suffix in on:
+            raise ValueError(f"{name!r}: {suffix!r} given twice; name each reflex once, e.g. bbox+escape+star")
+        on.add(suffix)
+        base = base[:-len(suffix)]
+    return base, make_reflexes(ESCAPE_SUFFIX in on, STAR_SUFFIX in on)
+
+
+def make_reflexes(escape: bool, star: bool) -> Reflexes:
+    """The default-configured reflexes that are switched on."""
+    return Reflexes(escape=EscapeConfig() if escape else None, star=StarConfig() if star else None)

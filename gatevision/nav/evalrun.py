@@ -13,7 +13,7 @@ from pathlib import Path
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.servo import SERVO_POLICIES, servo_config, servo_label
-from gatevision.reflex import EscapeConfig, Reflexes, StarConfig
+from gatevision.reflex import ESCAPE_SUFFIX, STAR_SUFFIX, make_reflexes, split_reflexes  # noqa: F401 (re-exported)
 from gatevision.weights import detector_for, resolve_model
 
 DEFAULT_EPISODES = 100
@@ -23,31 +23,9 @@ DEFAULT_SEED = 1000
 selection's SELECTION_SEED range and the main job's EVAL_SEED range)."""
 
 
-ESCAPE_SUFFIX = "+escape"
-"""A learned controller's suite name with this suffix runs with the servo's escape reflex on top
-(``nav.evaluate.reflex_policy``), e.g. ``bbox+escape`` or ``runs/x/student.zip+escape``."""
-STAR_SUFFIX = "+star"
-"""... and with this one, the star search on top (``bbox+star``, ``bbox+escape+star``)."""
-
-
-def split_reflexes(name: str) -> tuple[str, Reflexes]:
-    """(controller name, reflexes) of a suite name: ``bbox+escape+star`` -> ('bbox', escape and
-    star on); each suffix at most once, in either order."""
-    base, on = name, set()
-    while True:
-        suffix = next((x for x in (ESCAPE_SUFFIX, STAR_SUFFIX) if base.endswith(x)), None)
-        if suffix is None:
-            break
-        if suffix in on:
-            raise ValueError(f"{name!r}: {suffix!r} given twice; name each reflex once, e.g. bbox+escape+star")
-        on.add(suffix)
-        base = base[:-len(suffix)]
-    return base, make_reflexes(ESCAPE_SUFFIX in on, STAR_SUFFIX in on)
-
-
-def make_reflexes(escape: bool, star: bool) -> Reflexes:
-    """The default-configured reflexes that are switched on."""
-    return Reflexes(escape=EscapeConfig() if escape else None, star=StarConfig() if star else None)
+def _reflex_flags(req) -> str:
+    """The reflex flags a request sets, as typed (``--escape --star``)."""
+    return " ".join(f for f, on in (("--escape", req.escape), ("--star", req.star)) if on)
 
 
 def _check_reflex(what: str, cfg) -> None:
@@ -135,7 +113,7 @@ def resolve(req: EvalRequest) -> Resolved:
     if req.servo_threshold is not None and req.policy not in SERVO_POLICIES:
         raise ValueError(f"--servo-threshold is for --policy {' / '.join(SERVO_POLICIES)}, not {req.policy!r}")
     reflexes = make_reflexes(req.escape, req.star)
-    flags = " ".join(f for f, on in (("--escape", req.escape), ("--star", req.star)) if on)
+    flags = _reflex_flags(req)
     if reflexes.suffix and req.policy != "model":
         own = " / ".join(f"--policy servo-{f[2:]}" for f in flags.split())
         raise ValueError(f"{flags} puts reflexes on a learned controller or pilot; the servo has its own: "
@@ -209,8 +187,7 @@ def run_eval(req: EvalRequest) -> dict:
         if overrides:
             raise ValueError("--success-region paper is not available with --ray")
         if req.escape or req.star:
-            raise ValueError(f"{' '.join(f for f, on in (('--escape', req.escape), ('--star', req.star)) if on)} "
-                             f"not available with --ray (run without --ray)")
+            raise ValueError(f"{_reflex_flags(req)} not available with --ray (run without --ray)")
         spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)
