@@ -217,20 +217,22 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     from gatevision.nav import plots as nav_plots
     from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
     from gatevision.nav.distill import chosen_student
+    from gatevision.nav.servo import ServoConfig, for_camera
     from gatevision.nav.sb3 import load_controller
     from gatevision.tinyyolo.runtime import GateDetector
 
     size = GateDetector(detector).input_size
     teacher, tcfg = load_controller(out / "teacher" / "best.zip")
     with_detector = replace(tcfg, features="bbox", detector=str(detector)).with_env(image_size=size)
+    servo = for_camera(ServoConfig(), cfg.camera)  # the servo reads boxes in the camera's terms
     runs = {}
     for features in cfg.students:
         model, scfg = load_controller(chosen_student(out / f"student_{features}"))
         runs[f"{features} (DAgger student), detector"] = (lambda m=model: model_policy(m), scfg)
     runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector)
-    runs["servo, detector box"] = (lambda: servo_policy(cfg.workers), with_detector)
+    runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector)
     runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg)
-    runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers), tcfg)
+    runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg)
     results, figures = {}, []
     for name, (make, run_cfg) in runs.items():
         tag = name.replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")

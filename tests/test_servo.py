@@ -469,3 +469,33 @@ def test_an_escape_during_a_star_leg_turn_then_the_legs_go_on():
     assert esc[-1][0] == pytest.approx(0.5)
     a = layer.override(spin, haze, 2.7, 5.0)  # unstuck, near the heading: the leg drives on
     assert a[0] == 1.0 and layer.star.legs[0][1] == legs[0][1] - 1
+
+
+def test_servo_on_the_paper_camera_reads_a_bearing_as_on_the_square_one():
+    """A gate 8 m ahead and 1.5 m to the right, 3.2 m wide: the square camera sees its centre at
+    u = 0.5 + (1.5 / 8) / (2 tan 31 deg) = 0.6560 and its width as 3.2 / 8 / (2 tan 31) = 0.3328;
+    the paper camera (tan(hfov / 2) = 16/9 tan 31) at 0.5878 and 0.1872. With ``for_camera``
+    (view_scale 16/9) the servo gives the same action for both; without it, the squeezed box's
+    smaller offset turns it slower: yaw 2 x 0.0878 = 0.1756 instead of 2 x 0.1560 = 0.3120."""
+    from gatevision.nav.servo import for_camera
+    from gatevision.sim import CameraConfig, Pose, project
+
+    cam = Pose.from_yaw(np.zeros(3), 0.0)  # x forward, y left, z up
+    corners = np.array([[8.0, -1.5 + 1.6, 0.0], [8.0, -1.5 - 1.6, 0.0]])
+    boxes = {}
+    for name, config in (("square", CameraConfig()), ("paper", CameraConfig(sensor_aspect=16 / 9))):
+        (ul, _), (ur, _) = project(corners, cam, config)[0]
+        boxes[name] = np.array([0.9, (ul + ur) / 2, 0.5, ur - ul, 0.2])
+    assert boxes["square"][1] == pytest.approx(0.6560, abs=1e-4) and boxes["square"][3] == pytest.approx(0.3328, abs=1e-4)
+    assert boxes["paper"][1] == pytest.approx(0.5878, abs=1e-4) and boxes["paper"][3] == pytest.approx(0.1872, abs=1e-4)
+    assert for_camera(ServoConfig(), "paper").view_scale == pytest.approx(16 / 9)
+    assert for_camera(ServoConfig(), "square").view_scale == 1.0
+    square = VisualServo()(boxes["square"], 1.8)
+    paper = VisualServo(for_camera(ServoConfig(), "paper"))(boxes["paper"], 1.8)
+    np.testing.assert_allclose(paper, square, atol=1e-6)
+    assert square[3] == pytest.approx(0.3120, abs=1e-3)
+    assert VisualServo()(boxes["paper"], 1.8)[3] == pytest.approx(0.1756, abs=1e-3)
+    with pytest.raises(ValueError, match="view_scale"):
+        ServoConfig(view_scale=0.0)
+    with pytest.raises(ValueError, match="unknown camera"):
+        for_camera(ServoConfig(), "fisheye")

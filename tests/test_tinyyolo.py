@@ -413,3 +413,20 @@ def test_init_from_starts_a_run_from_a_checkpoints_weights(tmp_path, tiny_data, 
                              "--init-from", str(tmp_path / "a" / "last.pt")]) == 2
     err = capsys.readouterr().err
     assert "init_from" in err and "width=0.25" in err
+
+
+def test_init_from_onto_another_camera_records_the_new_one(tmp_path, tiny_data, capsys):
+    """A fine-tune from a square-camera checkpoint onto paper-camera images (the same network) is
+    allowed, and the new model records the camera its data came through, so envs match it."""
+    from gatevision.tinyyolo.checkpoint import load_model
+
+    paper = tmp_path / "paper"
+    generate(DatagenConfig(n=6, test_n=4, seed=4, camera=CameraConfig(width=128, height=128, sensor_aspect=16 / 9)),
+             paper, progress=False)
+    base = ["--preset", "tiny", "--no-progress", "--steps", "2", "--checkpoint-every", "2"]
+    assert yolo_main(base + ["--data", str(tiny_data), "--out", str(tmp_path / "sq")]) == 0
+    assert load_model(tmp_path / "sq" / "last.pt")[0].config.camera == "square"
+    assert yolo_main(base + ["--data", str(paper), "--out", str(tmp_path / "tuned"),
+                             "--init-from", str(tmp_path / "sq" / "last.pt")]) == 0
+    capsys.readouterr()
+    assert load_model(tmp_path / "tuned" / "last.pt")[0].config.camera == "paper"

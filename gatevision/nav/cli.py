@@ -246,7 +246,8 @@ def _eval(argv) -> int:
         if args.escape or args.star:
             raise ValueError("--suite takes the reflexes per controller: name it <controller>+escape, +star or "
                              "+escape+star in --controllers (e.g. bbox+escape), not --escape / --star")
-        controllers = suite_controllers(args.controllers, args.detector, args.image_size, args.servo_threshold)
+        controllers = suite_controllers(args.controllers, args.detector, args.image_size, args.servo_threshold,
+                                        args.camera)
         result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,
                            episodes=args.episodes or 30, seed=300_000 if args.seed is None else args.seed,
                            n_envs=args.envs, progress=True)

@@ -40,7 +40,7 @@ from gatevision.features.adapter import FAULT_DRAWS, BoxNoise, ObservationAdapte
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
 from gatevision.nav.rollout import EnvPool, run_episodes
-from gatevision.nav.servo import GATE_MEMORY, SEARCHES, SERVO_TEACHERS, ServoConfig, servo_threshold
+from gatevision.nav.servo import GATE_MEMORY, SEARCHES, SERVO_TEACHERS, ServoConfig, for_camera, servo_threshold
 
 ROUND_KEYS = ("imu", "depth", "oracle", "privileged", "teacher_action", "executed_action", "episode_start", "episode")
 LOSS_WEIGHTINGS = ("chunk", "episode")
@@ -300,12 +300,13 @@ class Teacher:
     """The teacher's action for a batch of env observations (its own privileged inputs)."""
 
     def __init__(self, spec: str, space, n_envs: int, detector: str | None, search: str = "spin",
-                 threshold: str | float | None = None, escape: bool = False) -> None:
+                 threshold: str | float | None = None, escape: bool = False, camera: str = "square") -> None:
         from gatevision.nav.evaluate import model_policy, servo_policy
 
         self.name = spec
-        if spec in SERVO_TEACHERS:
-            servo_cfg = ServoConfig(search=search, threshold=servo_threshold(threshold, detector), escape=escape)
+        if spec in SERVO_TEACHERS:  # the servo reads boxes in the env camera's terms (nav.servo.for_camera)
+            servo_cfg = for_camera(ServoConfig(search=search, threshold=servo_threshold(threshold, detector),
+                                               escape=escape), camera)
             servo = servo_policy(n_envs, servo_cfg)  # the sweep steers by imu[8]; the spin ignores it
         elif search != "spin" or threshold is not None or escape:
             raise ValueError(f"search={search!r} / threshold={threshold!r} / escape={escape} are for the servo "
@@ -317,7 +318,8 @@ class Teacher:
         elif spec in ("servo-detector", "servo-gated"):
             if detector is None:
                 raise ValueError(f"teacher {spec!r} needs the detector (.onnx) whose box it reads")
-            self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False)
+            self.adapter = ObservationAdapter(get_feature("bbox"), space, detector, box_noise=BoxNoise(), spinning=False,
+                                              camera=camera)
             if spec == "servo-detector":
                 self.act = lambda obs, starts: servo(self.adapter(obs), starts)
             else:
@@ -845,7 +847,7 @@ def _rollout(cfg: DistillConfig, env_cfg: NavEnvConfig, space, adapter: Observat
     recorder = _Recorder(cfg.n_envs, cfg.jpeg_quality, faults if faults is not None and faults.active else None,
                          max_frames=cfg.episode_steps + 1)  # >= decisions + 1 (a decision is >= 1 physics step)
     teacher = teacher or Teacher(cfg.teacher, space, cfg.n_envs, cfg.detector, cfg.teacher_search,
-                                cfg.teacher_threshold, cfg.teacher_escape)
+                                cfg.teacher_threshold, cfg.teacher_escape, cfg.camera)
     student_act = model_policy(student)
 
     def act(obs: dict, starts: np.ndarray) -> np.ndarray:

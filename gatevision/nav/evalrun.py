@@ -12,7 +12,7 @@ from pathlib import Path
 
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import NavEnvConfig
-from gatevision.nav.servo import SERVO_POLICIES, servo_config, servo_label
+from gatevision.nav.servo import SERVO_POLICIES, for_camera, servo_config, servo_label
 from gatevision.reflex import ESCAPE_SUFFIX, STAR_SUFFIX, make_reflexes, split_reflexes  # noqa: F401 (re-exported)
 from gatevision.weights import detector_for, resolve_model
 
@@ -158,6 +158,7 @@ def resolve(req: EvalRequest) -> Resolved:
             make_policy = lambda n: model_policy(model)  # noqa: E731  (fresh LSTM state per run)
     else:
         servo_cfg, threshold = servo_config(req.policy, req.servo_threshold, cfg.detector)
+        servo_cfg = for_camera(servo_cfg, cfg.env.camera)
         make_policy = lambda n: servo_policy(n, servo_cfg)  # noqa: E731
         return Resolved(cfg=cfg, make_policy=make_policy, model_path=None, pilot=None, servo_threshold=threshold)
     if reflexes.suffix:
@@ -188,7 +189,8 @@ def run_eval(req: EvalRequest) -> dict:
             raise ValueError("--success-region paper is not available with --ray")
         if req.escape or req.star:
             raise ValueError(f"{_reflex_flags(req)} not available with --ray (run without --ray)")
-        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
+        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold,
+                                                                                     camera=cfg.camera)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)
     else:
@@ -237,12 +239,20 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
     write_video(frames, path)
 
 
+def _check_camera(name: str, cfg, camera: str | None) -> None:
+    """A learned controller runs with the camera it was trained with: refuse another one."""
+    if camera is not None and cfg.camera != camera:
+        raise ValueError(f"camera mismatch: {name!r} was trained with the {cfg.camera!r} camera, not --camera {camera}")
+
+
 def suite_controllers(names: list[str] | None, detector: str | None, image_size: int | None,
-                      servo_threshold: str | None = None) -> dict:
+                      servo_threshold: str | None = None, camera: str | None = None) -> dict:
     """name -> (make_policy, NavTrainConfig[, source file]) for the robustness suite (a learned
     controller or pilot carries its file, so the suite's cells follow the file); every controller reads
     the real detector (the servo its box, acting on boxes above ``servo_threshold``: see
-    ``nav.servo.servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``)."""
+    ``nav.servo.servo_config``; a servo with another threshold than its 0.5 is named ``servo@T``).
+    ``camera``: the servos' env camera (None: square); a learned controller keeps its own, and one
+    trained with another camera than a given ``camera`` is refused."""
     from gatevision import weights
     from gatevision.nav.evaluate import model_policy, reflex_policy, servo_policy
     from gatevision.nav.sb3 import load_controller
@@ -263,9 +273,11 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
 
                 image_size = GateDetector(det).input_size
             servo_cfg, threshold = servo_config(name, servo_threshold, det)
+            servo_cfg = for_camera(servo_cfg, camera)
             out[servo_label(name, threshold)] = (lambda n, c=servo_cfg: servo_policy(n, c),
                                                  NavTrainConfig(features="bbox", detector=det,
-                                                                env=NavEnvConfig(image_size=image_size)))
+                                                                env=NavEnvConfig(image_size=image_size,
+                                                                                 camera=camera or "square")))
             continue
         base, reflexes = split_reflexes(name)
         suffix = reflexes.suffix
@@ -279,6 +291,7 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
 
             pilot = PilotPolicy(base)
             cfg = NavTrainConfig.from_dict(pilot.config)
+            _check_camera(name, cfg, camera)
             if suffix:
                 _check_reflex(name, cfg)
 
@@ -291,6 +304,7 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
         else:
             source = resolve_model(base)
             model, cfg = load_controller(source, device="cpu")
+            _check_camera(name, cfg, camera)
             if not cfg.spec.needs_detector:
                 raise ValueError(f"{name!r} reads {cfg.features!r}, not the detector: the suite evaluates deployable "
                                  f"controllers (the oracle box is not available on a robot)")

@@ -12,7 +12,7 @@ from gatevision.features.adapter import BoxNoise, ObservationAdapter
 from gatevision.features.registry import FeatureSpec
 from gatevision.nav.env import NavEnvConfig
 from gatevision.nav.rollout import EnvPool, run_episodes, run_window
-from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo, servo_config
+from gatevision.nav.servo import SERVO_POLICIES, ServoConfig, VisualServo, for_camera, servo_config
 from gatevision.reflex import EscapeConfig, ReflexLayer, Reflexes
 
 
@@ -115,6 +115,8 @@ class PolicySpec:
     path: str | None = None
     servo_threshold: float | None = None
     """A servo's box threshold (None: ``ServoConfig``'s)."""
+    camera: str = "square"
+    """The env's camera (a servo reads its boxes in that camera's terms: ``nav.servo.for_camera``)."""
 
     def __post_init__(self) -> None:
         if self.kind not in (*SERVO_POLICIES, "model", "pilot"):
@@ -125,7 +127,7 @@ class PolicySpec:
     def build(self, n_envs: int):
         """A fresh ``policy(obs, episode_start)`` for ``n_envs`` envs (fresh recurrent state)."""
         if self.kind in SERVO_POLICIES:
-            return servo_policy(n_envs, servo_config(self.kind, self.servo_threshold)[0])
+            return servo_policy(n_envs, for_camera(servo_config(self.kind, self.servo_threshold)[0], self.camera))
         if self.kind == "pilot":
             from gatevision.pilot import PilotPolicy
 

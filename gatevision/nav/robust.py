@@ -190,6 +190,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             path = out / "cells" / f"{cname}__{ctrl.replace('/', '_').replace(':', '_')}.json"
             key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
                    "detector": _file_digest(cfg.detector)}
+            if cfg.camera != "square":  # the square camera's cells from before the option stay valid
+                key["camera"] = cfg.camera
             if source and source[0] is not None:  # a servo has no file: its older cells stay valid
                 key["controller_file"] = _file_digest(source[0])
             if "escape" in ctrl:  # servo-escape, <controller>+escape: the reflex's settings and version

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from gatevision.sim.camera import camera_aspect
 from gatevision.reflex import Escape, EscapeConfig, StarConfig, StarSearch, wrap_deg as _wrap
 
 
@@ -100,6 +101,14 @@ class ServoConfig:
     leg_depth: float = 2.7
     """Depth held on the star's legs, m: the pool's gate depth (``PoolSpec.gate_depth``), so a
     leg that meets an unseen gate crosses the plane at the opening's nominal height."""
+    view_scale: float = 1.0
+    """The image-plane settings above (``k_yaw``, ``commit_width``, ``commit_centre``) were set on
+    the square 62-deg camera. On a wider view one image width spans more bearing: the servo
+    multiplies the box's horizontal offset from the image centre and its width by this before
+    reading them, so a gate at a given bearing and range reads as it would on the square
+    camera. A view squeezed horizontally by the sensor's aspect a (the paper's 16:9 sensor in a
+    square image, Sec. 3) has tan(hfov / 2) = a tan(vfov / 2), so the scale is a: 16/9 for
+    ``camera='paper'`` (:func:`for_camera`); 1 for the square camera."""
     escape: bool = False
     """Step around what blocks the approach (``gatevision.reflex.Escape``, configured by
     ``reflex``): the servo cannot see an obstacle, but it sees the image stop changing (the
@@ -121,6 +130,15 @@ class ServoConfig:
             raise ValueError(f"ServoConfig.star_legs must be finite headings in degrees, got {self.star_legs!r}")
         if not self.leg_depth > 0:
             raise ValueError(f"ServoConfig.leg_depth must be > 0 m (below the surface), got {self.leg_depth}")
+        if not (np.isfinite(self.view_scale) and 0.1 <= self.view_scale <= 10.0):
+            raise ValueError(f"ServoConfig.view_scale must be in [0.1, 10], got {self.view_scale}")
+
+
+def for_camera(config: ServoConfig, camera: str | None) -> ServoConfig:
+    """``config`` for the env's named camera (``sim.camera.CAMERAS``): its ``view_scale`` is the
+    sensor's aspect where the view is squeezed into the square image (16/9 for 'paper'), else 1."""
+    aspect = camera_aspect(camera or "square")
+    return replace(config, view_scale=1.0 if aspect is None else float(aspect))
 
 
 SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="sweep"),
@@ -225,7 +243,7 @@ class VisualServo:
                     return self.reflex.start()
             return action
         self._new_turn(None if yaw is None else float(yaw))
-        dx, dy = x - 0.5, y - 0.5
+        dx, dy, w = (x - 0.5) * c.view_scale, y - 0.5, w * c.view_scale  # in the square camera's terms
         self.last_side = 1.0 if dx >= 0 else -1.0
         if w >= c.commit_width and abs(dx) <= c.commit_centre and abs(dy) <= c.commit_centre:
             self.commit_left = c.commit_decisions

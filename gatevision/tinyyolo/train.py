@@ -291,10 +291,12 @@ class _Run:
             self._read_buffer()
 
     def _init_weights(self, path: str) -> None:
+        """The network's weights from ``path``: the same input size, width and activation; the camera
+        may differ (a fine-tune onto another camera's images: the model then records this run's)."""
         model, _ = load_model(path)
-        if model.config != self.cfg.model:
+        if replace(model.config, camera=self.cfg.model.camera) != self.cfg.model:
             raise ValueError(f"TrainConfig.init_from: {str(path)!r} holds a {model.config}, but this run trains a "
-                             f"{self.cfg.model} (same input size, width, activation and camera needed)")
+                             f"{self.cfg.model} (same input size, width and activation needed)")
         self.model.load_state_dict(model.state_dict())
 
     def _wrap_ddp(self):
