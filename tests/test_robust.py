@@ -223,3 +223,22 @@ def test_suite_by_water_tabulates_a_cell_by_the_water_its_seeds_drew(tmp_path, c
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(ValueError, match="not a robustness-suite cell file"):
         by_water.load_cell(tmp_path / "bad.json")
+
+
+def test_suite_on_the_paper_camera(tmp_path):
+    """--camera paper: the servos' env camera, their box read in the square camera's terms (yaw
+    k_yaw x offset x 16/9 = 2 x 0.1 x 16/9), the camera in the cells' key; a controller trained
+    on the square camera is refused by name."""
+    from gatevision.nav.evalrun import suite_controllers
+
+    torch.manual_seed(2)
+    det = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125, camera="paper")), tmp_path / "p.onnx"))
+    controllers = suite_controllers(["servo"], det, 64, camera="paper")
+    make, cfg = controllers["servo"]
+    assert cfg.camera == "paper"
+    obs = {"bbox": np.array([[0.9, 0.6, 0.5, 0.1, 0.1]], np.float32), "depth": np.array([[1.8]])}
+    assert make(1)(obs, np.array([True]))[0, 3] == pytest.approx(2.0 * 0.1 * 16 / 9, abs=1e-5)
+    run_suite(controllers, tmp_path, conditions=["nominal"], episodes=1, progress=False)
+    assert json.loads((tmp_path / "cells" / "nominal__servo.json").read_text())["key"]["camera"] == "paper"
+    with pytest.raises(ValueError, match="camera mismatch: 'bbox' was trained with the 'square' camera"):
+        suite_controllers(["bbox"], det, 64, camera="paper")
