@@ -120,6 +120,13 @@ def test_eval_servo_threshold_flag_names_the_run_and_is_refused_for_a_model(tmp_
     assert resolve(EvalRequest(policy="servo", features="oracle-bb", servo_threshold="0.5")).servo_threshold is None
     with pytest.raises(ValueError, match="servo-threshold"):
         resolve(EvalRequest(policy="model", model="x.zip", servo_threshold="0.3"))
+    # runs of one controller on two --start presets into one folder keep apart (session 18 lost one)
+    for start in ("hard", "unity"):
+        assert nav_main(["eval", "--policy", "servo", "--features", "oracle-bb", "--episodes", "1",
+                         "--start", start, "--out", str(tmp_path)]) == 0
+    for start in ("hard", "unity"):
+        data = json.loads((tmp_path / f"eval_servo_oracle-bb_{start}-start.json").read_text())
+        assert data["summary"]["start"] == start
 
 
 def _drive(servo, yaw, n, depth=2.7):
