@@ -55,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--distances", nargs="+", type=float, default=[1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0],
                    help="distances from the opening's plane, m")
     p.add_argument("--seeds", nargs="+", type=int, default=list(range(1000, 1010)), help="scene seeds")
-    p.add_argument("--camera", choices=("square", "paper"), default="square",
+    from gatevision.sim.camera import CAMERAS
+
+    p.add_argument("--camera", choices=tuple(CAMERAS), default="square",
                    help="the env's camera (the detectors must have been trained on it)")
     p.add_argument("--types", nargs="+", default=list(MURKY_TYPES), help="water types (default: the suite's murky ones)")
     p.add_argument("--json", default=None, help="write the confidences here")

@@ -488,11 +488,12 @@ def test_servo_on_the_paper_camera_reads_a_bearing_as_on_the_square_one():
     from gatevision.sim import CameraConfig, Pose, project
 
     cam = Pose.from_yaw(np.zeros(3), 0.0)  # x forward, y left, z up
-    corners = np.array([[8.0, -1.5 + 1.6, 0.0], [8.0, -1.5 - 1.6, 0.0]])
+    corners = np.array([[8.0, -1.5 + 1.6, 0.8], [8.0, -1.5 - 1.6, 0.8]])  # 0.8 m above the camera
     boxes = {}
     for name, config in (("square", CameraConfig()), ("paper", CameraConfig(sensor_aspect=16 / 9))):
-        (ul, _), (ur, _) = project(corners, cam, config)[0]
-        boxes[name] = np.array([0.9, (ul + ur) / 2, 0.5, ur - ul, 0.2])
+        (ul, vl), (ur, _) = project(corners, cam, config)[0]
+        boxes[name] = np.array([0.9, (ul + ur) / 2, vl, ur - ul, 0.2])
+    assert boxes["paper"][2] == pytest.approx(boxes["square"][2]) and boxes["square"][2] < 0.5  # squeezed: x only
     assert boxes["square"][1] == pytest.approx(0.6560, abs=1e-4) and boxes["square"][3] == pytest.approx(0.3328, abs=1e-4)
     assert boxes["paper"][1] == pytest.approx(0.5878, abs=1e-4) and boxes["paper"][3] == pytest.approx(0.1872, abs=1e-4)
     assert for_camera(ServoConfig(), "paper").view_scale == pytest.approx(16 / 9)
@@ -502,7 +503,45 @@ def test_servo_on_the_paper_camera_reads_a_bearing_as_on_the_square_one():
     np.testing.assert_allclose(paper, square, atol=1e-6)
     assert square[3] == pytest.approx(0.3120, abs=1e-3)
     assert VisualServo()(boxes["paper"], 1.8)[3] == pytest.approx(0.1756, abs=1e-3)
+    assert square[2] > 0  # the vertical set point: up, the same on both cameras (compared above)
+    # the commit reads the scaled width: 0.45 of the squeezed image is 0.8 of the square one
+    wide = np.array([0.9, 0.5, 0.5, 0.45, 0.4])
+    np.testing.assert_allclose(VisualServo(for_camera(ServoConfig(), "paper"))(wide, 1.8), [1, 0, 0, 0])
+    assert VisualServo()(wide, 1.8)[0] < 1.0  # unscaled: 0.45 < commit_width, it only approaches
     with pytest.raises(ValueError, match="view_scale"):
         ServoConfig(view_scale=0.0)
     with pytest.raises(ValueError, match="unknown camera"):
         for_camera(ServoConfig(), "fisheye")
+
+
+def test_every_servo_entry_point_reads_the_paper_camera(tmp_path):
+    """eval's resolve, the Ray PolicySpec and the distillation teacher build the servo for the
+    env's camera: yaw 2 x (0.6 - 0.5) x 16/9 = 0.3556 for a box 0.1 right of centre."""
+    import torch
+
+    from gatevision import weights
+    from gatevision.nav.distill import Teacher
+    from gatevision.nav.env import GateNavEnv, NavEnvConfig
+    from gatevision.nav.evalrun import EvalRequest, resolve
+    from gatevision.nav.evaluate import PolicySpec
+    from gatevision.tinyyolo.export import export_onnx
+    from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
+
+    torch.manual_seed(0)
+    det = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125, camera="paper")), tmp_path / "p.onnx"))
+    box = np.array([[0.9, 0.6, 0.6, 0.1, 0.1]], np.float32)
+    obs = {"bbox": box, "depth": np.array([[1.8]], np.float32)}
+    start = np.array([True])
+    want = 2.0 * 0.1 * 16 / 9
+    r = resolve(EvalRequest(policy="servo", features="bbox", detector=det, camera="paper"))
+    assert r.cfg.camera == "paper" and r.make_policy(1)(obs, start)[0, 3] == pytest.approx(want, abs=1e-5)
+    assert PolicySpec("servo", camera="paper").build(1)(obs, start)[0, 3] == pytest.approx(want, abs=1e-5)
+    env = GateNavEnv(NavEnvConfig(image_size=64, camera="paper"))
+    try:
+        teacher = Teacher("servo", env.observation_space, 1, None, camera="paper")
+        oracle = {"oracle": box, "depth": obs["depth"], "imu": np.zeros((1, 9), np.float32)}
+        assert teacher(oracle, start)[0, 3] == pytest.approx(want, abs=1e-5)
+        with pytest.raises(ValueError, match="trained with the 'square' camera"):  # a learned teacher of another camera
+            Teacher(str(weights.path("teacher")), env.observation_space, 1, None, camera="paper")
+    finally:
+        env.close()

@@ -1,6 +1,7 @@
 """TinyYOLO: loss analytics, tap shapes, augmentation, overfitting, ONNX parity, CLI, errors."""
 
 import json
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -428,5 +429,11 @@ def test_init_from_onto_another_camera_records_the_new_one(tmp_path, tiny_data, 
     assert load_model(tmp_path / "sq" / "last.pt")[0].config.camera == "square"
     assert yolo_main(base + ["--data", str(paper), "--out", str(tmp_path / "tuned"),
                              "--init-from", str(tmp_path / "sq" / "last.pt")]) == 0
-    capsys.readouterr()
     assert load_model(tmp_path / "tuned" / "last.pt")[0].config.camera == "paper"
+    photos = tmp_path / "photos"  # a YOLO folder without dataset.json (real photos) names no camera:
+    shutil.copytree(paper, photos)  # the checkpoint's camera stays, whichever it is
+    (photos / "dataset.json").unlink()
+    assert yolo_main(base + ["--data", str(photos), "--out", str(tmp_path / "on_photos"),
+                             "--init-from", str(tmp_path / "tuned" / "last.pt")]) == 0
+    capsys.readouterr()
+    assert load_model(tmp_path / "on_photos" / "last.pt")[0].config.camera == "paper"

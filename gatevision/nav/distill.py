@@ -335,6 +335,9 @@ class Teacher:
             from gatevision.nav.sb3 import load_controller
 
             model, tcfg = load_controller(spec)
+            if tcfg.camera != camera:
+                raise ValueError(f"teacher {spec!r} was trained with the {tcfg.camera!r} camera, but the students' env "
+                                 f"has the {camera!r} camera")
             self.adapter = ObservationAdapter(tcfg.spec, space, tcfg.detector or detector, box_noise=BoxNoise(),
                                               privileged=tcfg.critic == "privileged", camera=tcfg.camera)
             policy = model_policy(model)

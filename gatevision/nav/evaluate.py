@@ -314,6 +314,7 @@ def evaluate_ray(spec: PolicySpec, cfg, episodes: int = 100, seed: int = 0, acto
     with raykit.session(address) as ray:
         Actor = ray.remote(num_cpus=1, max_restarts=1, max_task_retries=2)(_EvalActor)
         target = EvalTarget.of(cfg)
+        spec = replace(spec, camera=target.env.camera)  # a servo reads boxes in the env camera's terms
         pool = [Actor.remote(spec, target, n_envs) for _ in range(min(actors, len(chunks)))]
         futures = [pool[k % len(pool)].run.remote(c) for k, c in enumerate(chunks)]
         results, errors = raykit.wait_all(ray, futures, bar, {f: len(c) for f, c in zip(futures, chunks)})

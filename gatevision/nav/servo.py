@@ -62,7 +62,8 @@ class ServoConfig:
     search_depth: float = 1.8
     """Depth held while searching, m."""
     k_yaw: float = 2.0
-    """Yaw set point per unit horizontal offset of the box centre (image widths)."""
+    """Yaw set point per unit horizontal offset of the box centre (image widths of the square
+    camera: the offset is scaled by ``view_scale`` first)."""
     k_vertical: float = 2.5
     """Vertical set point per unit vertical offset of the box centre (image heights)."""
     approach_speed: float = 0.8
@@ -70,9 +71,10 @@ class ServoConfig:
     min_speed: float = 0.3
     """Forward set point when the box nearly fills the view."""
     commit_width: float = 0.7
-    """Box width (image fraction) at which the controller commits to pass through."""
+    """Box width (image fraction, scaled by ``view_scale``) at which the controller commits to pass through."""
     commit_centre: float = 0.15
-    """Largest offset of the box centre from the image centre to commit."""
+    """Largest offset of the box centre from the image centre to commit (horizontally after
+    ``view_scale``; vertically as it is: the squeezed camera keeps its vertical view)."""
     commit_decisions: int = 25
     """Decisions driven straight after committing (25 x 0.2 s = 5 s, about 6 m)."""
     search: str = "spin"
@@ -108,7 +110,9 @@ class ServoConfig:
     reading them, so a gate at a given bearing and range reads as it would on the square
     camera. A view squeezed horizontally by the sensor's aspect a (the paper's 16:9 sensor in a
     square image, Sec. 3) has tan(hfov / 2) = a tan(vfov / 2), so the scale is a: 16/9 for
-    ``camera='paper'`` (:func:`for_camera`); 1 for the square camera."""
+    ``camera='paper'`` (:func:`for_camera`); 1 for the square camera. The escape reflex's
+    stall test reads the raw box (``reflex.EscapeConfig.stall_tolerance``), i.e. 16/9 looser in
+    bearing horizontally on the paper camera."""
     escape: bool = False
     """Step around what blocks the approach (``gatevision.reflex.Escape``, configured by
     ``reflex``): the servo cannot see an obstacle, but it sees the image stop changing (the

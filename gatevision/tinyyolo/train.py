@@ -57,9 +57,10 @@ class TrainConfig:
     init_from: str | None = None
     """A detector checkpoint (.pt: a run's best.pt or ``weights/detector.pt``) whose weights start
     a new run instead of a random initialisation: fine-tuning on other data (your own pool's
-    images, a wider distance range) with a fresh optimizer. The network (``model``, camera
-    included) must be the checkpoint's; ignored when a run is resumed (its last.pt has the
-    weights)."""
+    images, a wider distance range, another camera's images) with a fresh optimizer. The network
+    (``model``: input size, width, activation) must be the checkpoint's; the camera is the one the
+    data names (a gatevision-datagen ``dataset.json``), else the checkpoint's (a folder of
+    photos); ignored when a run is resumed (its last.pt has the weights)."""
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "checkpoint_every", "buffer_size", "log_every", "eval_batch"):
@@ -237,6 +238,8 @@ def _prepare_run(cfg: TrainConfig, data, eval_data, out: Path, resume: bool, ove
     """The camera the data came through (recorded in the model), the run folder (new, resumed
     or overwritten) and ``train_config.json``."""
     camera, eval_camera = dataset_camera(data), dataset_camera(eval_data or data)
+    if camera is None and cfg.init_from and not resume:  # photos name no camera: the checkpoint's stays
+        camera = load_model(cfg.init_from)[0].config.camera
     if camera is not None and eval_camera is not None and camera != eval_camera:
         raise ValueError(f"the training images ({str(data)!r}) come through the {camera!r} camera but the evaluation "
                          f"images ({str(eval_data)!r}) through the {eval_camera!r} camera")
