@@ -105,6 +105,10 @@ def test_wilson_interval_hand_values():
     lo, hi = wilson(9, 10)
     assert lo == pytest.approx(0.5958, abs=1e-3) and hi == pytest.approx(0.9821, abs=1e-3)
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    # 100 of 100: lower end 100 / (100 + 1.96^2) = 0.9630; the upper end is exactly 1 (it computed
+    # as 1 - 1e-16, and the suite's plot refused the negative error bar after a 100-episode run)
+    assert wilson(100, 100) == (pytest.approx(0.9630, abs=1e-4), 1.0)
+    assert all(wilson(k, n)[0] <= k / n <= wilson(k, n)[1] for n in (1, 7, 30, 100, 1000) for k in range(n + 1))
 
 
 def test_paired_comparison_hand_values():

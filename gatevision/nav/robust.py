@@ -105,7 +105,8 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # the interval holds p: at 100 of 100 the upper end computes as 1 - 1e-16 (a negative error bar)
+    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
 def mcnemar_exact(wins: int, losses: int) -> float:
@@ -276,7 +277,7 @@ def plot(cells: dict[str, dict[str, dict]], controllers: list[str], path: Path) 
         lo = np.array([cells[n][c]["ci95"][0] for n in names])
         hi = np.array([cells[n][c]["ci95"][1] for n in names])
         ax.bar(x + (k - (len(controllers) - 1) / 2) * width, rates, width,
-               yerr=np.vstack([rates - lo, hi - rates]), capsize=2, label=c)
+               yerr=np.clip(np.vstack([rates - lo, hi - rates]), 0.0, None), capsize=2, label=c)
     ax.axhline(0.9, color="k", lw=0.8, ls="--", alpha=0.6)
     ax.set_xticks(x, names, rotation=30, ha="right")
     ax.set_ylim(0, 1.05)
