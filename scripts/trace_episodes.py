@@ -1,6 +1,7 @@
 """Trace single episodes of a robustness-suite cell: where each one ended in gate coordinates
 (lateral, vertical, along the normal; m) and how confident the detector got near the gate.
-Used for the README's reading of the ``servo-star`` misses in ``murky`` (session 16).
+Used for the README's reading of the ``servo-star`` misses in ``murky`` (session 16) and of the
+paper-camera student's 5C misses (session 19, ``--camera paper``).
 
     python scripts/trace_episodes.py --controller servo-star --condition murky \
         --seeds 300003 300005 300012 300015 300021 --detector runs/far13/detector/detector.onnx
@@ -18,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 
-def trace(controller: str, condition: str, seeds: list[int], detector: str | None, near: float = 3.5) -> list[dict]:
+def trace(controller: str, condition: str, seeds: list[int], detector: str | None, near: float = 3.5,
+          camera: str | None = None) -> list[dict]:
     """Per seed: water type, outcome, end point in gate coordinates, and the highest box
     confidence (and decisions >= 0.5) while within ``near`` m of the gate plane."""
     from gatevision.nav.evalrun import suite_controllers
@@ -32,7 +34,7 @@ def trace(controller: str, condition: str, seeds: list[int], detector: str | Non
         raise ValueError(f"unknown condition {condition!r}; known: {', '.join(CONDITIONS)}")
     cond = CONDITIONS[condition]
     water = water_of_seeds(condition, seeds)
-    make, cfg = list(suite_controllers([controller], detector, None).values())[0][:2]
+    make, cfg = list(suite_controllers([controller], detector, None, camera=camera).values())[0][:2]
     if cond.start:
         cfg = cfg.with_env(start=cond.start)
     rows = []
@@ -62,10 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", required=True, help="episode seeds (the suite's: 300000-)")
     p.add_argument("--detector", default=None, help="detector .onnx (default: the shipped one)")
     p.add_argument("--near", type=float, default=3.5, help="distance to the gate plane counted as near, m")
+    p.add_argument("--camera", choices=("square", "paper"), default=None,
+                   help="the servos' camera, as the suite's --camera (a learned controller keeps its own)")
     args = p.parse_args(argv)
     print(f"| seed | water | outcome | end (lateral, vertical, normal) m | max conf < {args.near} m | decisions >= 0.5 |")
     print("|---|---|---|---|---|---|")
-    for r in trace(args.controller, args.condition, args.seeds, args.detector, args.near):
+    for r in trace(args.controller, args.condition, args.seeds, args.detector, args.near, args.camera):
         conf = "-" if r["max_conf_near"] is None else f"{r['max_conf_near']:.2f}"
         print(f"| {r['seed']} | {r['water']} | {r['outcome']} | {r['end']} | {conf} | {r['confident_near']} |")
     return 0
