@@ -64,7 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", required=True, help="episode seeds (the suite's: 300000-)")
     p.add_argument("--detector", default=None, help="detector .onnx (default: the shipped one)")
     p.add_argument("--near", type=float, default=3.5, help="distance to the gate plane counted as near, m")
-    p.add_argument("--camera", choices=("square", "paper"), default=None,
+    from gatevision.sim.camera import CAMERAS
+
+    p.add_argument("--camera", choices=tuple(CAMERAS), default=None,
                    help="the servos' camera, as the suite's --camera (a learned controller keeps its own)")
     args = p.parse_args(argv)
     print(f"| seed | water | outcome | end (lateral, vertical, normal) m | max conf < {args.near} m | decisions >= 0.5 |")

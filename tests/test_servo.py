@@ -545,3 +545,12 @@ def test_every_servo_entry_point_reads_the_paper_camera(tmp_path):
             Teacher(str(weights.path("teacher")), env.observation_space, 1, None, camera="paper")
     finally:
         env.close()
+
+
+def test_eval_refuses_a_controller_on_another_camera():
+    """eval --model trained on the square camera with --camera paper: refused by name."""
+    from gatevision import weights
+    from gatevision.nav.evalrun import EvalRequest, resolve
+
+    with pytest.raises(ValueError, match="camera mismatch: .*controller_bbox.zip' was trained with the 'square'"):
+        resolve(EvalRequest(policy="model", model=str(weights.path("bbox")), camera="paper"))

@@ -140,9 +140,8 @@ def resolve(req: EvalRequest) -> Resolved:
             cfg = replace(cfg, features=req.features)
     else:
         cfg = NavTrainConfig(features=req.features or "oracle-bb", detector=detector)
-    if req.camera and (pilot is not None or req.policy == "model") and req.camera != cfg.camera:
-        raise ValueError(f"camera mismatch: the controller was trained with the {cfg.camera!r} camera, not "
-                         f"--camera {req.camera}")
+    if pilot is not None or req.policy == "model":
+        _check_camera(req.pilot or model_path, cfg, req.camera)
     if detector is not None:  # the one given, or the shipped one for --features / the servo
         cfg = replace(cfg, detector=detector)
     cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", req.image_size),
@@ -189,8 +188,7 @@ def run_eval(req: EvalRequest) -> dict:
             raise ValueError("--success-region paper is not available with --ray")
         if req.escape or req.star:
             raise ValueError(f"{_reflex_flags(req)} not available with --ray (run without --ray)")
-        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold,
-                                                                                     camera=cfg.camera)
+        spec = PolicySpec("pilot", req.pilot) if pilot else PolicySpec(req.policy, model_path, r.servo_threshold)
         result = evaluate_ray(spec, cfg, episodes=req.episodes, seed=req.seed, actors=req.ray_actors,
                               n_envs=req.envs, address=req.ray, progress=req.progress)
     else:
