@@ -15,7 +15,7 @@
 #      search, unity + hard starts, detector faults, BPTT 96, 8 rounds x 40 episodes), scored
 #      on hard (50) and unity (100);
 #   5. the robustness suite's CONDITIONS for the servo and the students (+escape+star) with the
-#      paper camera (cells in $OUT/suite).
+#      paper camera (cells in $OUT/suite/cells/paper since session 20, report $OUT/suite/robust_paper.md).
 # Resumable: rerun it. ~45 min on 2 cores for bbox alone.
 #
 #   bash scripts/paper_camera.sh

@@ -13,7 +13,7 @@ from gatevision.nav.cli import main as nav_main
 from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
 from gatevision.nav.env import GateNavEnv, NavEnvConfig
 from gatevision.nav.evaluate import servo_policy
-from gatevision.nav.robust import CONDITIONS, run_suite, wilson
+from gatevision.nav.robust import CONDITIONS, cell_path, run_suite, wilson
 from gatevision.nav.train import NavTrainConfig
 from gatevision.tinyyolo.export import export_onnx
 from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
@@ -242,7 +242,12 @@ def test_suite_on_the_paper_camera(tmp_path):
     assert cfg.camera == "paper"
     obs = {"bbox": np.array([[0.9, 0.6, 0.5, 0.1, 0.1]], np.float32), "depth": np.array([[1.8]])}
     assert make(1)(obs, np.array([True]))[0, 3] == pytest.approx(2.0 * 0.1 * 16 / 9, abs=1e-5)
-    run_suite(controllers, tmp_path, conditions=["nominal"], episodes=1, progress=False)
-    assert json.loads((tmp_path / "cells" / "nominal__servo.json").read_text())["key"]["camera"] == "paper"
+    result = run_suite(controllers, tmp_path, conditions=["nominal"], episodes=1, progress=False)
+    cell = tmp_path / "cells" / "paper" / "nominal__servo.json"  # apart from a square suite's cells
+    assert cell == cell_path(tmp_path, "nominal", "servo", "paper")
+    assert json.loads(cell.read_text())["key"]["camera"] == "paper"
+    assert not (tmp_path / "cells" / "nominal__servo.json").exists()
+    assert result["report"] == str(tmp_path / "robust_paper.md") and (tmp_path / "robust_paper.png").is_file()
+    assert not (tmp_path / "robust.md").exists()  # a square suite's report in the same --out is left alone
     with pytest.raises(ValueError, match="camera mismatch: 'bbox' was trained with the 'square' camera"):
         suite_controllers(["bbox"], det, 64, camera="paper")

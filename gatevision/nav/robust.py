@@ -162,11 +162,14 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
               episodes: int = 30, seed: int = SUITE_SEED, n_envs: int = 2, progress: bool = True) -> dict:
     """Evaluate every controller on every condition. ``controllers``: name -> (make_policy,
     NavTrainConfig) or (make_policy, NavTrainConfig, source file) where ``make_policy(n_envs)``
-    gives a fresh policy. Results are kept per (condition, controller) in ``out/cells/`` and
+    gives a fresh policy. Results are kept per (condition, controller) in ``out/cells/`` (another
+    camera's in ``out/cells/<camera>/``, ``cell_path``) and
     reused when the suite is run again with the same detector file and, for a controller with a
     source file (a ``.zip`` or pilot), the same file (SHA-256 of each); for one with the escape
     reflex (a name with 'escape'), the same ``EscapeConfig`` and ``reflex.REFLEX_VERSION``; for
-    one with the star search on top (``+star``), the same ``StarConfig`` and ``reflex.STAR_VERSION``."""
+    one with the star search on top (``+star``), the same ``StarConfig`` and ``reflex.STAR_VERSION``.
+    Writes ``robust.md`` / ``.json`` / ``.png`` and ``paired.json`` (with several controllers) in
+    ``out``; a suite of another camera writes ``robust_<camera>.*`` and ``paired_<camera>.json``."""
     from gatevision.nav.evaluate import evaluate_policy
 
     names = conditions or list(CONDITIONS)
@@ -176,7 +179,6 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     out = Path(out)
-    (out / "cells").mkdir(parents=True, exist_ok=True)
     cells: dict[str, dict[str, dict]] = {}
     outcomes: dict[str, dict[str, dict[int, bool]]] = {}  # condition -> controller -> {seed: success}
     bar = None
@@ -188,7 +190,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
         cond = CONDITIONS[cname]
         cells[cname], outcomes[cname] = {}, {}
         for ctrl, (make_policy, cfg, *source) in controllers.items():
-            path = out / "cells" / f"{cname}__{ctrl.replace('/', '_').replace(':', '_')}.json"
+            path = cell_path(out, cname, ctrl, cfg.camera)
+            path.parent.mkdir(parents=True, exist_ok=True)
             key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
                    "detector": _file_digest(cfg.detector)}
             if cfg.camera != "square":  # the square camera's cells from before the option stay valid
@@ -220,8 +223,12 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                 bar.update(1)
     if bar:
         bar.close()
+    cameras = sorted({cfg.camera for _, cfg, *_ in controllers.values()})
+    # the report of another camera's suite beside a square one's in the same --out: robust_<camera>.*
+    stem = "robust" if cameras == ["square"] else "robust_" + "_".join(cameras)
+    pairs_file = out / ("paired.json" if stem == "robust" else f"paired_{stem[len('robust_'):]}.json")
     text = table(cells, list(controllers))
-    figure = plot(cells, list(controllers), out / "robust.png")
+    figure = plot(cells, list(controllers), out / f"{stem}.png")
     intro = (f"# Robustness suite\n\n{episodes} seeded episodes per cell (seeds {seed}..{seed + episodes - 1}, the "
              f"same for every controller), real detector in the loop. Cells: success rate [95% Wilson interval] / "
              f"SPL.\n\n")
@@ -233,12 +240,23 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
         pair_text = (f"\n\nPaired against {reference} on the same seeds: +episodes passed where {reference} failed, "
                      f"-the reverse, exact McNemar p-value; last row: conditions ahead / level / behind, and "
                      f"how many of them separate at p < 0.05.\n\n" + paired_table(pairs, reference))
-        (out / "paired.json").write_text(json.dumps({"reference": reference, "pairs": pairs}, indent=2) + "\n")
-    elif (out / "paired.json").exists():  # an earlier run's pairs do not describe this report
-        (out / "paired.json").unlink()
-    (out / "robust.md").write_text(intro + text + pair_text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
-    (out / "robust.json").write_text(json.dumps(cells, indent=2) + "\n")
-    return {"table": text, "cells": cells, "pairs": pairs, "report": str(out / "robust.md"), "figure": str(figure)}
+        pairs_file.write_text(json.dumps({"reference": reference, "pairs": pairs}, indent=2) + "\n")
+    elif pairs_file.exists():  # an earlier run's pairs do not describe this report
+        pairs_file.unlink()
+    (out / f"{stem}.md").write_text(intro + text + pair_text + "\n\n" + legend + f"\n\n![suite]({figure.name})\n")
+    (out / f"{stem}.json").write_text(json.dumps(cells, indent=2) + "\n")
+    return {"table": text, "cells": cells, "pairs": pairs, "report": str(out / f"{stem}.md"), "figure": str(figure)}
+
+
+def cell_path(out: str | Path, condition: str, controller: str, camera: str = "square") -> Path:
+    """Where the suite keeps one cell: ``out/cells/<condition>__<controller>.json`` for the square
+    camera (the default, and every cell from before the camera option), ``out/cells/<camera>/...``
+    for another, so a square and a paper-camera suite run into one ``--out`` keep their cells apart
+    (their keys differ too, so neither is ever reused for the other)."""
+    folder = Path(out) / "cells"
+    if camera != "square":
+        folder = folder / camera
+    return folder / f"{condition}__{controller.replace('/', '_').replace(':', '_')}.json"
 
 
 def _file_digest(path) -> str | None:
