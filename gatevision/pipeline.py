@@ -13,7 +13,10 @@
 6. report.md with the figures and the tables.
 
 Stages run on step budgets (the time limits are only safety caps), so reruns agree. Each
-stage is resumable: rerunning the command skips finished work.
+stage is resumable: rerunning the command skips finished work. A rerun into the same folder
+with settings that would change a stage already there is refused, naming the settings and the
+folders (``check_resume``); an evaluation row is reused only for the same model, detector and
+episodes (``eval_key``).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import os
 import shutil
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from gatevision.datagen import DatagenConfig, generate, write_preview
@@ -38,7 +41,7 @@ the distillation rollouts' seed * 10^6 + round * 10^4 ranges)."""
 @dataclass(frozen=True)
 class PipelineConfig:
     """The CPU preset of the whole pipeline (64.4 minutes on a 2-core machine, timed from a
-    fresh clone at 6452a3a, setup included; README)."""
+    fresh clone at 6452a3a, setup included; 38.2 at a402e30 on session 20's faster one; README)."""
 
     train_n: int = 4000
     """Training images (the paper's 4000)."""
@@ -135,6 +138,72 @@ class PipelineConfig:
                 raise ValueError(f"PipelineConfig.{name} must be >= 1, got {getattr(self, name)}")
 
 
+STAGE_FIELDS: dict[str, tuple[str, ...]] = {
+    "dataset": ("train_n", "test_n", "seed", "eval_seed", "camera", "look"),
+    "detector": ("detector_steps",),
+    "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
+    "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
+                 "distill_epochs", "distill_stop_success", "distill_loss_weighting", "seed", "start",
+                 "episode_steps", "camera", "workers"),
+}
+"""The ``PipelineConfig`` fields each stage's output depends on, besides the stages it reads
+(detector <- dataset; students <- detector, and the teacher when they imitate it). The time
+caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
+rows carry their own key (``eval_key``)."""
+
+
+def check_resume(cfg: PipelineConfig, out: Path) -> None:
+    """Refuse to resume ``out`` with settings that would change a stage it already holds
+    (finished or started): the saved ``pipeline_config.json`` is compared with ``cfg`` field by
+    field, and a folder made under other settings is named with the settings that differ. Nothing
+    is removed: rerun with the saved settings (``--config out/pipeline_config.json``), use another
+    ``--out``, or remove the named folders."""
+    saved = out / "pipeline_config.json"
+    if not saved.exists():
+        return
+    try:
+        old = load_config(json.loads(saved.read_text()))
+    except (ValueError, TypeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{saved}: the saved run config cannot be read ({exc}); "
+                         f"use another --out or remove {saved}") from exc
+    then, now = (json.loads(json.dumps(asdict(c))) for c in (old, cfg))  # as saved: tuples -> lists
+    changed = {f.name for f in fields(cfg) if then.get(f.name) != now.get(f.name)}
+    if not changed:
+        return
+    reads = {"dataset": (), "detector": ("dataset",), "teacher": (),
+             "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
+
+    def depends(stage: str) -> set[str]:
+        return set(STAGE_FIELDS[stage]).union(*(depends(up) for up in reads[stage]))
+
+    folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"], "detector": ["detector"],
+               "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
+    conflicts = []
+    for stage, names in folders.items():
+        present = [n for n in names if (out / n).exists()]
+        moved = sorted(changed & depends(stage))
+        if present and moved:
+            settings = ", ".join(f"{name} {getattr(old, name)!r} -> {getattr(cfg, name)!r}" for name in moved)
+            conflicts.append(f"{', '.join(str(out / n) for n in present)} ({settings})")
+    if conflicts:
+        raise ValueError(f"{out} holds stages made with other settings than this run's: {'; '.join(conflicts)}. "
+                         f"Rerun with the saved ones (--config {saved}), use another --out, or remove those "
+                         f"folders yourself")
+
+
+def eval_key(cfg: PipelineConfig, run_cfg, model_file: Path | None, detector: Path) -> dict:
+    """What an evaluation row depends on: its episodes and their seeds, the env it ran in, the
+    controller's file and the detector (SHA-256 of each, first 16 hex digits)."""
+    import hashlib
+
+    def digest(path: Path | None) -> str | None:
+        return None if path is None else hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+    return {"episodes": cfg.eval_episodes, "seed": EVAL_SEED, "features": run_cfg.features,
+            "env": json.loads(json.dumps(asdict(run_cfg.env), default=str)), "model": digest(model_file),
+            "detector": digest(detector)}
+
+
 def _stage(name: str) -> None:
     print(f"\n=== {name} ===", flush=True)
 
@@ -225,23 +294,26 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     teacher, tcfg = load_controller(out / "teacher" / "best.zip")
     with_detector = replace(tcfg, features="bbox", detector=str(detector)).with_env(image_size=size)
     servo = for_camera(ServoConfig(), cfg.camera)  # the servo reads boxes in the camera's terms
+    teacher_file = out / "teacher" / "best.zip"
     runs = {}
     for features in cfg.students:
-        model, scfg = load_controller(chosen_student(out / f"student_{features}"))
-        runs[f"{features} (DAgger student), detector"] = (lambda m=model: model_policy(m), scfg)
-    runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector)
-    runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector)
-    runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg)
-    runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg)
+        student_file = chosen_student(out / f"student_{features}")
+        model, scfg = load_controller(student_file)
+        runs[f"{features} (DAgger student), detector"] = (lambda m=model: model_policy(m), scfg, student_file)
+    runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector, teacher_file)
+    runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector, None)
+    runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg, teacher_file)
+    runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg, None)
     results, figures = {}, []
-    for name, (make, run_cfg) in runs.items():
+    for name, (make, run_cfg, model_file) in runs.items():
         tag = name.replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
         cache = out / "eval" / f"{tag}.json"
-        if cache.exists():
-            result = json.loads(cache.read_text())
-        else:
+        key = eval_key(cfg, run_cfg, model_file, detector)
+        result = json.loads(cache.read_text()) if cache.exists() else None
+        if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
             print(f"evaluating {name} on {cfg.eval_episodes} episodes", flush=True)
             result = evaluate_policy(make(), run_cfg, episodes=cfg.eval_episodes, seed=EVAL_SEED, n_envs=cfg.workers)
+            result["key"] = key
             cache.parent.mkdir(parents=True, exist_ok=True)
             cache.write_text(json.dumps(result) + "\n")
         results[name] = {"name": name, **result["summary"]}
@@ -257,6 +329,7 @@ def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
     from gatevision.report import write_pipeline_report
 
     out.mkdir(parents=True, exist_ok=True)
+    check_resume(cfg, out)
     (out / "pipeline_config.json").write_text(json.dumps(asdict(cfg), indent=2) + "\n")
     times: dict[str, float] = {}
 

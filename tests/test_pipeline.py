@@ -1,11 +1,14 @@
 """The main job end to end at a tiny size: every stage runs, the report has its tables and
-figures, a rerun reuses the finished stages."""
+figures, a rerun reuses the finished stages, a rerun with other settings is refused where it
+would change a stage that is there, and evaluation rows follow their episodes."""
 
 import json
 
 import pytest
 
-from gatevision.pipeline import PipelineConfig, run
+from dataclasses import asdict, replace
+
+from gatevision.pipeline import PipelineConfig, check_resume, run
 
 
 def test_pipeline_tiny(tmp_path):
@@ -32,6 +35,30 @@ def test_pipeline_tiny(tmp_path):
     before = (out / "teacher" / "best.zip").stat().st_mtime_ns
     run(cfg, out, progress=False)  # resumable: nothing is trained again
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
+    with pytest.raises(ValueError, match=r"teacher \(teacher_steps 64 -> 32\).*student_bbox.*student_basic-bb"):
+        run(replace(cfg, teacher_steps=32, distill_teacher="ppo"), out, progress=False)
+    with pytest.raises(ValueError, match=r"student_bbox, .*student_basic-bb \(distill_epochs 1 -> 2\)"):
+        run(replace(cfg, distill_epochs=2), out, progress=False)
+    assert json.loads((out / "pipeline_config.json").read_text())["distill_epochs"] == 1  # the refused run wrote nothing
+    row = out / "eval" / "servo_detector_box.json"
+    assert json.loads(row.read_text())["key"]["episodes"] == 2
+    text = run(replace(cfg, eval_episodes=3), out, progress=False).read_text()  # only the rows are run again
+    assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
+    assert json.loads(row.read_text())["summary"]["episodes"] == 3 and "3 seeded episodes per row" in text
+
+
+def test_resume_check_names_only_the_stages_that_are_there(tmp_path):
+    """A setting of a stage not yet run may change; one the dataset depends on may not once the
+    dataset is there; an unreadable saved config is named."""
+    cfg = PipelineConfig()
+    (tmp_path / "dataset").mkdir()
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))
+    check_resume(replace(cfg, teacher_steps=10, detector_steps=5), tmp_path)  # no teacher or detector yet
+    with pytest.raises(ValueError, match=r"dataset \(train_n 4000 -> 8\)"):
+        check_resume(replace(cfg, train_n=8), tmp_path)
+    (tmp_path / "pipeline_config.json").write_text("{not json")
+    with pytest.raises(ValueError, match="pipeline_config.json: the saved run config cannot be read"):
+        check_resume(cfg, tmp_path)
 
 
 def test_pipeline_config_refuses_an_unknown_loss_weighting():
