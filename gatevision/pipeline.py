@@ -50,7 +50,8 @@ class PipelineConfig:
     seed: int = 0
     """Seed of the training dataset and of the trainings."""
     eval_seed: int = 1
-    """Seed of the independent detector test split."""
+    """Seed of the independent detector test split (must differ from ``seed``: image (split, index)
+    is drawn from [seed, split, index], so the same seed would repeat the run's own test split)."""
     workers: int = max(1, min(2, os.cpu_count() or 1))
     """Processes for data generation and rollouts."""
     detector_steps: int = 3000
@@ -132,6 +133,9 @@ class PipelineConfig:
         if self.distill_stop_success is not None and not 0.0 < self.distill_stop_success <= 1.0:
             raise ValueError(f"PipelineConfig.distill_stop_success must be in (0, 1] (or None), "
                              f"got {self.distill_stop_success}")
+        if self.seed == self.eval_seed:  # datagen draws image (split, index) from [seed, split, index]
+            raise ValueError(f"PipelineConfig.seed and eval_seed must differ (both {self.seed}): the held-out "
+                             f"split would be the run's own test split, which chose the detector's threshold")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:

@@ -69,3 +69,11 @@ def test_pipeline_config_refuses_an_unknown_loss_weighting():
 def test_pipeline_config_refuses_an_unknown_look():
     with pytest.raises(ValueError, match="PipelineConfig.look must be one of paper, transfer"):
         PipelineConfig(look="murky")
+
+
+def test_pipeline_config_refuses_a_held_out_split_of_the_training_seed():
+    """Image (split, index) is drawn from [seed, split, index]: with seed == eval_seed the
+    'independent' split would be the run's own test split."""
+    with pytest.raises(ValueError, match="seed and eval_seed must differ \\(both 1\\)"):
+        PipelineConfig(seed=1)
+    assert PipelineConfig(seed=2).eval_seed == 1
