@@ -71,7 +71,9 @@ class PipelineConfig:
     distill_teacher: str = "servo"
     """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3), 'servo'
     (the visual servo on the oracle box; measured with the same detector and seeds: the bbox
-    student reached 88% from the servo, 43% from the PPO teacher), 'servo-detector' (the
+    student reached 88% from the servo, 43% from the PPO teacher with session 5's DAgger
+    settings; with today's, session 20: 0.98 / 0.97 from the PPO teacher on two seeds, README),
+    'servo-detector' (the
     servo on the real detector's box) or 'servo-gated' (the oracle box while the detector shows
     the gate; ``nav.servo.SERVO_TEACHERS``)."""
     distill_beta_rounds: int | None = 4
