@@ -169,7 +169,7 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         return
     try:
         old = load_config(json.loads(saved.read_text()))
-    except (ValueError, TypeError, json.JSONDecodeError) as exc:
+    except (ValueError, TypeError) as exc:  # JSONDecodeError is a ValueError
         raise ValueError(f"{saved}: the saved run config cannot be read ({exc}); "
                          f"use another --out or remove {saved}") from exc
     then, now = (json.loads(json.dumps(asdict(c))) for c in (old, cfg))  # as saved: tuples -> lists
@@ -199,15 +199,12 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
 
 def eval_key(cfg: PipelineConfig, run_cfg, model_file: Path | None, detector: Path) -> dict:
     """What an evaluation row depends on: its episodes and their seeds, the env it ran in, the
-    controller's file and the detector (SHA-256 of each, first 16 hex digits)."""
-    import hashlib
-
-    def digest(path: Path | None) -> str | None:
-        return None if path is None else hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    controller's file and the detector (``nav.robust.file_digest``, as the suite's cells)."""
+    from gatevision.nav.robust import file_digest
 
     return {"episodes": cfg.eval_episodes, "seed": EVAL_SEED, "features": run_cfg.features,
-            "env": json.loads(json.dumps(asdict(run_cfg.env), default=str)), "model": digest(model_file),
-            "detector": digest(detector)}
+            "env": json.loads(json.dumps(asdict(run_cfg.env), default=str)), "model": file_digest(model_file),
+            "detector": file_digest(detector)}
 
 
 def _stage(name: str) -> None:

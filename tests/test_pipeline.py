@@ -3,10 +3,9 @@ figures, a rerun reuses the finished stages, a rerun with other settings is refu
 would change a stage that is there, and evaluation rows follow their episodes."""
 
 import json
+from dataclasses import asdict, replace
 
 import pytest
-
-from dataclasses import asdict, replace
 
 from gatevision.pipeline import PipelineConfig, check_resume, run
 

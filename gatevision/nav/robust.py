@@ -193,11 +193,11 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             path = cell_path(out, cname, ctrl, cfg.camera)
             path.parent.mkdir(parents=True, exist_ok=True)
             key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
-                   "detector": _file_digest(cfg.detector)}
+                   "detector": file_digest(cfg.detector)}
             if cfg.camera != "square":  # the square camera's cells from before the option stay valid
                 key["camera"] = cfg.camera
             if source and source[0] is not None:  # a servo has no file: its older cells stay valid
-                key["controller_file"] = _file_digest(source[0])
+                key["controller_file"] = file_digest(source[0])
             if "escape" in ctrl:  # servo-escape, <controller>+escape: the reflex's settings and version
                 key["reflex"] = {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
             if split_reflexes(ctrl)[1].star is not None:  # the star search on a learned controller
@@ -225,8 +225,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
         bar.close()
     cameras = sorted({cfg.camera for _, cfg, *_ in controllers.values()})
     # the report of another camera's suite beside a square one's in the same --out: robust_<camera>.*
-    stem = "robust" if cameras == ["square"] else "robust_" + "_".join(cameras)
-    pairs_file = out / ("paired.json" if stem == "robust" else f"paired_{stem[len('robust_'):]}.json")
+    suffix = "" if cameras == ["square"] else "_" + "_".join(cameras)
+    stem, pairs_file = f"robust{suffix}", out / f"paired{suffix}.json"
     text = table(cells, list(controllers))
     figure = plot(cells, list(controllers), out / f"{stem}.png")
     intro = (f"# Robustness suite\n\n{episodes} seeded episodes per cell (seeds {seed}..{seed + episodes - 1}, the "
@@ -259,9 +259,9 @@ def cell_path(out: str | Path, condition: str, controller: str, camera: str = "s
     return folder / f"{condition}__{controller.replace('/', '_').replace(':', '_')}.json"
 
 
-def _file_digest(path) -> str | None:
-    """The first 16 hex digits of a file's SHA-256 (a suite cell is reused only with the same
-    detector file, not just the same path), None for no file."""
+def file_digest(path) -> str | None:
+    """The first 16 hex digits of a file's SHA-256 (a suite cell or a main-job evaluation row is
+    reused only with the same file, not just the same path), None for no file."""
     if not path:
         return None
     import hashlib
