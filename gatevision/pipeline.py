@@ -60,22 +60,22 @@ class PipelineConfig:
     """Safety cap on the detector training's wall time."""
     teacher_steps: int = 400_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
-    passed 1.00 from 400k of its 700k steps; the teacher is a report row, the students imitate
-    ``distill_teacher``)."""
+    passed 1.00 from 400k of its 700k steps; with ``distill_teacher='ppo'``, the default, it is
+    also the students' teacher)."""
     teacher_minutes: float = 30.0
     """Safety cap on the teacher training's wall time."""
     selection_episodes: int = 40
     """Seeded episodes per periodic evaluation of the teacher (model selection)."""
     students: tuple[str, ...] = ("bbox", "basic-bb")
     """Configurations distilled from the teacher."""
-    distill_teacher: str = "servo"
-    """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3), 'servo'
-    (the visual servo on the oracle box; measured with the same detector and seeds: the bbox
-    student reached 88% from the servo, 43% from the PPO teacher with session 5's DAgger
-    settings; with today's, session 20: 0.98 / 0.97 from the PPO teacher on two seeds, README),
-    'servo-detector' (the
-    servo on the real detector's box) or 'servo-gated' (the oracle box while the detector shows
-    the gate; ``nav.servo.SERVO_TEACHERS``)."""
+    distill_teacher: str = "ppo"
+    """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3: issue 8's
+    route, the default since session 21; session 20 measured its students at 0.98 / 0.97
+    (bbox) and 1.00 / 1.00 (basic-bb) on training seeds 0 / 2, the servo's at 0.98 / 0.99 and
+    0.99 / 0.99, README), 'servo' (the visual servo on the oracle box: the default of sessions
+    5-20, when the bbox student reached 88% from the servo and 43% from the PPO teacher with
+    session 5's DAgger settings), 'servo-detector' (the servo on the real detector's box) or
+    'servo-gated' (the oracle box while the detector shows the gate; ``nav.servo.SERVO_TEACHERS``)."""
     distill_beta_rounds: int | None = 4
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4
