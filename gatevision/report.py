@@ -60,7 +60,9 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         "## 4. Students (DAgger with the real detector in the loop)", "",
         f"Each student rolls out {cfg.distill_episodes} episodes per round for up to {cfg.distill_rounds} rounds (teacher "
         f"mixing beta from 1 to 0), records the camera frames at the detector's input size and the teacher's action "
-        f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT).", "",
+        f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT). "
+        "Teacher: " + ("the `oracle-bb` PPO teacher of section 3 on the oracle box" if cfg.distill_teacher == "ppo"
+                        else f"`{cfg.distill_teacher}` (the visual servo, `nav.servo.SERVO_TEACHERS`)") + ".", "",
         *student_lines, "",
         "## 5. Evaluation", "",
         f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start). "
