@@ -60,22 +60,26 @@ class PipelineConfig:
     """Safety cap on the detector training's wall time."""
     teacher_steps: int = 400_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
-    passed 1.00 from 400k of its 700k steps; with ``distill_teacher='ppo'``, the default, it is
-    also the students' teacher)."""
+    passed 1.00 from 400k of its 700k steps; with ``distill_teacher='ppo'`` it is also the
+    students' teacher)."""
     teacher_minutes: float = 30.0
     """Safety cap on the teacher training's wall time."""
     selection_episodes: int = 40
     """Seeded episodes per periodic evaluation of the teacher (model selection)."""
     students: tuple[str, ...] = ("bbox", "basic-bb")
     """Configurations distilled from the teacher."""
-    distill_teacher: str = "ppo"
-    """Whose actions the students imitate: 'ppo' (the oracle-bb teacher of stage 3: issue 8's
-    route, the default since session 21; session 20 measured its students at 0.98 / 0.97
-    (bbox) and 1.00 / 1.00 (basic-bb) on training seeds 0 / 2, the servo's at 0.98 / 0.99 and
-    0.99 / 0.99, README), 'servo' (the visual servo on the oracle box: the default of sessions
-    5-20, when the bbox student reached 88% from the servo and 43% from the PPO teacher with
-    session 5's DAgger settings), 'servo-detector' (the servo on the real detector's box) or
-    'servo-gated' (the oracle box while the detector shows the gate; ``nav.servo.SERVO_TEACHERS``)."""
+    distill_teacher: str = "servo"
+    """Whose actions the students imitate: 'servo' (the visual servo on the oracle box), 'ppo'
+    (the oracle-bb teacher of stage 3, issue 8's own route), 'servo-detector' (the servo on the
+    real detector's box) or 'servo-gated' (the oracle box while the detector shows the gate;
+    ``nav.servo.SERVO_TEACHERS``). Chosen by measurement, on the same dataset, detector and
+    teacher for both routes (README, "Session 21"): students of bbox / basic-bb, 100 episodes,
+    servo route 0.98 / 0.99, 0.99 / 0.99, 0.94 / 0.99; PPO route 0.98 / 1.00, 0.97 / 1.00,
+    0.95 / 0.93 (sessions 20 seeds 0 and 2, session 21 seed 0 on another machine): level on
+    bbox, and the PPO route's basic-bb moves with its teacher, whose own quality varies from run
+    to run (oracle box 1.00 in session 20, 0.95 in session 21, from its 300k-step checkpoint).
+    Session 5 chose the servo first, when a bbox student of the PPO teacher passed 43% with the
+    DAgger settings of then."""
     distill_beta_rounds: int | None = 4
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4

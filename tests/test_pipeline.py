@@ -19,7 +19,7 @@ def test_pipeline_tiny(tmp_path):
     text = report.read_text()
     for heading in ("## 2. TinyYOLO detector", "## 3. Teacher", "## 4. Students", "## 5. Evaluation"):
         assert heading in text
-    assert "Teacher: the `oracle-bb` PPO teacher of section 3" in text  # the students' teacher is named
+    assert "Teacher: `servo` (the visual servo" in text  # the students' teacher is named
     for row in ("bbox (DAgger student), detector", "basic-bb (DAgger student), detector", "servo, detector box",
                 "oracle-bb teacher, oracle box"):
         assert f"| {row} |" in text
