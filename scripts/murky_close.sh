@@ -11,7 +11,7 @@
 # cells for the servo and the shipped bbox student with both reflex layers (plus the murky cells
 # with the shipped detector, for the paired comparison on the same seeds). Resumable: rerun it.
 #
-#   bash scripts/murky_close.sh        (~35 min on 2 cores)
+#   bash scripts/murky_close.sh        (30.6 min on session 21's 2 cores; one training seed, 0)
 #   OUT=runs/murky_close STEPS=1000 NEAR="1.2 6" VIS=0.6 EPISODES=30 bash scripts/murky_close.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."

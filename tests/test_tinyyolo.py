@@ -142,6 +142,7 @@ def test_tiny_network_overfits_its_training_images(tiny_data, tmp_path):
     # 0.5": float kernels differ between CPUs, and on session 21's machine one of the 8 training
     # negatives scored 0.57 after 250 steps (0.66 after 400) while every positive scored >= 0.93
     assert m["recall_50"] == 1.0 and m["ap_50"] == pytest.approx(1.0), m
+    assert m["fpr_negatives"] <= 1 / 8, m  # at most that one negative of 8 above 0.5
 
 
 def test_onnx_parity_and_runtime_equivalence(tmp_path):
