@@ -103,6 +103,13 @@ class PipelineConfig:
     episode ('episode') weighs the same in the imitation loss."""
     eval_episodes: int = 100
     """Seeded episodes per evaluated controller (the same seeds for every row)."""
+    eval_escape: bool = True
+    """Also evaluate each student with the escape reflex on top (``nav.evaluate.escape_policy``,
+    rows '<F> (DAgger student) + escape, detector'; ~2 min each on 2 cores). The layered
+    controller a robot would run: every bbox timeout of sessions 20-21's main jobs was a student
+    pinned against the top bar or the panel 0.1 m before the gate plane, and with the reflex the
+    servo route's bbox student passed 0.98 instead of 0.94 on the same 100 episodes (README,
+    "Session 21"). The plain rows stay: they are issue 8's measure of the students."""
     start: str = "unity"
     """Start preset of training and evaluation."""
     camera: str = "square"
@@ -291,8 +298,9 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
 
 def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[dict, list[Path]]:
     from gatevision.nav import plots as nav_plots
-    from gatevision.nav.evaluate import evaluate_policy, model_policy, servo_policy
+    from gatevision.nav.evaluate import escape_policy, evaluate_policy, model_policy, servo_policy
     from gatevision.nav.distill import chosen_student
+    from gatevision.reflex import REFLEX_VERSION
     from gatevision.nav.servo import ServoConfig, for_camera
     from gatevision.nav.sb3 import load_controller
     from gatevision.tinyyolo.runtime import GateDetector
@@ -307,15 +315,23 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
         student_file = chosen_student(out / f"student_{features}")
         model, scfg = load_controller(student_file)
         runs[f"{features} (DAgger student), detector"] = (lambda m=model: model_policy(m), scfg, student_file)
+    if cfg.eval_escape:
+        for features in cfg.students:
+            student_file = chosen_student(out / f"student_{features}")
+            model, scfg = load_controller(student_file)
+            runs[f"{features} (DAgger student) + escape, detector"] = (
+                lambda m=model: escape_policy(model_policy(m), cfg.workers), scfg, student_file)
     runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector, teacher_file)
     runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector, None)
     runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg, teacher_file)
     runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg, None)
     results, figures = {}, []
     for name, (make, run_cfg, model_file) in runs.items():
-        tag = name.replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
+        tag = name.replace(" + ", " with ").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
         cache = out / "eval" / f"{tag}.json"
         key = eval_key(cfg, run_cfg, model_file, detector)
+        if "+ escape" in name:
+            key["reflex"] = f"escape v{REFLEX_VERSION}"
         result = json.loads(cache.read_text()) if cache.exists() else None
         if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
             print(f"evaluating {name} on {cfg.eval_episodes} episodes", flush=True)
@@ -324,7 +340,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             cache.parent.mkdir(parents=True, exist_ok=True)
             cache.write_text(json.dumps(result) + "\n")
         results[name] = {"name": name, **result["summary"]}
-        if "detector" in name:
+        if "detector" in name and "+ escape" not in name:  # the reflex rows: in the outcome bars
             fig = out / "eval" / f"paths_{tag}.png"
             nav_plots.paths(result["episodes"], fig, title=f"{name} ({cfg.start} start)")
             figures.append(fig)

@@ -68,7 +68,10 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start). "
         f"success_rate = successes / all episodes; q_S, q_E, q_M are the paper's, over |T| = |S| + |E| + |M| "
         f"(Eq. 25-27, timeouts left out); q_C = episodes of T with a collision over |T| (collision_share: over all episodes); SPL = success weighted by path "
-        f"length. 'detector' rows read the real detector's box from rendered images (ONNX Runtime).", "",
+        f"length. 'detector' rows read the real detector's box from rendered images (ONNX Runtime)."
+        + (" '+ escape' rows: the same student with the escape reflex on top (`gatevision.reflex`: pinned "
+           "against what it cannot see, it backs off, steps aside and drives past; `gatevision-nav eval --escape`)."
+           if cfg.eval_escape else ""), "",
         _table(list(results.values())), "",
         f"![outcomes]({rel(out / 'eval' / 'outcomes.png')})", "",
         *[f"![paths]({rel(f)})\n" for f in figures],
