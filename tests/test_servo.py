@@ -554,3 +554,14 @@ def test_eval_refuses_a_controller_on_another_camera():
 
     with pytest.raises(ValueError, match="camera mismatch: .*controller_bbox.zip' was trained with the 'square'"):
         resolve(EvalRequest(policy="model", model=str(weights.path("bbox")), camera="paper"))
+
+
+def test_eval_star_cue_sets_the_first_legs_cue_and_needs_the_star():
+    from gatevision.nav.evalrun import EvalRequest, request_reflexes
+
+    assert request_reflexes(EvalRequest(model="bbox", star=True)).star.cue_confidence == 0.1
+    assert request_reflexes(EvalRequest(model="bbox", star=True, star_cue=0.03)).star.cue_confidence == 0.03
+    with pytest.raises(ValueError, match="--star-cue 0.03 .*add --star"):
+        request_reflexes(EvalRequest(model="bbox", escape=True, star_cue=0.03))
+    with pytest.raises(ValueError, match="cue_confidence must be in"):
+        request_reflexes(EvalRequest(model="bbox", star=True, star_cue=1.5))

@@ -221,6 +221,9 @@ def eval_parser() -> argparse.ArgumentParser:
                    help="--model / --pilot with the star search on top: after a full turn without a confident box, "
                         "legs out and back at the gate's depth until one shows (turbid water; the suite's name: "
                         "<controller>+star; the servo's own: --policy servo-star)")
+    p.add_argument("--star-cue", type=float, default=None, metavar="CONF",
+                   help="with --star: the lowest peak box confidence of a blind turn whose heading the first leg "
+                        "follows (StarConfig.cue_confidence, default 0.1; in [0, 1))")
     return p
 
 

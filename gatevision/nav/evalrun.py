@@ -28,6 +28,16 @@ def _reflex_flags(req) -> str:
     return " ".join(f for f, on in (("--escape", req.escape), ("--star", req.star)) if on)
 
 
+def request_reflexes(req):
+    """The reflexes ``req`` switches on, with its star cue (``EvalRequest.star_cue``) applied."""
+    reflexes = make_reflexes(req.escape, req.star)
+    if req.star_cue is None:
+        return reflexes
+    if not req.star:
+        raise ValueError(f"--star-cue {req.star_cue} sets the star search's cue: add --star")
+    return replace(reflexes, star=replace(reflexes.star, cue_confidence=float(req.star_cue)))
+
+
 def _check_reflex(what: str, cfg) -> None:
     """The reflexes read the detector's box: refuse them for features without one."""
     if not cfg.spec.reads_box:
@@ -83,6 +93,9 @@ class EvalRequest:
     star: bool = False
     """A learned controller or pilot with the star search on top (its default name gets ``+star``);
     the servo's own is ``--policy servo-star``."""
+    star_cue: float | None = None
+    """With ``star``: the lowest peak confidence of a blind turn that the first leg follows
+    (``StarConfig.cue_confidence``; None: its default). The default name gets ``-cue<C>``."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +125,7 @@ def resolve(req: EvalRequest) -> Resolved:
         raise ValueError(f"policy must be one of {('model', *SERVO_POLICIES)}, got {req.policy!r}")
     if req.servo_threshold is not None and req.policy not in SERVO_POLICIES:
         raise ValueError(f"--servo-threshold is for --policy {' / '.join(SERVO_POLICIES)}, not {req.policy!r}")
-    reflexes = make_reflexes(req.escape, req.star)
+    reflexes = request_reflexes(req)
     flags = _reflex_flags(req)
     if reflexes.suffix and req.policy != "model":
         own = " / ".join(f"--policy servo-{f[2:]}" for f in flags.split())
@@ -174,7 +187,8 @@ def run_eval(req: EvalRequest) -> dict:
     cfg, make_policy, model_path, pilot = r.cfg, r.make_policy, r.model_path, r.pilot
     policy_label = servo_label(req.policy, r.servo_threshold)
     name = req.name or (f"pilot:{cfg.features}" if pilot else f"{policy_label}:{cfg.features}") + (
-        make_reflexes(req.escape, req.star).suffix if not req.name else "")
+        request_reflexes(req).suffix + ("" if req.star_cue is None else f"-cue{req.star_cue:g}")
+        if not req.name else "")
     overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
     if req.protocol == "paper":
         if req.ray is not None:
