@@ -38,6 +38,8 @@ def main(argv: list[str] | None = None) -> int:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--detector", default="weights/detector.onnx", help="detector .onnx (its input size sets the camera)")
     p.add_argument("--start", default="hard", help="start preset")
+    p.add_argument("--condition", default=None,
+                   help="a robustness-suite condition's env (e.g. murky: its water types; its start, if it names one)")
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=200_000, help="first episode seed")
     p.add_argument("--headings", type=int, default=24, help="views per turn (equal steps)")
@@ -49,7 +51,14 @@ def main(argv: list[str] | None = None) -> int:
     if not Path(args.detector).is_file():
         raise SystemExit(f"turn_cue: detector {args.detector!r} does not exist (an .onnx file)")
     det = GateDetector(args.detector)
-    env = GateNavEnv(NavEnvConfig(image_size=det.input_size, start=args.start))
+    overrides = {"start": args.start}
+    if args.condition:
+        from gatevision.nav.robust import CONDITIONS
+
+        if args.condition not in CONDITIONS:
+            raise SystemExit(f"turn_cue: unknown condition {args.condition!r}; known: {', '.join(CONDITIONS)}")
+        overrides.update(CONDITIONS[args.condition].env_overrides())
+    env = GateNavEnv(NavEnvConfig(image_size=det.input_size, **overrides))
     steps = np.arange(args.headings) * 360.0 / args.headings
     rows = []
     for k in tqdm(range(args.episodes), desc="turns"):
@@ -76,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         follow = peak >= cue
         table.append({"cue": cue, "followed": float(follow.mean()), "on_gate": int(np.sum(follow & on)),
                       "off_gate": int(np.sum(follow & ~on)), "episodes": len(rows)})
-    print(f"{len(rows)} episodes, start {args.start!r}, seed {args.seed}: distance {dist.min():.1f}-{dist.max():.1f} m; "
+    print(f"{len(rows)} episodes, start {env.config.start!r}, condition {args.condition}, seed {args.seed}: distance {dist.min():.1f}-{dist.max():.1f} m; "
           f"the peak points at the gate (<= {args.tolerance:g} deg) in {int(on.sum())}; median peak {np.median(peak):.3f}, "
           f"median of the turn's medians {np.median([r['median'] for r in rows]):.3f}")
     print("cue    followed  on the gate  off it")
