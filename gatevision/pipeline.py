@@ -300,7 +300,8 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     from gatevision.nav import plots as nav_plots
     from gatevision.nav.evaluate import escape_policy, evaluate_policy, model_policy, servo_policy
     from gatevision.nav.distill import chosen_student
-    from gatevision.reflex import REFLEX_VERSION
+    from gatevision.features.registry import get_feature
+    from gatevision.reflex import REFLEX_VERSION, EscapeConfig
     from gatevision.nav.servo import ServoConfig, for_camera
     from gatevision.nav.sb3 import load_controller
     from gatevision.tinyyolo.runtime import GateDetector
@@ -310,15 +311,15 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     with_detector = replace(tcfg, features="bbox", detector=str(detector)).with_env(image_size=size)
     servo = for_camera(ServoConfig(), cfg.camera)  # the servo reads boxes in the camera's terms
     teacher_file = out / "teacher" / "best.zip"
-    runs = {}
+    runs, loaded = {}, {}
     for features in cfg.students:
         student_file = chosen_student(out / f"student_{features}")
         model, scfg = load_controller(student_file)
+        loaded[features] = (model, scfg, student_file)
         runs[f"{features} (DAgger student), detector"] = (lambda m=model: model_policy(m), scfg, student_file)
-    if cfg.eval_escape:
-        for features in cfg.students:
-            student_file = chosen_student(out / f"student_{features}")
-            model, scfg = load_controller(student_file)
+    if cfg.eval_escape:  # the reflex reads the detector's box: students of box-reading features only
+        for features in (f for f in cfg.students if get_feature(f).reads_box):
+            model, scfg, student_file = loaded[features]
             runs[f"{features} (DAgger student) + escape, detector"] = (
                 lambda m=model: escape_policy(model_policy(m), cfg.workers), scfg, student_file)
     runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector, teacher_file)
@@ -330,8 +331,8 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
         tag = name.replace(" + ", " with ").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
         cache = out / "eval" / f"{tag}.json"
         key = eval_key(cfg, run_cfg, model_file, detector)
-        if "+ escape" in name:
-            key["reflex"] = f"escape v{REFLEX_VERSION}"
+        if "+ escape" in name:  # as the suite's escaping cells: the reflex's settings and version
+            key["reflex"] = json.loads(json.dumps({**asdict(EscapeConfig()), "version": REFLEX_VERSION}))
         result = json.loads(cache.read_text()) if cache.exists() else None
         if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
             print(f"evaluating {name} on {cfg.eval_episodes} episodes", flush=True)

@@ -4,7 +4,7 @@ values on the same seeded episodes (paired). A cue of 0.5 or more switches the c
 peak is kept only while no box reaches the search's 0.5 threshold, so it never reaches 0.5.
 
     python scripts/star_cue.py --model bbox --condition murky --cues 0.1 0.5 --episodes 50 --seed 200000 \\
-        --out benchmarks/results/star_cue_s22/murky_200000.json
+        --out benchmarks/results/star_cue_s22/murky_bbox_200000.json
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.condition not in CONDITIONS:
         raise SystemExit(f"star_cue: unknown condition {args.condition!r}; known: {', '.join(CONDITIONS)}")
+    if len(set(args.cues)) != len(args.cues):
+        raise SystemExit(f"star_cue: --cues has a value twice: {args.cues}")
     if args.episodes < 1:
         raise SystemExit(f"star_cue: --episodes must be >= 1, got {args.episodes}")
     cond = CONDITIONS[args.condition]

@@ -27,6 +27,8 @@ from gatevision.nav.env import GateNavEnv, NavEnvConfig
 from gatevision.tinyyolo.runtime import GateDetector
 
 CUES = (0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.2, 0.5)
+SEEN = 0.5
+"""``StarConfig.threshold``: a box this confident hands back to the controller (no search)."""
 
 
 def wrap(deg: np.ndarray) -> np.ndarray:
@@ -39,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--detector", default="weights/detector.onnx", help="detector .onnx (its input size sets the camera)")
     p.add_argument("--start", default="hard", help="start preset")
     p.add_argument("--condition", default=None,
-                   help="a robustness-suite condition's env (e.g. murky: its water types; its start, if it names one)")
+                   help="a robustness-suite condition's env (e.g. murky: its water types; its start, if it names one, "
+                        "replaces --start); its detector faults are not applied (a clean detector)")
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=200_000, help="first episode seed")
     p.add_argument("--headings", type=int, default=24, help="views per turn (equal steps)")
@@ -76,21 +79,25 @@ def main(argv: list[str] | None = None) -> int:
                      "peak": float(conf[i]), "peak_heading": float(steps[i]),
                      "error": float(abs(wrap(steps[i] - bearing))), "median": float(np.median(conf)),
                      "confidences": [round(float(c), 4) for c in conf]})
+    start_used = env.config.start
     env.close()
     peak, err = np.array([r["peak"] for r in rows]), np.array([r["error"] for r in rows])
     dist = np.array([r["distance"] for r in rows])
     on = err <= args.tolerance
+    seen = peak >= SEEN
     table = []
-    for cue in CUES:
-        follow = peak >= cue
-        table.append({"cue": cue, "followed": float(follow.mean()), "on_gate": int(np.sum(follow & on)),
+    for cue in CUES:  # what the star would follow: a peak in [cue, SEEN); a box at SEEN ends the search
+        follow = (peak >= cue) & ~seen
+        table.append({"cue": cue, "followed": int(follow.sum()), "on_gate": int(np.sum(follow & on)),
                       "off_gate": int(np.sum(follow & ~on)), "episodes": len(rows)})
-    print(f"{len(rows)} episodes, start {env.config.start!r}, condition {args.condition}, seed {args.seed}: distance {dist.min():.1f}-{dist.max():.1f} m; "
+    print(f"{len(rows)} episodes, start {start_used!r}, condition {args.condition}, seed {args.seed}: distance {dist.min():.1f}-{dist.max():.1f} m; "
           f"the peak points at the gate (<= {args.tolerance:g} deg) in {int(on.sum())}; median peak {np.median(peak):.3f}, "
           f"median of the turn's medians {np.median([r['median'] for r in rows]):.3f}")
-    print("cue    followed  on the gate  off it")
-    for t in table:
-        print(f"{t['cue']:<6g} {t['followed']:>8.2f}  {t['on_gate']:>11d}  {t['off_gate']:>6d}")
+    print(f"a box >= {SEEN:g} during the turn (the search does not start): {int(seen.sum())}, of them peaking on "
+          f"the gate {int(np.sum(seen & on))}; the star's cue then decides on the others:")
+    print(f"cue    followed (peak in [cue, {SEEN:g}))  on the gate  off it")
+    for t in table[:-1]:
+        print(f"{t['cue']:<6g} {t['followed']:>29d}  {t['on_gate']:>11d}  {t['off_gate']:>6d}")
     for lo, hi in ((5, 9), (9, 12), (12, 16)):
         m = (dist >= lo) & (dist < hi)
         if m.any():
@@ -99,7 +106,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps({"args": vars(args), "table": table, "episodes": rows}, indent=1) + "\n")
+        out.write_text(json.dumps({"args": vars(args), "start_used": start_used, "seen": int(seen.sum()),
+                                   "seen_on_gate": int(np.sum(seen & on)), "table": table, "episodes": rows},
+                                  indent=1) + "\n")
         print(f"wrote {out}")
     return 0
 

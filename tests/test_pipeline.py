@@ -40,7 +40,8 @@ def test_pipeline_tiny(tmp_path):
     with pytest.raises(ValueError, match=r"student_bbox, .*student_basic-bb \(distill_epochs 1 -> 2\)"):
         run(replace(cfg, distill_epochs=2), out, progress=False)
     assert json.loads((out / "pipeline_config.json").read_text())["distill_epochs"] == 1  # the refused run wrote nothing
-    assert json.loads((out / "eval" / "bbox_DAgger_student_with_escape_detector.json").read_text())["key"]["reflex"]
+    assert json.loads((out / "eval" / "bbox_DAgger_student_with_escape_detector.json").read_text())["key"]["reflex"][
+        "version"] >= 2
     row = out / "eval" / "servo_detector_box.json"
     assert json.loads(row.read_text())["key"]["episodes"] == 2
     text = run(replace(cfg, eval_episodes=3), out, progress=False).read_text()  # only the rows are run again

@@ -565,3 +565,12 @@ def test_eval_star_cue_sets_the_first_legs_cue_and_needs_the_star():
         request_reflexes(EvalRequest(model="bbox", escape=True, star_cue=0.03))
     with pytest.raises(ValueError, match="cue_confidence must be in"):
         request_reflexes(EvalRequest(model="bbox", star=True, star_cue=1.5))
+    with pytest.raises(ValueError, match="not --policy servo-star"):
+        request_reflexes(EvalRequest(policy="servo-star", star_cue=0.05))
+
+
+def test_the_suite_refuses_a_star_cue_it_would_not_apply(capsys):
+    from gatevision.nav.cli import main as nav_main
+
+    assert nav_main(["eval", "--suite", "robust", "--controllers", "bbox+star", "--star-cue", "0.05"]) == 2
+    assert "--star-cue is not available with --suite" in capsys.readouterr().err

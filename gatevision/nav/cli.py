@@ -249,6 +249,10 @@ def _eval(argv) -> int:
         if args.escape or args.star:
             raise ValueError("--suite takes the reflexes per controller: name it <controller>+escape, +star or "
                              "+escape+star in --controllers (e.g. bbox+escape), not --escape / --star")
+        if args.star_cue is not None:
+            raise ValueError("--star-cue is not available with --suite: its +star controllers run the default "
+                             "StarConfig (their cells' key); use --model M --star --star-cue C on the starts, or "
+                             "scripts/star_cue.py on a suite condition")
         controllers = suite_controllers(args.controllers, args.detector, args.image_size, args.servo_threshold,
                                         args.camera)
         result = run_suite(controllers, args.out or "runs/robust", conditions=args.conditions,

@@ -33,6 +33,9 @@ def request_reflexes(req):
     reflexes = make_reflexes(req.escape, req.star)
     if req.star_cue is None:
         return reflexes
+    if req.policy != "model":
+        raise ValueError(f"--star-cue is for --model / --pilot with --star, not --policy {req.policy} (the servo's "
+                         f"own search keeps ServoConfig's cue)")
     if not req.star:
         raise ValueError(f"--star-cue {req.star_cue} sets the star search's cue: add --star")
     return replace(reflexes, star=replace(reflexes.star, cue_confidence=float(req.star_cue)))
@@ -217,7 +220,7 @@ def run_eval(req: EvalRequest) -> dict:
     if req.start:  # a start other than the controller's own: runs of one controller on several starts
         tag += f"_{cfg.start}-start"  # into one folder keep apart (session 18 overwrote one with another)
     summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": req.success_region,
-               **result["summary"]}
+               **({} if req.star_cue is None else {"star_cue": req.star_cue}), **result["summary"]}
     (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
         {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
     plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")
