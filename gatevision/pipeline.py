@@ -301,7 +301,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     from gatevision.nav.evaluate import escape_policy, evaluate_policy, model_policy, servo_policy
     from gatevision.nav.distill import chosen_student
     from gatevision.features.registry import get_feature
-    from gatevision.reflex import REFLEX_VERSION, EscapeConfig
+    from gatevision.reflex import escape_key
     from gatevision.nav.servo import ServoConfig, for_camera
     from gatevision.nav.sb3 import load_controller
     from gatevision.tinyyolo.runtime import GateDetector
@@ -332,7 +332,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
         cache = out / "eval" / f"{tag}.json"
         key = eval_key(cfg, run_cfg, model_file, detector)
         if "+ escape" in name:  # as the suite's escaping cells: the reflex's settings and version
-            key["reflex"] = json.loads(json.dumps({**asdict(EscapeConfig()), "version": REFLEX_VERSION}))
+            key["reflex"] = json.loads(json.dumps(escape_key()))
         result = json.loads(cache.read_text()) if cache.exists() else None
         if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
             print(f"evaluating {name} on {cfg.eval_episodes} episodes", flush=True)

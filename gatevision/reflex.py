@@ -72,6 +72,14 @@ class EscapeConfig:
                              f"{self.stall_tolerance} and {self.stall_growth}")
 
 
+def escape_key() -> dict:
+    """What a cached evaluation of an escaping controller depends on: the default ``EscapeConfig``
+    and ``REFLEX_VERSION`` (the suite's cells and the main job's '+ escape' rows)."""
+    from dataclasses import asdict
+
+    return {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
+
+
 class Escape:
     """The escape reflex: the stall rule on a cue box and the yaw angle, and the back-off /
     step-aside / drive-past sequence (``EscapeConfig``). The servo runs it inside its own

@@ -15,7 +15,7 @@ import numpy as np
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.nav.disturb import Disturbances
-from gatevision.reflex import REFLEX_VERSION, STAR_VERSION, EscapeConfig, StarConfig, split_reflexes
+from gatevision.reflex import STAR_VERSION, StarConfig, escape_key, split_reflexes
 from gatevision.sim.water import WaterConfig
 
 SUITE_SEED = 300_000
@@ -199,7 +199,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             if source and source[0] is not None:  # a servo has no file: its older cells stay valid
                 key["controller_file"] = file_digest(source[0])
             if "escape" in ctrl:  # servo-escape, <controller>+escape: the reflex's settings and version
-                key["reflex"] = {**asdict(EscapeConfig()), "version": REFLEX_VERSION}
+                key["reflex"] = escape_key()
             if split_reflexes(ctrl)[1].star is not None:  # the star search on a learned controller
                 key["star"] = {**asdict(StarConfig()), "version": STAR_VERSION}
             key = json.loads(json.dumps(key))  # as it reads back from the file (tuples -> lists)
