@@ -103,6 +103,11 @@ class PipelineConfig:
     episode ('episode') weighs the same in the imitation loss."""
     eval_episodes: int = 100
     """Seeded episodes per evaluated controller (the same seeds for every row)."""
+    teacher_detector_episodes: int | None = 50
+    """Episodes of the row 'oracle-bb teacher, detector box', at most ``eval_episodes``: the first
+    ones of the same seeds (None: ``eval_episodes``). That row is no student's teacher with the servo default, and its
+    episodes mostly time out: 100 of them took 9 of the 77.5 minutes of session 22's fresh-clone
+    main job on a slow machine (0.04 success). 50 still tells 0.04 from the oracle box's 0.95."""
     eval_escape: bool = True
     """Also evaluate each student with the escape reflex on top (``nav.evaluate.escape_policy``,
     rows '<F> (DAgger student) + escape, detector'; ~2 min each on 2 cores). The layered
@@ -153,6 +158,9 @@ class PipelineConfig:
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PipelineConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.teacher_detector_episodes is not None and self.teacher_detector_episodes < 1:
+            raise ValueError(f"PipelineConfig.teacher_detector_episodes must be >= 1 (or None: eval_episodes), "
+                             f"got {self.teacher_detector_episodes}")
 
 
 STAGE_FIELDS: dict[str, tuple[str, ...]] = {
@@ -208,14 +216,28 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
                          f"folders yourself")
 
 
-def eval_key(cfg: PipelineConfig, run_cfg, model_file: Path | None, detector: Path) -> dict:
-    """What an evaluation row depends on: its episodes and their seeds, the env it ran in, the
-    controller's file and the detector (``nav.robust.file_digest``, as the suite's cells)."""
+def eval_key(cfg: PipelineConfig, run_cfg, model_file: Path | None, detector: Path,
+             episodes: int | None = None) -> dict:
+    """What an evaluation row depends on: its episodes (``episodes``, else ``eval_episodes``) and
+    their seeds, the env it ran in, the controller's file and the detector
+    (``nav.robust.file_digest``, as the suite's cells)."""
     from gatevision.nav.robust import file_digest
 
-    return {"episodes": cfg.eval_episodes, "seed": EVAL_SEED, "features": run_cfg.features,
+    return {"episodes": episodes or cfg.eval_episodes, "seed": EVAL_SEED, "features": run_cfg.features,
             "env": json.loads(json.dumps(asdict(run_cfg.env), default=str)), "model": file_digest(model_file),
             "detector": file_digest(detector)}
+
+
+TEACHER_DETECTOR_ROW = "oracle-bb teacher, detector box"
+
+
+def row_episodes(cfg: PipelineConfig, name: str) -> int:
+    """Seeded episodes of the evaluation row ``name``: ``eval_episodes``, but
+    ``teacher_detector_episodes`` for the PPO teacher on the detector's box (the first ones of the
+    same seeds)."""
+    if name == TEACHER_DETECTOR_ROW and cfg.teacher_detector_episodes is not None:
+        return min(cfg.teacher_detector_episodes, cfg.eval_episodes)
+    return cfg.eval_episodes
 
 
 def _stage(name: str) -> None:
@@ -322,7 +344,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             model, scfg, student_file = loaded[features]
             runs[f"{features} (DAgger student) + escape, detector"] = (
                 lambda m=model: escape_policy(model_policy(m), cfg.workers), scfg, student_file)
-    runs["oracle-bb teacher, detector box"] = (lambda: model_policy(teacher), with_detector, teacher_file)
+    runs[TEACHER_DETECTOR_ROW] = (lambda: model_policy(teacher), with_detector, teacher_file)
     runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector, None)
     runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg, teacher_file)
     runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg, None)
@@ -330,13 +352,14 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     for name, (make, run_cfg, model_file) in runs.items():
         tag = name.replace(" + ", " with ").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
         cache = out / "eval" / f"{tag}.json"
-        key = eval_key(cfg, run_cfg, model_file, detector)
+        episodes = row_episodes(cfg, name)
+        key = eval_key(cfg, run_cfg, model_file, detector, episodes)
         if "+ escape" in name:  # as the suite's escaping cells: the reflex's settings and version
             key["reflex"] = json.loads(json.dumps(escape_key()))
         result = json.loads(cache.read_text()) if cache.exists() else None
         if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
-            print(f"evaluating {name} on {cfg.eval_episodes} episodes", flush=True)
-            result = evaluate_policy(make(), run_cfg, episodes=cfg.eval_episodes, seed=EVAL_SEED, n_envs=cfg.workers)
+            print(f"evaluating {name} on {episodes} episodes", flush=True)
+            result = evaluate_policy(make(), run_cfg, episodes=episodes, seed=EVAL_SEED, n_envs=cfg.workers)
             result["key"] = key
             cache.parent.mkdir(parents=True, exist_ok=True)
             cache.write_text(json.dumps(result) + "\n")
@@ -345,7 +368,9 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             fig = out / "eval" / f"paths_{tag}.png"
             nav_plots.paths(result["episodes"], fig, title=f"{name} ({cfg.start} start)")
             figures.append(fig)
-    nav_plots.outcome_bars(results, out / "eval" / "outcomes.png", title=f"{cfg.eval_episodes} episodes each")
+    nav_plots.outcome_bars(results, out / "eval" / "outcomes.png", title=f"{cfg.eval_episodes} episodes each"
+                           + (f" ({TEACHER_DETECTOR_ROW}: {row_episodes(cfg, TEACHER_DETECTOR_ROW)})"
+                              if row_episodes(cfg, TEACHER_DETECTOR_ROW) != cfg.eval_episodes else ""))
     return results, figures
 
 

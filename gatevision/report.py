@@ -65,7 +65,10 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
                         else f"`{cfg.distill_teacher}` (the visual servo, `nav.servo.SERVO_TEACHERS`)") + ".", "",
         *student_lines, "",
         "## 5. Evaluation", "",
-        f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start). "
+        f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start"
+        + "".join(f"; the row '{name}': the first {r['episodes']} of them" for name, r in results.items()
+                  if r.get("episodes", cfg.eval_episodes) != cfg.eval_episodes)
+        + "). "
         f"success_rate = successes / all episodes; q_S, q_E, q_M are the paper's, over |T| = |S| + |E| + |M| "
         f"(Eq. 25-27, timeouts left out); q_C = episodes of T with a collision over |T| (collision_share: over all episodes); SPL = success weighted by path "
         f"length. 'detector' rows read the real detector's box from rendered images (ONNX Runtime)."

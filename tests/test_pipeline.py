@@ -44,9 +44,15 @@ def test_pipeline_tiny(tmp_path):
         "version"] >= 2
     row = out / "eval" / "servo_detector_box.json"
     assert json.loads(row.read_text())["key"]["episodes"] == 2
-    text = run(replace(cfg, eval_episodes=3), out, progress=False).read_text()  # only the rows are run again
+    teacher_row = out / "eval" / "oracle-bb_teacher_detector_box.json"
+    teacher_mtime = teacher_row.stat().st_mtime_ns
+    # only the rows are run again; the teacher's detector-box row keeps its first 2 episodes (reused)
+    text = run(replace(cfg, eval_episodes=3, teacher_detector_episodes=2), out, progress=False).read_text()
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
     assert json.loads(row.read_text())["summary"]["episodes"] == 3 and "3 seeded episodes per row" in text
+    assert json.loads(teacher_row.read_text())["summary"]["episodes"] == 2
+    assert teacher_row.stat().st_mtime_ns == teacher_mtime
+    assert "the row 'oracle-bb teacher, detector box': the first 2 of them" in text
 
 
 def test_resume_check_names_only_the_stages_that_are_there(tmp_path):
@@ -79,3 +85,14 @@ def test_pipeline_config_refuses_a_held_out_split_of_the_training_seed():
     with pytest.raises(ValueError, match="seed and eval_seed must differ \\(both 1\\)"):
         PipelineConfig(seed=1)
     assert PipelineConfig(seed=2).eval_seed == 1
+
+
+def test_pipeline_config_refuses_a_negative_teacher_row():
+    with pytest.raises(ValueError, match="teacher_detector_episodes must be >= 1"):
+        PipelineConfig(teacher_detector_episodes=-5)
+    from gatevision.pipeline import TEACHER_DETECTOR_ROW, row_episodes
+
+    cfg = PipelineConfig(eval_episodes=100, teacher_detector_episodes=50)
+    assert (row_episodes(cfg, TEACHER_DETECTOR_ROW), row_episodes(cfg, "servo, detector box")) == (50, 100)
+    assert row_episodes(PipelineConfig(eval_episodes=20), TEACHER_DETECTOR_ROW) == 20  # at most eval_episodes
+    assert row_episodes(PipelineConfig(teacher_detector_episodes=None), TEACHER_DETECTOR_ROW) == 100
