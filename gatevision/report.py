@@ -69,9 +69,9 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         + "".join(f"; the row '{name}': the first {r['episodes']} of them" for name, r in results.items()
                   if r.get("episodes", cfg.eval_episodes) != cfg.eval_episodes)
         + "). "
-        f"success_rate = successes / all episodes; q_S, q_E, q_M are the paper's, over |T| = |S| + |E| + |M| "
-        f"(Eq. 25-27, timeouts left out); q_C = episodes of T with a collision over |T| (collision_share: over all episodes); SPL = success weighted by path "
-        f"length. 'detector' rows read the real detector's box from rendered images (ONNX Runtime)."
+        "success_rate = successes / all episodes; q_S, q_E, q_M are the paper's, over |T| = |S| + |E| + |M| "
+        "(Eq. 25-27, timeouts left out); q_C = episodes of T with a collision over |T| (collision_share: over all episodes); SPL = success weighted by path "
+        "length. 'detector' rows read the real detector's box from rendered images (ONNX Runtime)."
         + (" '+ escape' rows: the same student with the escape reflex on top (`gatevision.reflex`: pinned "
            "against what it cannot see, it backs off, steps aside and drives past; `gatevision-nav eval --escape`)."
            if cfg.eval_escape else ""), "",
