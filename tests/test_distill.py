@@ -131,6 +131,37 @@ def test_resume_gives_the_same_data_and_student(tmp_path, detector):
                 progress=False)
 
 
+def test_resume_trains_a_round_cut_by_the_time_limit_again(tmp_path, detector, monkeypatch):
+    """A time cap that binds mid-training leaves a round's student undertrained; --resume trains
+    that round again in full (from the round before's student, on the same rollouts), so the
+    resumed run ends with the uncapped run's student."""
+    import dataclasses
+
+    import gatevision.nav.distill as distill_module
+
+    cfg = DistillConfig(features="bbox", detector=detector, **TINY)
+    distill(cfg, tmp_path / "a", progress=False)
+    full = distill_module.train_student
+
+    def capped(policy, data, featurize, cfg_, round_index, deadline=None, progress=None):
+        # what a binding cap does in round 1: the epochs loop stops after one of two
+        cut = dataclasses.replace(cfg_, epochs=1) if round_index == 1 else cfg_
+        return full(policy, data, featurize, cut, round_index, deadline=deadline, progress=progress)
+
+    monkeypatch.setattr(distill_module, "train_student", capped)
+    summary = distill(cfg, tmp_path / "c", progress=False)
+    rounds = json.loads((tmp_path / "c" / "rounds.json").read_text())
+    assert rounds[1]["cut_by_time_limit"] and rounds[1]["epochs_done"] == 1 and summary["stopped_by_time_limit"]
+    monkeypatch.setattr(distill_module, "train_student", full)
+    summary = distill(cfg, tmp_path / "c", resume=True, progress=False)
+    rounds = json.loads((tmp_path / "c" / "rounds.json").read_text())
+    assert len(rounds) == 2 and rounds[1]["epochs_done"] == 2 and "cut_by_time_limit" not in rounds[1]
+    assert not summary["stopped_by_time_limit"]
+    sa = load_controller(tmp_path / "a" / "student.zip")[0].policy.state_dict()
+    sc = load_controller(tmp_path / "c" / "student.zip")[0].policy.state_dict()
+    assert all(torch.equal(sa[k], sc[k]) for k in sa)
+
+
 def test_cli_distill_then_eval_and_init_from(tmp_path, detector, capsys):
     out = tmp_path / "student"
     rc = nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "1",

@@ -567,6 +567,11 @@ def episode_weights(mask: torch.Tensor, tbptt: int) -> torch.Tensor:
     return mask / mask.sum(0, keepdim=True).clamp(min=1.0) / mask.shape[1] * n_chunks
 
 
+def _cut_short(row: dict, cfg: DistillConfig) -> bool:
+    """Whether a saved round's training stopped before ``cfg.epochs`` (the time cap bound)."""
+    return not row.get("stopped_here") and len(row.get("losses", [])) < cfg.epochs
+
+
 def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: DistillConfig, round_index: int,
                   deadline: float | None = None, progress=None) -> dict:
     """``cfg.epochs`` passes of truncated BPTT over all recorded episodes: masked MSE
@@ -689,6 +694,12 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     student = sb3.build_model(train_cfg, _SpaceEnv(adapter.observation_space, _action_space()), device="cpu")
     data = DaggerData(out / "data")
     history = json.loads((out / "rounds.json").read_text()) if resume and (out / "rounds.json").exists() else []
+    if history and _cut_short(history[-1], cfg):
+        # the time cap stopped that round's training: train it again in full from the round before's
+        # student (its rollouts stay on disk and are reused), so a resumed run is the uncapped one
+        cut = history.pop()
+        print(f"--resume: round {cut['round']}'s training was cut by the time limit after "
+              f"{len(cut.get('losses', []))} of {cfg.epochs} epochs; training it again in full", flush=True)
     done_rounds = len(history)
     for r in range(done_rounds):
         data.rounds.append(data.load(r))
@@ -756,7 +767,11 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                    "faulted_episodes": int(round_data["faulted"].sum()) if "faulted" in round_data else 0,
                    "data_mb": data.nbytes() / 2 ** 20, "success_rate": outcomes,
                    "teacher_student_gap": float(np.abs(round_data["teacher_action"] - round_data["executed_action"]).mean()),
-                   "losses": fit["losses"], "rollout_s": t1 - t0, "train_s": time.perf_counter() - t1}
+                   "losses": fit["losses"], "epochs_done": len(fit["losses"]), "rollout_s": t1 - t0,
+                   "train_s": time.perf_counter() - t1}
+            if len(fit["losses"]) < cfg.epochs:  # the cap bound mid-training: --resume trains it again
+                row["cut_by_time_limit"] = True
+                stopped_by_time = True
             if validation is not None:
                 row["validation"] = validation
                 if _better(validation, [h.get("validation") for h in history]):
