@@ -305,7 +305,9 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
     for features in cfg.students:
         run_dir = out / f"student_{features}"
         done = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else None
-        if done is None or (done["rounds_done"] < cfg.distill_rounds and not done.get("stopped_by_success")):
+        cut = bool((done or {}).get("last_round") and done["last_round"].get("cut_by_time_limit"))
+        if done is None or cut or (done["rounds_done"] < cfg.distill_rounds and not done.get("stopped_by_success")):
+            # none yet, stopped early by the cap (a round cut mid-training is trained again), or fewer rounds
             teacher = str(out / "teacher" / "best.zip") if cfg.distill_teacher == "ppo" else cfg.distill_teacher
             dcfg = DistillConfig(features=features, teacher=teacher, detector=str(detector),
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,

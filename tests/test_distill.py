@@ -153,6 +153,14 @@ def test_resume_trains_a_round_cut_by_the_time_limit_again(tmp_path, detector, m
     rounds = json.loads((tmp_path / "c" / "rounds.json").read_text())
     assert rounds[1]["cut_by_time_limit"] and rounds[1]["epochs_done"] == 1 and summary["stopped_by_time_limit"]
     monkeypatch.setattr(distill_module, "train_student", full)
+    # resumed with one round (rounds may change on resume): the cut round is undone on disk
+    one = distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "rounds": 1}), tmp_path / "c",
+                  resume=True, progress=False)
+    assert one["rounds_done"] == 1 and len(json.loads((tmp_path / "c" / "rounds.json").read_text())) == 1
+    assert not (tmp_path / "c" / "student_round_001.zip").exists()
+    s0 = load_controller(tmp_path / "c" / "student_round_000.zip")[0].policy.state_dict()
+    s1 = load_controller(tmp_path / "c" / "student.zip")[0].policy.state_dict()
+    assert all(torch.equal(s0[k], s1[k]) for k in s0)
     summary = distill(cfg, tmp_path / "c", resume=True, progress=False)
     rounds = json.loads((tmp_path / "c" / "rounds.json").read_text())
     assert len(rounds) == 2 and rounds[1]["epochs_done"] == 2 and "cut_by_time_limit" not in rounds[1]

@@ -568,8 +568,31 @@ def episode_weights(mask: torch.Tensor, tbptt: int) -> torch.Tensor:
 
 
 def _cut_short(row: dict, cfg: DistillConfig) -> bool:
-    """Whether a saved round's training stopped before ``cfg.epochs`` (the time cap bound)."""
-    return not row.get("stopped_here") and len(row.get("losses", [])) < cfg.epochs
+    """Whether a saved round's training stopped before ``cfg.epochs`` (the time cap bound: the only
+    way ``train_student`` stops early; ``epochs`` cannot change on resume)."""
+    return len(row.get("losses", [])) < cfg.epochs
+
+
+def _forget_round(out: Path, history: list[dict], r: int) -> None:
+    """Undo round ``r``'s training on disk (its rollouts stay): ``rounds.json`` without it,
+    ``student.zip`` back to round ``r - 1``'s student (none before round 1), and
+    ``best_student.zip`` chosen again from the remaining rounds (by validation, else by the next
+    round's student-only rollouts; none left: removed)."""
+    (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
+    (out / f"student_round_{r:03d}.zip").unlink(missing_ok=True)
+    if r > 0:
+        shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "student.zip")
+    else:
+        (out / "student.zip").unlink(missing_ok=True)
+    scored = [(h["round"], (h["validation"]["success_rate"], h["validation"]["spl"]))
+              for h in history if h.get("validation")]
+    rolled = [(h["round"], (h["student_rollout"]["success_rate"],)) for h in history if h.get("student_rollout")]
+    ranked = scored or rolled
+    if ranked:  # the first of the best, as the rounds chose it
+        best = max(ranked, key=lambda rv: (rv[1], -rv[0]))[0]
+        shutil.copyfile(out / f"student_round_{best:03d}.zip", out / "best_student.zip")
+    else:
+        (out / "best_student.zip").unlink(missing_ok=True)
 
 
 def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: DistillConfig, round_index: int,
@@ -700,6 +723,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         cut = history.pop()
         print(f"--resume: round {cut['round']}'s training was cut by the time limit after "
               f"{len(cut.get('losses', []))} of {cfg.epochs} epochs; training it again in full", flush=True)
+        _forget_round(out, history, cut["round"])
     done_rounds = len(history)
     for r in range(done_rounds):
         data.rounds.append(data.load(r))
