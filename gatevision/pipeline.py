@@ -216,14 +216,13 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
                          f"folders yourself")
 
 
-def eval_key(cfg: PipelineConfig, run_cfg, model_file: Path | None, detector: Path,
-             episodes: int | None = None) -> dict:
-    """What an evaluation row depends on: its episodes (``episodes``, else ``eval_episodes``) and
-    their seeds, the env it ran in, the controller's file and the detector
-    (``nav.robust.file_digest``, as the suite's cells)."""
+def eval_key(run_cfg, model_file: Path | None, detector: Path, episodes: int) -> dict:
+    """What an evaluation row depends on: its episodes (``row_episodes``) and their seeds, the env
+    it ran in, the controller's file and the detector (``nav.robust.file_digest``, as the suite's
+    cells)."""
     from gatevision.nav.robust import file_digest
 
-    return {"episodes": episodes or cfg.eval_episodes, "seed": EVAL_SEED, "features": run_cfg.features,
+    return {"episodes": episodes, "seed": EVAL_SEED, "features": run_cfg.features,
             "env": json.loads(json.dumps(asdict(run_cfg.env), default=str)), "model": file_digest(model_file),
             "detector": file_digest(detector)}
 
@@ -305,7 +304,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
     for features in cfg.students:
         run_dir = out / f"student_{features}"
         done = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else None
-        cut = bool((done or {}).get("last_round") and done["last_round"].get("cut_by_time_limit"))
+        cut = bool(done and (done.get("last_round") or {}).get("cut_by_time_limit"))
         if done is None or cut or (done["rounds_done"] < cfg.distill_rounds and not done.get("stopped_by_success")):
             # none yet, stopped early by the cap (a round cut mid-training is trained again), or fewer rounds
             teacher = str(out / "teacher" / "best.zip") if cfg.distill_teacher == "ppo" else cfg.distill_teacher
@@ -355,7 +354,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
         tag = name.replace(" + ", " with ").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
         cache = out / "eval" / f"{tag}.json"
         episodes = row_episodes(cfg, name)
-        key = eval_key(cfg, run_cfg, model_file, detector, episodes)
+        key = eval_key(run_cfg, model_file, detector, episodes)
         if "+ escape" in name:  # as the suite's escaping cells: the reflex's settings and version
             key["reflex"] = json.loads(json.dumps(escape_key()))
         result = json.loads(cache.read_text()) if cache.exists() else None
@@ -370,9 +369,8 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             fig = out / "eval" / f"paths_{tag}.png"
             nav_plots.paths(result["episodes"], fig, title=f"{name} ({cfg.start} start)")
             figures.append(fig)
-    nav_plots.outcome_bars(results, out / "eval" / "outcomes.png", title=f"{cfg.eval_episodes} episodes each"
-                           + (f" ({TEACHER_DETECTOR_ROW}: {row_episodes(cfg, TEACHER_DETECTOR_ROW)})"
-                              if row_episodes(cfg, TEACHER_DETECTOR_ROW) != cfg.eval_episodes else ""))
+    fewer = "".join(f" ({name}: {r['episodes']})" for name, r in results.items() if r["episodes"] != cfg.eval_episodes)
+    nav_plots.outcome_bars(results, out / "eval" / "outcomes.png", title=f"{cfg.eval_episodes} episodes each{fewer}")
     return results, figures
 
 

@@ -584,15 +584,24 @@ def _forget_round(out: Path, history: list[dict], r: int) -> None:
         shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "student.zip")
     else:
         (out / "student.zip").unlink(missing_ok=True)
-    scored = [(h["round"], (h["validation"]["success_rate"], h["validation"]["spl"]))
-              for h in history if h.get("validation")]
-    rolled = [(h["round"], (h["student_rollout"]["success_rate"],)) for h in history if h.get("student_rollout")]
-    ranked = scored or rolled
-    if ranked:  # the first of the best, as the rounds chose it
-        best = max(ranked, key=lambda rv: (rv[1], -rv[0]))[0]
-        shutil.copyfile(out / f"student_round_{best:03d}.zip", out / "best_student.zip")
+    best = _best_round(history)
+    if best is not None:
+        shutil.copyfile(out / f"student_round_{best[0]:03d}.zip", out / "best_student.zip")
     else:
         (out / "best_student.zip").unlink(missing_ok=True)
+
+
+def _best_round(history: list[dict]) -> tuple[int, dict, str] | None:
+    """The kept student's round, its scores and what chose it: the best validation (success, then
+    SPL), else the best of the next round's student-only rollouts; the first of equals, as the
+    rounds chose ``best_student.zip``. None: no round was scored."""
+    scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
+    if scored:
+        return (*max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], -rv[0])), "validation")
+    rolled = [(h["round"], h["student_rollout"]) for h in history if h.get("student_rollout")]
+    if rolled:
+        return (*max(rolled, key=lambda rv: (rv[1]["success_rate"], -rv[0])), "next round's student-only rollouts")
+    return None
 
 
 def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: DistillConfig, round_index: int,
@@ -821,15 +830,10 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                "stopped_by_success": stopped_by_success,
                "student": str(out / "student.zip") if history else None, "image_size": image_size,
                "teacher": cfg.teacher, "features": cfg.features, "last_round": history[-1] if history else None}
-    scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
-    rolled = [(h["round"], h["student_rollout"]) for h in history if h.get("student_rollout")]
-    if scored:
-        best_round, best = max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], -rv[0]))
-        summary.update(best_round=best_round, best_validation=best, best_by="validation",
-                       best_student=str(out / "best_student.zip"))
-    elif rolled:
-        best_round, best = max(rolled, key=lambda rv: (rv[1]["success_rate"], -rv[0]))
-        summary.update(best_round=best_round, best_validation=best, best_by="next round's student-only rollouts",
+    best = _best_round(history)
+    if best is not None:
+        best_round, scores, by = best
+        summary.update(best_round=best_round, best_validation=scores, best_by=by,
                        best_student=str(out / "best_student.zip"))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
