@@ -1,0 +1,61 @@
+"""scripts/env_frames.py: detector frames from the env, labelled from the gate's mask."""
+
+import importlib.util
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gatevision.nav.env import GateNavEnv, NavEnvConfig
+from gatevision.tinyyolo.data import YoloDataset
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "env_frames.py"
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location("env_frames", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_mask_label_matches_the_projected_box_and_turning_away_is_a_negative():
+    """Facing the gate from 6 m, the mask's box lies inside the projected 3-D box and covers most
+    of it (the projection bounds the tubes' outer corners); turned 180 deg there is no gate pixel."""
+    mod = load_script()
+    env = GateNavEnv(NavEnvConfig(image_size=64, start="unity"))
+    try:
+        env.reset(seed=3, options={"start": (0.0, 0.0, -6.0, 0.0)})  # 6 m before the gate on its axis, facing it
+        state = env.state
+        oracle = env._gate_box(state)
+        assert oracle[0] == 1.0
+        image, box, usable = mod.frame_and_box(env, state, min_px=2)
+        assert image.shape == (64, 64, 3) and usable and box is not None
+        ox0, oy0 = oracle[1] - oracle[3] / 2, oracle[2] - oracle[4] / 2
+        ox1, oy1 = oracle[1] + oracle[3] / 2, oracle[2] + oracle[4] / 2
+        tol = 1.5 / 64  # a pixel of rasterisation
+        assert ox0 - tol <= box[0] < box[2] <= ox1 + tol and oy0 - tol <= box[1] < box[3] <= oy1 + tol
+        area = (box[2] - box[0]) * (box[3] - box[1])
+        assert area > 0.7 * oracle[3] * oracle[4]
+        _, away, usable = mod.frame_and_box(env, replace(state, yaw=state.yaw + np.pi), min_px=2)
+        assert away is None and usable
+    finally:
+        env.close()
+
+
+def test_writes_a_yolo_folder_the_trainer_reads_and_refuses_bad_counts(tmp_path):
+    mod = load_script()
+    out = tmp_path / "frames"
+    assert mod.main(["--out", str(out), "--episodes", "2", "--test-episodes", "1", "--headings", "4",
+                     "--along", "2", "--starts", "unity"]) == 0
+    train = YoloDataset.load(out, "train")
+    test = YoloDataset.load(out, "test")
+    assert 1 <= len(train) <= 12 and 1 <= len(test) <= 6
+    assert train.read(0).shape == (256, 256, 3)  # the shipped detector's input size
+    with pytest.raises(SystemExit, match="not empty"):
+        mod.main(["--out", str(out), "--episodes", "1"])
+    with pytest.raises(SystemExit, match="--episodes"):
+        mod.main(["--out", str(tmp_path / "other"), "--episodes", "-1"])
+    with pytest.raises(SystemExit, match="unknown start"):
+        mod.main(["--out", str(tmp_path / "other"), "--starts", "nowhere"])
