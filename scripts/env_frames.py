@@ -7,7 +7,7 @@ env's own renders at those poses (the generator draws its cameras 3-16 m from th
 it or turned away). This writes a YOLO-layout folder of env frames: for each seeded episode
 (seeds from ``--seed``, distinct from the evaluation seeds 100000+ and the tuning seeds 200000+),
 the start pose turned through ``--headings`` equal steps, plus ``--along`` poses between the start
-and the gate with a random heading. Each frame is the env's camera image at the detector's input
+and the gate (>= 2.5 m from it, in the water, clear of props) with a random heading. Each frame is the env's camera image at the detector's input
 size (the env's renderer, water and noise of that episode), labelled from the gate's segmentation
 mask as the generator does (``gatevision.datagen.scene.mask_box``; a positive needs >= ``--min-box-px``
 visible pixels each side, a smaller sliver is dropped, not written as a negative).
@@ -62,10 +62,15 @@ def write_split(out: Path, split: str, args, seed: int, episodes: int, det_size:
         to_gate = env.gate_centre[:2] - s0.position[:2]
         bearing = float(np.arctan2(to_gate[1], to_gate[0]))
         for _ in range(args.along):
-            u = rng.uniform(0.1, 0.85)
-            pos = s0.position.copy()
-            pos[:2] = s0.position[:2] + u * to_gate + rng.normal(0.0, 0.8, 2)
-            poses.append(replace(s0, position=pos, yaw=float(bearing + np.radians(rng.uniform(-90.0, 90.0)))))
+            for _try in range(50):  # a pose the vehicle could be in: in the water, clear of props, >= 2.5 m out
+                u = rng.uniform(0.1, 0.85)
+                pos = s0.position.copy()
+                pos[:2] = s0.position[:2] + u * to_gate + rng.normal(0.0, 0.8, 2)
+                yaw = float(bearing + np.radians(rng.uniform(-90.0, 90.0)))
+                if (np.linalg.norm(env.gate_centre[:2] - pos[:2]) >= 2.5 and env._in_pool(pos)
+                        and not env._contact(pos, yaw)):
+                    poses.append(replace(s0, position=pos, yaw=yaw))
+                    break
         for state in poses:
             image, box, usable = frame_and_box(env, state, args.min_box_px)
             if not usable:

@@ -43,6 +43,8 @@ for split in ("train", "test"):
     for kind in ("images", "labels"):
         (mix / kind / split).mkdir(parents=True, exist_ok=True)
     for tag, src in (("e", out / "env_frames"), ("g", out / "far_data")):
+        if split == "test" and tag == "e":
+            continue  # the env frames' test split is held out for step 4: the checkpoint is chosen on far_data's
         for img in sorted((src / "images" / split).iterdir()):
             os.symlink(img.resolve(), mix / "images" / split / f"{tag}{img.name}")
             lab = src / "labels" / split / f"{img.stem}.txt"
@@ -53,6 +55,7 @@ EOF
 touch "$OUT/mix/DONE"; }
 
 # 3. fine-tune the shipped detector on the mix (cpu preset, fresh Adam), best by mean IoU on the mix's test
+#    split (far_data's test images only)
 [ -f "$OUT/detector/detector.onnx" ] || {
   "$BIN/gatevision-train-yolo" --preset cpu --init-from weights/detector.pt --steps "$STEPS" --seed "$SEED" \
     --data "$OUT/mix" --buffer-size 6000 --out "$OUT/detector" --resume --no-progress
