@@ -8,7 +8,7 @@
 # frames' test split, measures the turn's peak on the tuning seeds (scripts/turn_cue.py, 200000),
 # and runs the shipped students with each detector on `hard` (50 from 100000) and `unity` (100).
 #
-#   bash scripts/env_frames_detector.sh            (~50 min on 2 cores; resumable: rerun it)
+#   bash scripts/env_frames_detector.sh            (31 min on 2 slow cores in session 24; resumable: rerun it)
 #   OUT=runs/s24 STEPS=1500 SEED=0 bash scripts/env_frames_detector.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
