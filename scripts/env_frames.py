@@ -10,7 +10,10 @@ the start pose turned through ``--headings`` equal steps, plus ``--along`` poses
 and the gate (>= 2.5 m from it, in the water, clear of props) with a random heading. Each frame is the env's camera image at the detector's input
 size (the env's renderer, water and noise of that episode), labelled from the gate's segmentation
 mask as the generator does (``gatevision.datagen.scene.mask_box``; a positive needs >= ``--min-box-px``
-visible pixels each side, a smaller sliver is dropped, not written as a negative).
+visible pixels each side, a smaller sliver is dropped, not written as a negative). With
+``--min-visibility R`` a positive is also rendered with the gate hidden, and one whose gate changes
+the image by less than R times the clutter it sits in (the generator's ``--min-visibility``
+measure) is dropped too: a gate lost in the far haze is not taught as a box.
 
     python scripts/env_frames.py --out runs/s24/env_frames --episodes 200 --seed 400000 \\
         --test-episodes 30 --test-seed 410000
@@ -27,30 +30,51 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from gatevision.datagen.scene import mask_box
+from gatevision.datagen.scene import gate_visibility, mask_box
 from gatevision.nav.env import STARTS, GateNavEnv, NavEnvConfig
 from gatevision.sim.camera import REFERENCE_WIDTH
 from gatevision.sim.water import apply_water
 from gatevision.tinyyolo.runtime import GateDetector
 
 
-def frame_and_box(env: GateNavEnv, state, min_px: int) -> tuple[np.ndarray, tuple | None, bool]:
-    """The env's camera image at ``state`` and the gate's visible box (x0, y0, x1, y1) or None;
-    the flag is False for a sliver below ``min_px`` (neither a positive nor a negative)."""
-    frame = env.world.render(env._camera(state), env.camera, env.light)
-    image = apply_water(frame.rgb, frame.range, env.water, env.np_random, scale=env.camera.width / REFERENCE_WIDTH)
+def frame_and_box(env: GateNavEnv, state, min_px: int, min_visibility: float = 0.0
+                  ) -> tuple[np.ndarray, tuple | None, bool, float | None]:
+    """The env's camera image at ``state``, the gate's visible box (x0, y0, x1, y1) or None, whether
+    the frame is usable (False for a sliver below ``min_px``, or, with ``min_visibility`` > 0, a gate
+    whose signal / clutter ratio is below it: neither a positive nor a negative), and that ratio
+    (None when not measured). The ratio is the generator's
+    (:func:`gatevision.datagen.scene.gate_visibility`): the same pose rendered with the gate hidden
+    and finished with the same noise draws, so the pair differs only where the gate is."""
+    camera = env._camera(state)
+    frame = env.world.render(camera, env.camera, env.light)
+    scale = env.camera.width / REFERENCE_WIDTH
+    stream = env.np_random.bit_generator.state
+    image = apply_water(frame.rgb, frame.range, env.water, env.np_random, scale=scale)
     box = mask_box(frame.segmentation == env.world.gate_id)
     if box is None:
-        return image, None, True
+        return image, None, True, None
     w, h = (box[2] - box[0]) * env.camera.width, (box[3] - box[1]) * env.camera.height
-    return image, box, bool(w >= min_px and h >= min_px)
+    if not (w >= min_px and h >= min_px):
+        return image, box, False, None
+    if min_visibility <= 0:
+        return image, box, True, None
+    env.world.set_gate(None)
+    try:
+        bare_frame = env.world.render(camera, env.camera, env.light)
+    finally:
+        env.world.set_gate(env.gate_pose)
+    same = np.random.Generator(type(env.np_random.bit_generator)())
+    same.bit_generator.state = stream
+    bare = apply_water(bare_frame.rgb, bare_frame.range, env.water, same, scale=scale)
+    ratio = gate_visibility(image, bare, frame.segmentation == env.world.gate_id)[2]
+    return image, box, bool(ratio >= min_visibility), float(ratio)
 
 
 def write_split(out: Path, split: str, args, seed: int, episodes: int, det_size: int) -> dict:
     (out / "images" / split).mkdir(parents=True, exist_ok=True)
     (out / "labels" / split).mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
-    counts = {"positive": 0, "negative": 0, "sliver_dropped": 0}
+    counts = {"positive": 0, "negative": 0, "sliver_dropped": 0, "faint_dropped": 0}
     index = 0
     envs = {start: GateNavEnv(NavEnvConfig(image_size=det_size, start=start)) for start in set(args.starts)}
     for k in tqdm(range(episodes), desc=f"{split} episodes"):
@@ -72,9 +96,9 @@ def write_split(out: Path, split: str, args, seed: int, episodes: int, det_size:
                     poses.append(replace(s0, position=pos, yaw=yaw))
                     break
         for state in poses:
-            image, box, usable = frame_and_box(env, state, args.min_box_px)
+            image, box, usable, ratio = frame_and_box(env, state, args.min_box_px, args.min_visibility)
             if not usable:
-                counts["sliver_dropped"] += 1
+                counts["faint_dropped" if ratio is not None else "sliver_dropped"] += 1
                 continue
             name = f"{index:06d}"
             cv2.imwrite(str(out / "images" / split / f"{name}.jpg"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR),
@@ -103,10 +127,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--headings", type=int, default=24, help="views of the start turn")
     p.add_argument("--along", type=int, default=8, help="views between the start and the gate")
     p.add_argument("--min-box-px", type=int, default=4, help="visible gate pixels each side for a positive")
+    p.add_argument("--min-visibility", type=float, default=0.0,
+                   help="a positive whose gate's signal / clutter ratio (the generator's --min-visibility "
+                        "measure) is below this is dropped, neither positive nor negative; 0: off")
     args = p.parse_args(argv)
-    if args.episodes < 1 or args.test_episodes < 0 or args.headings < 1 or args.along < 0 or args.min_box_px < 1:
+    if args.episodes < 1 or args.test_episodes < 0 or args.headings < 1 or args.along < 0 or args.min_box_px < 1 \
+            or not 0.0 <= args.min_visibility < float("inf"):
         raise SystemExit("env_frames: --episodes and --headings must be >= 1, --test-episodes and --along >= 0, "
-                         "--min-box-px >= 1")
+                         "--min-box-px >= 1, --min-visibility a finite number >= 0")
     unknown = sorted(set(args.starts) - set(STARTS))
     if unknown:
         raise SystemExit(f"env_frames: unknown start preset(s) {unknown}; known: {', '.join(STARTS)}")

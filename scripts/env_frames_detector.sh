@@ -10,6 +10,8 @@
 #
 #   bash scripts/env_frames_detector.sh            (31 min on 2 slow cores in session 24; resumable: rerun it)
 #   OUT=runs/s24 STEPS=1500 SEED=0 bash scripts/env_frames_detector.sh
+#   OUT=runs/s25 MIN_VIS=1.2 SELECT=ap_50 bash scripts/env_frames_detector.sh   (session 25: faint gates
+#     dropped from the env frames, best.pt by AP@0.5, which counts the false boxes on negatives)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${BIN:-.venv/bin}
@@ -17,6 +19,8 @@ PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/env_frames}
 STEPS=${STEPS:-1500}
 SEED=${SEED:-0}
+MIN_VIS=${MIN_VIS:-0}      # env frames: drop positives below this signal / clutter ratio (0: off, session 24)
+SELECT=${SELECT:-mean_iou} # the fine-tune's best.pt metric (mean_iou: session 24)
 EVAL_SEED=${EVAL_SEED:-100000}
 STUDENTS=${STUDENTS:-"bbox basic-bb"}
 mkdir -p "$OUT"
@@ -25,7 +29,7 @@ done_or() { [ -f "$1/DONE" ]; }
 # 1. data: env frames (train seeds 400000+, test 410000+); the generator's 3-16 m set (seed 0) and
 #    the seed-1 test splits at 3-16 m and 3-9 m
 done_or "$OUT/env_frames" || { rm -rf "$OUT/env_frames"; "$PY" scripts/env_frames.py --out "$OUT/env_frames" \
-  --episodes 200 --seed 400000 --test-episodes 30 --test-seed 410000 && touch "$OUT/env_frames/DONE"; }
+  --episodes 200 --seed 400000 --test-episodes 30 --test-seed 410000 --min-visibility "$MIN_VIS" && touch "$OUT/env_frames/DONE"; }
 done_or "$OUT/far_data" || { "$BIN/gatevision-datagen" --n 4000 --test-n 400 --seed 0 --distance 3 16 \
   --workers 2 --out "$OUT/far_data" --no-progress && touch "$OUT/far_data/DONE"; }
 done_or "$OUT/eval_far" || { "$BIN/gatevision-datagen" --n 1 --test-n 400 --seed 1 --distance 3 16 \
@@ -55,10 +59,10 @@ EOF
 touch "$OUT/mix/DONE"; }
 
 # 3. fine-tune the shipped detector on the mix (cpu preset, fresh Adam), best by mean IoU on the mix's test
-#    split (far_data's test images only)
+#    split (far_data's test images only), or by $SELECT
 [ -f "$OUT/detector/detector.onnx" ] || {
   "$BIN/gatevision-train-yolo" --preset cpu --init-from weights/detector.pt --steps "$STEPS" --seed "$SEED" \
-    --data "$OUT/mix" --buffer-size 6000 --out "$OUT/detector" --resume --no-progress
+    --data "$OUT/mix" --buffer-size 6000 --select "$SELECT" --out "$OUT/detector" --resume --no-progress
   "$BIN/gatevision-export-onnx" --weights "$OUT/detector/best.pt" --out "$OUT/detector/detector.onnx"; }
 DET="$OUT/detector/detector.onnx"
 

@@ -30,16 +30,38 @@ def test_mask_label_matches_the_projected_box_and_turning_away_is_a_negative():
         state = env.state
         oracle = env._gate_box(state)
         assert oracle[0] == 1.0
-        image, box, usable = mod.frame_and_box(env, state, min_px=2)
-        assert image.shape == (64, 64, 3) and usable and box is not None
+        image, box, usable, ratio = mod.frame_and_box(env, state, min_px=2)
+        assert image.shape == (64, 64, 3) and usable and box is not None and ratio is None  # not measured
         ox0, oy0 = oracle[1] - oracle[3] / 2, oracle[2] - oracle[4] / 2
         ox1, oy1 = oracle[1] + oracle[3] / 2, oracle[2] + oracle[4] / 2
         tol = 1.5 / 64  # a pixel of rasterisation
         assert ox0 - tol <= box[0] < box[2] <= ox1 + tol and oy0 - tol <= box[1] < box[3] <= oy1 + tol
         area = (box[2] - box[0]) * (box[3] - box[1])
         assert area > 0.7 * oracle[3] * oracle[4]
-        _, away, usable = mod.frame_and_box(env, replace(state, yaw=state.yaw + np.pi), min_px=2)
+        _, away, usable, _ = mod.frame_and_box(env, replace(state, yaw=state.yaw + np.pi), min_px=2)
         assert away is None and usable
+    finally:
+        env.close()
+
+
+def test_a_gate_lost_in_the_haze_is_dropped_and_the_gate_comes_back():
+    """The generator's signal / clutter measure on the env's frames (scripts/env_frames.py
+    --min-visibility): in seed 3's water the gate 6 m out stands out (ratio > 3), 18 m out it is
+    lost in the haze (< 1.2, dropped at the generator's 1.2); the image is the same as without the
+    measure (the bare render draws no noise of its own), and the hidden gate is put back."""
+    mod = load_script()
+    env = GateNavEnv(NavEnvConfig(image_size=128, start="hard"))
+    try:
+        ratios = {}
+        for d in (6.0, 18.0):
+            env.reset(seed=3, options={"start": (0.0, 0.0, -d, 0.0)})
+            state, stream = env.state, env.np_random.bit_generator.state
+            image, box, usable, ratios[d] = mod.frame_and_box(env, state, min_px=2, min_visibility=1.2)
+            assert box is not None and usable == (ratios[d] >= 1.2)
+            env.np_random.bit_generator.state = stream
+            plain, plain_box, _, none = mod.frame_and_box(env, state, min_px=2)
+            assert none is None and np.array_equal(plain, image) and plain_box == box
+        assert ratios[6.0] > 3.0 and ratios[18.0] < 1.2
     finally:
         env.close()
 
@@ -57,5 +79,7 @@ def test_writes_a_yolo_folder_the_trainer_reads_and_refuses_bad_counts(tmp_path)
         mod.main(["--out", str(out), "--episodes", "1"])
     with pytest.raises(SystemExit, match="--episodes"):
         mod.main(["--out", str(tmp_path / "other"), "--episodes", "-1"])
+    with pytest.raises(SystemExit, match="--min-visibility"):
+        mod.main(["--out", str(tmp_path / "other"), "--min-visibility", "nan"])
     with pytest.raises(SystemExit, match="unknown start"):
         mod.main(["--out", str(tmp_path / "other"), "--starts", "nowhere"])

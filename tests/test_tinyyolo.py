@@ -441,3 +441,28 @@ def test_init_from_onto_another_camera_records_the_new_one(tmp_path, tiny_data, 
                              "--init-from", str(tmp_path / "tuned" / "last.pt")]) == 0
     capsys.readouterr()
     assert load_model(tmp_path / "on_photos" / "last.pt")[0].config.camera == "paper"
+
+
+def test_select_keeps_the_checkpoint_best_by_the_chosen_metric(tmp_path, tiny_data):
+    """TrainConfig.select: best.pt is the checkpoint with the highest test-split score of the chosen
+    metric (the first on ties), as eval.csv records them; an unknown metric is refused by name, and
+    a resume with another metric is refused (its best score is of the first)."""
+    import csv
+
+    from gatevision.tinyyolo.checkpoint import load_checkpoint
+    from gatevision.tinyyolo.train import RunFolderError, TrainConfig
+
+    cfg = replace(PRESETS["tiny"], steps=40, checkpoint_every=10, buffer_size=16)
+    for select in ("mean_iou", "ap_50"):
+        out = tmp_path / select
+        train(replace(cfg, select=select), tiny_data, out, progress=False)
+        rows = list(csv.DictReader((out / "eval.csv").open()))
+        assert [int(r["step"]) for r in rows] == [10, 20, 30, 40]
+        scores = [float(r[select]) for r in rows]
+        best = load_checkpoint(out / "best.pt")
+        assert best["step"] == int(rows[int(np.argmax(scores))]["step"])
+        assert best["metrics"][select] == pytest.approx(max(scores))
+    with pytest.raises(ValueError, match="select"):
+        TrainConfig(select="loss")
+    with pytest.raises(RunFolderError, match="ap_50"):
+        train(replace(cfg, steps=50, select="mean_iou"), tiny_data, tmp_path / "ap_50", resume=True, progress=False)

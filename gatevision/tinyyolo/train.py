@@ -21,6 +21,10 @@ from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
 from gatevision.tinyyolo.runtime import predict_torch
 
 
+SELECT_METRICS = ("mean_iou", "ap_50")
+"""Test-split metrics ``TrainConfig.select`` may keep the best checkpoint by (higher is better)."""
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Detector training. Defaults: the paper's Table 1 (a GPU-sized run)."""
@@ -54,6 +58,11 @@ class TrainConfig:
     """Steps between training-loss log lines."""
     eval_batch: int = 32
     """Batch size for evaluation."""
+    select: str = "mean_iou"
+    """The test-split metric that picks best.pt among the checkpoints: 'mean_iou' (the default:
+    the paper chose its best model by IoU, Sec. 3.1 / Fig. 9), or 'ap_50' (AP@0.5 over the whole split, which
+    also counts the false boxes on its negatives: for a fine-tune that may buy recall with false
+    positives). ``metrics`` of every checkpoint are in eval.csv either way."""
     init_from: str | None = None
     """A detector checkpoint (.pt: a run's best.pt or ``weights/detector.pt``) whose weights start
     a new run instead of a random initialisation: fine-tuning on other data (your own pool's
@@ -71,6 +80,8 @@ class TrainConfig:
 
         if self.augment_strength not in AUGMENTATIONS:
             raise ValueError(f"TrainConfig.augment_strength must be one of {AUGMENTATIONS}, got {self.augment_strength!r}")
+        if self.select not in SELECT_METRICS:
+            raise ValueError(f"TrainConfig.select must be one of {SELECT_METRICS}, got {self.select!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
@@ -185,6 +196,9 @@ def _open_run(cfg: TrainConfig, out: Path, resume: bool, overwrite: bool, dist: 
         saved = TrainConfig.from_dict(state["train_config"])
         if saved.model != cfg.model:
             raise RunFolderError(f"--resume: {str(last_path)!r} holds a {saved.model}, not a {cfg.model}")
+        if saved.select != cfg.select:
+            raise RunFolderError(f"--resume: {str(last_path)!r} keeps best.pt by {saved.select!r}, not "
+                                 f"{cfg.select!r}; resume with --select {saved.select} or start again with --overwrite")
         cfg = replace(cfg, model=saved.model)
     elif overwrite and dist.main:
         for name in ("last.pt", "best.pt", "train.csv", "eval.csv"):
@@ -345,7 +359,7 @@ class _Run:
         return terms
 
     def checkpoint(self, out: Path, logs: "_RunLogs", bar) -> None:
-        """Rank 0: evaluate on the test split, log, save best.pt (by mean IoU) and last.pt, plot."""
+        """Rank 0: evaluate on the test split, log, save best.pt (by ``cfg.select``) and last.pt, plot."""
         from gatevision.tinyyolo import plots
 
         cfg, step = self.cfg, self.step
@@ -356,8 +370,8 @@ class _Run:
         for k in ("loss", "mean_iou", "recall_50", "ap_50", "fpr_negatives"):
             logs.writer.add_scalar(f"eval/{k}", metrics[k], step)
         common = dict(train_config=cfg.to_dict(), threshold=metrics["threshold"], metrics=metrics, step=step)
-        if metrics["mean_iou"] > self.best_iou:
-            self.best_iou = metrics["mean_iou"]
+        if metrics[cfg.select] > self.best_iou:  # best_iou: the best score of cfg.select (named for resumes)
+            self.best_iou = metrics[cfg.select]
             save_checkpoint(out / "best.pt", self.model, **common)
             counts, edges = iou_histogram(pred, self.eval_set.boxes)
             plots.iou_histogram(counts, edges, out / "iou_hist.png", title=f"test IoU, step {step}")
