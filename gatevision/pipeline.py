@@ -95,6 +95,11 @@ class PipelineConfig:
     """``DistillConfig.stop_success``: a student that passes 39 of the 40 student-only episodes
     of a round is kept and the run stops (the session-9 run kept round 2's students, which
     passed 0.975, and spent 25 of its 35 student minutes on rounds after it that were worse)."""
+    distill_stop_min_own_rounds: int = 0
+    """``DistillConfig.stop_min_own_rounds``: 1 lets only a student that has trained on one round
+    of its own rollouts stop the run (session 25: the main job's `bbox` student, 3 training seeds,
+    round 2's student, which stops today, against round 3's, on the same 100 `unity` seeds; README
+    "Session 25: the students' stop rule"). 0 (today's main job): the first student that passes."""
     distill_minutes: float = 40.0
     """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
     from its rounds' times; a cap that binds would make reruns differ)."""
@@ -158,6 +163,9 @@ class PipelineConfig:
                      "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PipelineConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not isinstance(self.distill_stop_min_own_rounds, int) or self.distill_stop_min_own_rounds < 0:
+            raise ValueError(f"PipelineConfig.distill_stop_min_own_rounds must be an integer >= 0, "
+                             f"got {self.distill_stop_min_own_rounds!r}")
         if self.teacher_detector_episodes is not None and self.teacher_detector_episodes < 1:
             raise ValueError(f"PipelineConfig.teacher_detector_episodes must be >= 1 (or None: eval_episodes), "
                              f"got {self.teacher_detector_episodes}")
@@ -168,7 +176,7 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "detector": ("detector_steps",),
     "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
     "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
-                 "distill_epochs", "distill_stop_success", "distill_loss_weighting", "seed", "start",
+                 "distill_epochs", "distill_stop_success", "distill_stop_min_own_rounds", "distill_loss_weighting", "seed", "start",
                  "episode_steps", "camera", "workers"),
 }
 """The ``PipelineConfig`` fields each stage's output depends on, besides the stages it reads
@@ -313,7 +321,8 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
                                  beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,
                                  epochs=cfg.distill_epochs, minutes=cfg.distill_minutes, n_envs=cfg.workers,
                                  seed=cfg.seed, start=cfg.start, episode_steps=cfg.episode_steps, camera=cfg.camera,
-                                 loss_weighting=cfg.distill_loss_weighting, stop_success=cfg.distill_stop_success)
+                                 loss_weighting=cfg.distill_loss_weighting, stop_success=cfg.distill_stop_success,
+                                 stop_min_own_rounds=cfg.distill_stop_min_own_rounds)
             distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(), progress=progress)
         results[features] = json.loads((run_dir / "summary.json").read_text())
     return results

@@ -331,6 +331,35 @@ def test_stop_success_keeps_the_first_student_that_passes_and_resumes(tmp_path, 
         DistillConfig(features="bbox", stop_success=1.5)
 
 
+def test_stop_min_own_rounds_waits_for_a_student_of_its_own_rollouts(tmp_path, detector, capsys, monkeypatch):
+    """--stop-min-own-rounds 1: round 0's student (teacher data only) passes the bar but may not
+    stop the run; round 1's (trained on its own beta-0 round) passes it equally, stops the run and
+    is kept (a tie goes to it). A resume asking for 2 own rounds trains the kept data and goes on."""
+    from gatevision.nav import distill as distill_module
+
+    scores = iter([1.0, 0.95, 0.95, 0.95, 1.0])  # round 0 (teacher), students 0, 1, then (resume) 1, 2
+    monkeypatch.setattr(distill_module, "_outcomes", lambda data: next(scores))
+    out = tmp_path / "own"
+    base = ["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--beta-rounds", "1",
+            "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16", "--out", str(out), "--no-progress",
+            "--rounds", "5", "--stop-success", "0.9"]
+    assert nav_main([*base, "--stop-min-own-rounds", "1"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert summary["stopped_by_success"] and summary["rounds_done"] == 2 and summary["best_round"] == 1
+    assert [r.get("student_rollout", {}).get("success_rate") for r in rounds] == [0.95, 0.95]
+    assert rounds[1]["stopped_here"] and "stopped_here" not in rounds[0]
+    assert (out / "best_student.zip").read_bytes() == (out / "student_round_001.zip").read_bytes()
+    assert nav_main([*base, "--stop-min-own-rounds", "2", "--resume"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert summary["rounds_done"] == 3 and summary["best_round"] == 2 and summary["stopped_by_success"]
+    assert "stopped_here" not in rounds[1] and rounds[2]["stopped_here"]
+    assert next(scores, None) is None
+    with pytest.raises(ValueError, match="stop_min_own_rounds"):
+        DistillConfig(features="bbox", stop_min_own_rounds=-1)
+
+
 def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
     """'servo-detector' acts as the servo on the real detector's box (what a bbox student reads),
     'servo' on the oracle box: on the same observations they differ where the two boxes do."""

@@ -193,6 +193,13 @@ class DistillConfig:
     as ``best_student.zip`` and no further round runs (the round whose rollouts scored it is
     not trained on; its data stays in ``data/`` for a resume with another threshold). None: all
     ``rounds`` run. Deterministic: the scores come from seeded, deterministic rollouts."""
+    stop_min_own_rounds: int = 0
+    """``stop_success`` applies only to a student that has trained on at least this many rounds of
+    its own rollouts (beta 0); before that a student that passes the bar is still scored and may be
+    kept as ``best_student.zip``, but the run goes on (and on the free score a tie goes to the
+    student with its own rounds). 0 (the default): any student may stop it, ties keep the earlier.
+    With the default beta decay the first beta-0 round's rollouts score a student trained only on
+    teacher-mixed data; 1 makes the run train on one round of the student's own states first."""
     randomize: tuple[str, ...] = ()
     """Domain randomization of the rollouts: robustness-suite condition names
     (``nav.robust.RANDOMIZABLE``); each episode draws one of them or none. 'detector-faults'
@@ -253,8 +260,19 @@ class DistillConfig:
             raise ValueError(f"beta_rounds must be >= 1 (or None), got {self.beta_rounds}")
         if self.minutes is not None and self.minutes <= 0:
             raise ValueError(f"minutes must be > 0, got {self.minutes}")
+        if not isinstance(self.stop_min_own_rounds, int) or self.stop_min_own_rounds < 0:
+            raise ValueError(f"DistillConfig.stop_min_own_rounds must be an integer >= 0, got {self.stop_min_own_rounds!r}")
         if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
             raise ValueError(f"DistillConfig.stop_success must be in (0, 1] (or None), got {self.stop_success}")
+
+    def eligible(self, student_round: int) -> bool:
+        """Whether round ``student_round``'s student has trained on at least
+        ``stop_min_own_rounds`` beta-0 rounds (of rounds 0..student_round)."""
+        return sum(self.beta(j) == 0.0 for j in range(student_round + 1)) >= self.stop_min_own_rounds
+
+    def may_stop(self, student_round: int) -> bool:
+        """Whether round ``student_round``'s student may stop the run on ``stop_success``."""
+        return self.stop_success is not None and self.eligible(student_round)
 
     def beta(self, round_index: int) -> float:
         """Linear decay from beta_first (round 0) to beta_last (round min(beta_rounds,
@@ -573,7 +591,7 @@ def _cut_short(row: dict, cfg: DistillConfig) -> bool:
     return len(row.get("losses", [])) < cfg.epochs
 
 
-def _forget_round(out: Path, history: list[dict], r: int) -> None:
+def _forget_round(out: Path, history: list[dict], r: int, cfg: DistillConfig) -> None:
     """Undo round ``r``'s training on disk (its rollouts stay): ``rounds.json`` without it,
     ``student.zip`` back to round ``r - 1``'s student (none before round 1), and
     ``best_student.zip`` chosen again from the remaining rounds (by validation, else by the next
@@ -584,23 +602,25 @@ def _forget_round(out: Path, history: list[dict], r: int) -> None:
         shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "student.zip")
     else:
         (out / "student.zip").unlink(missing_ok=True)
-    best = _best_round(history)
+    best = _best_round(history, cfg)
     if best is not None:
         shutil.copyfile(out / f"student_round_{best[0]:03d}.zip", out / "best_student.zip")
     else:
         (out / "best_student.zip").unlink(missing_ok=True)
 
 
-def _best_round(history: list[dict]) -> tuple[int, dict, str] | None:
+def _best_round(history: list[dict], cfg: DistillConfig) -> tuple[int, dict, str] | None:
     """The kept student's round, its scores and what chose it: the best validation (success, then
-    SPL), else the best of the next round's student-only rollouts; the first of equals, as the
-    rounds chose ``best_student.zip``. None: no round was scored."""
+    SPL), else the best of the next round's student-only rollouts (on a tie: the student with
+    ``cfg.stop_min_own_rounds`` of its own rounds); the first of equals, as the rounds chose
+    ``best_student.zip``. None: no round was scored."""
     scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
     if scored:
         return (*max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], -rv[0])), "validation")
     rolled = [(h["round"], h["student_rollout"]) for h in history if h.get("student_rollout")]
     if rolled:
-        return (*max(rolled, key=lambda rv: (rv[1]["success_rate"], -rv[0])), "next round's student-only rollouts")
+        return (*max(rolled, key=lambda rv: (rv[1]["success_rate"], cfg.eligible(int(rv[0])), -rv[0])),
+                "next round's student-only rollouts")
     return None
 
 
@@ -694,7 +714,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                               f"--overwrite to start again")
     if resume and cfg_path.exists():
         saved = json.loads(cfg_path.read_text())
-        free = {"rounds", "minutes", "beta_last", "stop_success"}
+        free = {"rounds", "minutes", "beta_last", "stop_success", "stop_min_own_rounds"}
         defaults = {f.name: f.default for f in dataclasses.fields(DistillConfig)}  # keys added since: defaults
         wanted = json.loads(json.dumps(cfg.to_dict()))  # tuples as lists, as they come back from disk
         defaults = json.loads(json.dumps(defaults, default=str))
@@ -732,7 +752,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         cut = history.pop()
         print(f"--resume: round {cut['round']}'s training was cut by the time limit after "
               f"{len(cut.get('losses', []))} of {cfg.epochs} epochs; training it again in full", flush=True)
-        _forget_round(out, history, cut["round"])
+        _forget_round(out, history, cut["round"], cfg)
     done_rounds = len(history)
     for r in range(done_rounds):
         data.rounds.append(data.load(r))
@@ -775,10 +795,14 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 # a pure-student round's rollouts were the previous round's student alone,
                 # deterministic, on fresh seeded episodes: its validation, for free
                 history[-1]["student_rollout"] = {"success_rate": outcomes, "episodes": int(len(round_data["lengths"]))}
-                earlier = [h.get("student_rollout") for h in history[:-1]]
-                if all(e is None or outcomes > e["success_rate"] for e in earlier):
+                # best by the free score; on a tie the student with enough of its own rounds
+                # (stop_min_own_rounds) wins, else the earlier one
+                key = (outcomes, cfg.eligible(r - 1))
+                earlier = [(h["student_rollout"]["success_rate"], cfg.eligible(int(h["round"])))
+                           for h in history[:-1] if h.get("student_rollout")]
+                if all(key > e for e in earlier):
                     shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
-                if cfg.stop_success is not None and outcomes >= cfg.stop_success:
+                if cfg.may_stop(r - 1) and outcomes >= cfg.stop_success:
                     # it passed the bar: keep it, do not train on this round (its data stays on disk)
                     history[-1]["stopped_here"] = True
                     (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
@@ -809,7 +833,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 row["validation"] = validation
                 if _better(validation, [h.get("validation") for h in history]):
                     sb3.save_controller(student, out / "best_student.zip", train_cfg, extra=meta)
-                if cfg.stop_success is not None and validation["success_rate"] >= cfg.stop_success:
+                if cfg.may_stop(r) and validation["success_rate"] >= cfg.stop_success:
                     row["stopped_here"] = True
                     stopped_by_success = True
             history.append(row)
@@ -830,7 +854,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                "stopped_by_success": stopped_by_success,
                "student": str(out / "student.zip") if history else None, "image_size": image_size,
                "teacher": cfg.teacher, "features": cfg.features, "last_round": history[-1] if history else None}
-    best = _best_round(history)
+    best = _best_round(history, cfg)
     if best is not None:
         best_round, scores, by = best
         summary.update(best_round=best_round, best_validation=scores, best_by=by,
@@ -863,11 +887,12 @@ def _validate(student, train_cfg, cfg: DistillConfig) -> dict:
 
 
 def _reached(cfg: DistillConfig, history: list[dict]) -> bool:
-    """Whether a finished run's history already stopped on ``cfg.stop_success``."""
+    """Whether a finished run's history already stopped on ``cfg.stop_success`` (and
+    ``cfg.stop_min_own_rounds``: a resume that asks for more of the student's own rounds goes on)."""
     if cfg.stop_success is None:
         return False
-    return any(h.get("stopped_here") and (h.get("validation") or h.get("student_rollout") or {}).get(
-        "success_rate", -1.0) >= cfg.stop_success for h in history)
+    return any(h.get("stopped_here") and cfg.may_stop(int(h["round"])) and (h.get("validation") or h.get(
+        "student_rollout") or {}).get("success_rate", -1.0) >= cfg.stop_success for h in history)
 
 
 def _better(new: dict, earlier: list) -> bool:
