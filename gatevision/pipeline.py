@@ -95,11 +95,12 @@ class PipelineConfig:
     """``DistillConfig.stop_success``: a student that passes 39 of the 40 student-only episodes
     of a round is kept and the run stops (the session-9 run kept round 2's students, which
     passed 0.975, and spent 25 of its 35 student minutes on rounds after it that were worse)."""
-    distill_stop_min_own_rounds: int = 0
-    """``DistillConfig.stop_min_own_rounds``: 1 lets only a student that has trained on one round
-    of its own rollouts stop the run (session 25: the main job's `bbox` student, 3 training seeds,
-    round 2's student, which stops today, against round 3's, on the same 100 `unity` seeds; README
-    "Session 25: the students' stop rule"). 0 (today's main job): the first student that passes."""
+    distill_stop_min_own_rounds: int = 1
+    """``DistillConfig.stop_min_own_rounds``: only a student that has trained on this many rounds
+    of its own (beta-0) rollouts may stop the run. 1 (since session 25): the main job's `bbox`
+    student over 3 training seeds passed `unity` 0.997 +- 0.006 from round 3 against 0.950 +- 0.010
+    from round 2, which the first-student rule (0, the main job before session 25) kept on two of
+    the three (README, "Session 25: the students' stop rule"); about 1 min more per student."""
     distill_minutes: float = 40.0
     """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
     from its rounds' times; a cap that binds would make reruns differ)."""
