@@ -100,7 +100,8 @@ class PipelineConfig:
     of its own (beta-0) rollouts may stop the run. 1 (since session 25): the main job's `bbox`
     student over 3 training seeds passed `unity` 0.997 +- 0.006 from round 3 against 0.950 +- 0.010
     from round 2, which the first-student rule (0, the main job before session 25) kept on two of
-    the three (README, "Session 25: the students' stop rule"); about 1 min more per student."""
+    the three (README, "Session 25: the students' stop rule"); the students stage took 14.8 min
+    against 10.6 on session 24's machine."""
     distill_minutes: float = 40.0
     """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
     from its rounds' times; a cap that binds would make reruns differ)."""
@@ -186,6 +187,11 @@ caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the
 rows carry their own key (``eval_key``)."""
 
 
+CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0}
+"""Fields added with a default other than the behaviour before them: a run folder whose saved
+``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule)."""
+
+
 def check_resume(cfg: PipelineConfig, out: Path) -> None:
     """Refuse to resume ``out`` with settings that would change a stage it already holds
     (finished or started): the saved ``pipeline_config.json`` is compared with ``cfg`` field by
@@ -196,7 +202,10 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
     if not saved.exists():
         return
     try:
-        old = load_config(json.loads(saved.read_text()))
+        data = json.loads(saved.read_text())
+        old = load_config(data)
+        legacy = {k: v for k, v in CHANGED_DEFAULTS.items() if isinstance(data, dict) and k not in data}
+        old = replace(old, **legacy)
     except (ValueError, TypeError) as exc:  # JSONDecodeError is a ValueError
         raise ValueError(f"{saved}: the saved run config cannot be read ({exc}); "
                          f"use another --out or remove {saved}") from exc
@@ -217,7 +226,10 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         present = [n for n in names if (out / n).exists()]
         moved = sorted(changed & depends(stage))
         if present and moved:
-            settings = ", ".join(f"{name} {getattr(old, name)!r} -> {getattr(cfg, name)!r}" for name in moved)
+            settings = ", ".join(f"{name} {getattr(old, name)!r} -> {getattr(cfg, name)!r}"
+                                 + (f" (saved before the field existed: pass --{name.replace('_', '-')} "
+                                    f"{getattr(old, name)!r} to keep it)" if name in legacy else "")
+                                 for name in moved)
             conflicts.append(f"{', '.join(str(out / n) for n in present)} ({settings})")
     if conflicts:
         raise ValueError(f"{out} holds stages made with other settings than this run's: {'; '.join(conflicts)}. "

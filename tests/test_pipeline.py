@@ -69,6 +69,26 @@ def test_resume_check_names_only_the_stages_that_are_there(tmp_path):
         check_resume(cfg, tmp_path)
 
 
+def test_a_run_saved_before_the_stop_rule_keeps_its_students_rule(tmp_path):
+    """A run folder whose saved config predates ``distill_stop_min_own_rounds`` was made with 0
+    (the rule before session 25): resuming its students with the new default 1 is refused, naming
+    the flag that keeps 0, and passing 0 is accepted."""
+    cfg = PipelineConfig()
+    assert cfg.distill_stop_min_own_rounds == 1
+    saved = asdict(cfg)
+    del saved["distill_stop_min_own_rounds"]
+    (tmp_path / "student_bbox").mkdir()
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError, match=r"distill_stop_min_own_rounds 0 -> 1 \(saved before the field existed: "
+                                         r"pass --distill-stop-min-own-rounds 0"):
+        check_resume(cfg, tmp_path)
+    check_resume(replace(cfg, distill_stop_min_own_rounds=0), tmp_path)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))  # saved with the field: no legacy
+    check_resume(cfg, tmp_path)
+    with pytest.raises(ValueError, match="distill_stop_min_own_rounds must be an integer >= 0"):
+        PipelineConfig(distill_stop_min_own_rounds=-1)
+
+
 def test_pipeline_config_refuses_an_unknown_loss_weighting():
     with pytest.raises(ValueError, match="distill_loss_weighting must be 'chunk' or 'episode'"):
         PipelineConfig(distill_loss_weighting="frames")
