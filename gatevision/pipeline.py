@@ -233,8 +233,9 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
             conflicts.append(f"{', '.join(str(out / n) for n in present)} ({settings})")
     if conflicts:
         raise ValueError(f"{out} holds stages made with other settings than this run's: {'; '.join(conflicts)}. "
-                         f"Rerun with the saved ones (--config {saved}), use another --out, or remove those "
-                         f"folders yourself")
+                         f"Rerun with the saved ones (--config {saved}"
+                         + "".join(f" --{k.replace('_', '-')} {v!r}" for k, v in legacy.items())
+                         + "), use another --out, or remove those folders yourself")
 
 
 def eval_key(run_cfg, model_file: Path | None, detector: Path, episodes: int) -> dict:

@@ -350,11 +350,18 @@ def test_stop_min_own_rounds_waits_for_a_student_of_its_own_rollouts(tmp_path, d
     assert [r.get("student_rollout", {}).get("success_rate") for r in rounds] == [0.95, 0.95]
     assert rounds[1]["stopped_here"] and "stopped_here" not in rounds[0]
     assert (out / "best_student.zip").read_bytes() == (out / "student_round_001.zip").read_bytes()
+    # resumed with 0 the run is finished (student 1 may stop it), and the tie goes to the earlier
+    # student: the summary and the file both name round 0
+    assert nav_main([*base, "--stop-min-own-rounds", "0", "--resume"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rounds_done"] == 2 and summary["best_round"] == 0
+    assert (out / "best_student.zip").read_bytes() == (out / "student_round_000.zip").read_bytes()
     assert nav_main([*base, "--stop-min-own-rounds", "2", "--resume"]) == 0
     summary = json.loads(capsys.readouterr().out)
     rounds = json.loads((out / "rounds.json").read_text())
     assert summary["rounds_done"] == 3 and summary["best_round"] == 2 and summary["stopped_by_success"]
     assert "stopped_here" not in rounds[1] and rounds[2]["stopped_here"]
+    assert (out / "best_student.zip").read_bytes() == (out / "student_round_002.zip").read_bytes()
     assert next(scores, None) is None
     with pytest.raises(ValueError, match="stop_min_own_rounds"):
         DistillConfig(features="bbox", stop_min_own_rounds=-1)

@@ -1,6 +1,7 @@
 """scripts/env_frames.py: detector frames from the env, labelled from the gate's mask."""
 
 import importlib.util
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -58,9 +59,10 @@ def test_a_gate_lost_in_the_haze_is_dropped_and_the_gate_comes_back():
             state, stream = env.state, env.np_random.bit_generator.state
             image, box, usable, ratios[d] = mod.frame_and_box(env, state, min_px=2, min_visibility=1.2)
             assert box is not None and usable == (ratios[d] >= 1.2)
-            env.np_random.bit_generator.state = stream
+            after_measured, env.np_random.bit_generator.state = env.np_random.bit_generator.state, stream
             plain, plain_box, _, none = mod.frame_and_box(env, state, min_px=2)
             assert none is None and np.array_equal(plain, image) and plain_box == box
+            assert env.np_random.bit_generator.state == after_measured  # the bare render drew nothing of the env's
         assert ratios[6.0] > 3.0 and ratios[18.0] < 1.2
     finally:
         env.close()
@@ -77,6 +79,11 @@ def test_writes_a_yolo_folder_the_trainer_reads_and_refuses_bad_counts(tmp_path)
     assert train.read(0).shape == (256, 256, 3)  # the shipped detector's input size
     with pytest.raises(SystemExit, match="not empty"):
         mod.main(["--out", str(out), "--episodes", "1"])
+    faint = tmp_path / "faint"  # no gate is that visible: every positive is dropped as faint, none as a sliver
+    assert mod.main(["--out", str(faint), "--episodes", "1", "--test-episodes", "0", "--headings", "4",
+                     "--along", "2", "--starts", "unity", "--min-visibility", "1e9"]) == 0
+    counts = json.loads((faint / "dataset.json").read_text())["train"]
+    assert counts["positive"] == 0 and counts["faint_dropped"] >= 1 and counts["negative"] >= 1
     with pytest.raises(SystemExit, match="--episodes"):
         mod.main(["--out", str(tmp_path / "other"), "--episodes", "-1"])
     with pytest.raises(SystemExit, match="--min-visibility"):

@@ -80,13 +80,32 @@ def test_a_run_saved_before_the_stop_rule_keeps_its_students_rule(tmp_path):
     (tmp_path / "student_bbox").mkdir()
     (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
     with pytest.raises(ValueError, match=r"distill_stop_min_own_rounds 0 -> 1 \(saved before the field existed: "
-                                         r"pass --distill-stop-min-own-rounds 0"):
+                                         r"pass --distill-stop-min-own-rounds 0") as err:
         check_resume(cfg, tmp_path)
+    assert "pipeline_config.json --distill-stop-min-own-rounds 0)" in str(err.value)  # the advice works as given
     check_resume(replace(cfg, distill_stop_min_own_rounds=0), tmp_path)
     (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))  # saved with the field: no legacy
     check_resume(cfg, tmp_path)
     with pytest.raises(ValueError, match="distill_stop_min_own_rounds must be an integer >= 0"):
         PipelineConfig(distill_stop_min_own_rounds=-1)
+
+
+def test_the_students_stage_passes_the_stop_rule_on(tmp_path, monkeypatch):
+    """stage_students builds each student's DistillConfig with the pipeline's stop settings."""
+    from gatevision import pipeline
+    from gatevision.nav import distill as distill_module
+
+    seen = []
+
+    def fake_distill(dcfg, run_dir, resume, progress):
+        seen.append(dcfg)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "summary.json").write_text(json.dumps({"rounds_done": 1, "stopped_by_success": True}))
+
+    monkeypatch.setattr(distill_module, "distill", fake_distill)
+    cfg = PipelineConfig(students=("bbox",), distill_stop_success=0.9, distill_stop_min_own_rounds=2)
+    pipeline.stage_students(cfg, tmp_path, tmp_path / "detector.onnx", progress=False)
+    assert [(d.features, d.stop_success, d.stop_min_own_rounds) for d in seen] == [("bbox", 0.9, 2)]
 
 
 def test_pipeline_config_refuses_an_unknown_loss_weighting():

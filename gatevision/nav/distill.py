@@ -857,6 +857,11 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     best = _best_round(history, cfg)
     if best is not None:
         best_round, scores, by = best
+        # the file follows the history's choice (a resume may change stop_min_own_rounds, which
+        # breaks ties differently, without scoring a new round)
+        chosen = out / f"student_round_{best_round:03d}.zip"
+        if chosen.exists():
+            shutil.copyfile(chosen, out / "best_student.zip")
         summary.update(best_round=best_round, best_validation=scores, best_by=by,
                        best_student=str(out / "best_student.zip"))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
