@@ -795,12 +795,8 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 # a pure-student round's rollouts were the previous round's student alone,
                 # deterministic, on fresh seeded episodes: its validation, for free
                 history[-1]["student_rollout"] = {"success_rate": outcomes, "episodes": int(len(round_data["lengths"]))}
-                # best by the free score; on a tie the student with enough of its own rounds
-                # (stop_min_own_rounds) wins, else the earlier one
-                key = (outcomes, cfg.eligible(r - 1))
-                earlier = [(h["student_rollout"]["success_rate"], cfg.eligible(int(h["round"])))
-                           for h in history[:-1] if h.get("student_rollout")]
-                if all(key > e for e in earlier):
+                best = _best_round(history, cfg)  # the one rule, also used for the summary
+                if best is not None and best[0] == r - 1:
                     shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
                 if cfg.may_stop(r - 1) and outcomes >= cfg.stop_success:
                     # it passed the bar: keep it, do not train on this round (its data stays on disk)
