@@ -58,10 +58,12 @@ class PipelineConfig:
     """Detector training steps (the ``cpu`` preset's budget)."""
     detector_minutes: float = 45.0
     """Safety cap on the detector training's wall time."""
-    teacher_steps: int = 400_000
+    teacher_steps: int = 300_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
-    passed 1.00 from 400k of its 700k steps; with ``distill_teacher='ppo'`` it is also the
-    students' teacher)."""
+    passed 1.00 from 400k of its 700k steps; 400k until session 26, when the main job had to
+    fit its students' stop rule: sessions 21-24's runs on one machine kept the 300k checkpoint
+    of their 400k, selection 0.325 / 0.375 / 0.90 / 0.675 / 0.875 at 100k-400k; with
+    ``distill_teacher='ppo'`` it is also the students' teacher)."""
     teacher_minutes: float = 30.0
     """Safety cap on the teacher training's wall time."""
     selection_episodes: int = 40

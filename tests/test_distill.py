@@ -367,6 +367,30 @@ def test_stop_min_own_rounds_waits_for_a_student_of_its_own_rollouts(tmp_path, d
         DistillConfig(features="bbox", stop_min_own_rounds=-1)
 
 
+def test_stop_min_own_rounds_with_validation_episodes(tmp_path, detector, capsys, monkeypatch):
+    """With --validation-episodes each round's student is scored after it trains: round 0's
+    (teacher data only) passes the bar but may not stop the run under --stop-min-own-rounds 1;
+    round 1's equal score (same SPL) stops it and wins the tie."""
+    from gatevision.nav import distill as distill_module
+
+    scores = iter([0.95, 0.95])
+    monkeypatch.setattr(distill_module, "_validate", lambda student, train_cfg, cfg: {
+        "success_rate": next(scores), "spl": 0.8, "episodes": 2, "q_M": 0.0, "timeouts": 0})
+    out = tmp_path / "own_val"
+    assert nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector,
+                     "--beta-rounds", "1", "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16",
+                     "--out", str(out), "--no-progress", "--rounds", "4", "--stop-success", "0.9",
+                     "--validation-episodes", "2", "--stop-min-own-rounds", "1"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rounds = json.loads((out / "rounds.json").read_text())
+    assert summary["rounds_done"] == 2 and summary["stopped_by_success"]
+    assert summary["best_round"] == 1 and summary["best_by"] == "validation"
+    assert "stopped_here" not in rounds[0] and rounds[1]["stopped_here"]
+    assert not any("student_rollout" in r for r in rounds)  # validation replaces the free score
+    assert (out / "best_student.zip").read_bytes() == (out / "student_round_001.zip").read_bytes()
+    assert next(scores, None) is None
+
+
 def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
     """'servo-detector' acts as the servo on the real detector's box (what a bbox student reads),
     'servo' on the oracle box: on the same observations they differ where the two boxes do."""

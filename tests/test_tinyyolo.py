@@ -443,25 +443,41 @@ def test_init_from_onto_another_camera_records_the_new_one(tmp_path, tiny_data, 
     assert load_model(tmp_path / "on_photos" / "last.pt")[0].config.camera == "paper"
 
 
-def test_select_keeps_the_checkpoint_best_by_the_chosen_metric(tmp_path, tiny_data):
+def test_select_keeps_the_checkpoint_best_by_the_chosen_metric(tmp_path, tiny_data, monkeypatch):
     """TrainConfig.select: best.pt is the checkpoint with the highest test-split score of the chosen
     metric (the first on ties), as eval.csv records them; an unknown metric is refused by name, and
-    a resume with another metric is refused (its best score is of the first)."""
+    a resume with another metric is refused (its best score is of the first). The two metrics are
+    made to peak at different checkpoints (mean IoU at step 20, AP@0.5 at step 30), so a selection
+    by the wrong one fails."""
     import csv
 
+    from gatevision.tinyyolo import train as train_module
     from gatevision.tinyyolo.checkpoint import load_checkpoint
     from gatevision.tinyyolo.train import RunFolderError, TrainConfig
 
+    real = train_module.evaluate_model
+    planned = {10: (0.5, 0.5), 20: (0.9, 0.6), 30: (0.7, 0.95), 40: (0.6, 0.7)}  # step: (mean_iou, ap_50)
+    calls = []
+
+    def scripted(*args, **kwargs):
+        metrics, pred = real(*args, **kwargs)
+        step = 10 * (len(calls) % 4 + 1)
+        calls.append(step)
+        metrics["mean_iou"], metrics["ap_50"] = planned[step]
+        return metrics, pred
+
+    monkeypatch.setattr(train_module, "evaluate_model", scripted)
     cfg = replace(PRESETS["tiny"], steps=40, checkpoint_every=10, buffer_size=16)
-    for select in ("mean_iou", "ap_50"):
+    for select, best_step in (("mean_iou", 20), ("ap_50", 30)):
         out = tmp_path / select
         train(replace(cfg, select=select), tiny_data, out, progress=False)
         rows = list(csv.DictReader((out / "eval.csv").open()))
         assert [int(r["step"]) for r in rows] == [10, 20, 30, 40]
         scores = [float(r[select]) for r in rows]
         best = load_checkpoint(out / "best.pt")
-        assert best["step"] == int(rows[int(np.argmax(scores))]["step"])
+        assert best["step"] == best_step == int(rows[int(np.argmax(scores))]["step"])
         assert best["metrics"][select] == pytest.approx(max(scores))
+    monkeypatch.setattr(train_module, "evaluate_model", real)
     with pytest.raises(ValueError, match="select"):
         TrainConfig(select="loss")
     with pytest.raises(RunFolderError, match="ap_50"):

@@ -611,12 +611,13 @@ def _forget_round(out: Path, history: list[dict], r: int, cfg: DistillConfig) ->
 
 def _best_round(history: list[dict], cfg: DistillConfig) -> tuple[int, dict, str] | None:
     """The kept student's round, its scores and what chose it: the best validation (success, then
-    SPL), else the best of the next round's student-only rollouts (on a tie: the student with
-    ``cfg.stop_min_own_rounds`` of its own rounds); the first of equals, as the rounds chose
-    ``best_student.zip``. None: no round was scored."""
+    SPL), else the best of the next round's student-only rollouts; on a tie the student with
+    ``cfg.stop_min_own_rounds`` of its own rounds, then the first of equals. None: no round was
+    scored."""
     scored = [(h["round"], h["validation"]) for h in history if h.get("validation")]
     if scored:
-        return (*max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], -rv[0])), "validation")
+        return (*max(scored, key=lambda rv: (rv[1]["success_rate"], rv[1]["spl"], cfg.eligible(int(rv[0])), -rv[0])),
+                "validation")
     rolled = [(h["round"], h["student_rollout"]) for h in history if h.get("student_rollout")]
     if rolled:
         return (*max(rolled, key=lambda rv: (rv[1]["success_rate"], cfg.eligible(int(rv[0])), -rv[0])),
