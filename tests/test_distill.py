@@ -256,10 +256,14 @@ def test_experiment_features_by_distillation(tmp_path, detector, capsys):
 
 
 def test_distill_validation_keeps_the_best_round_and_randomizes(tmp_path, detector, capsys):
-    from gatevision.nav.distill import _better
+    from gatevision.nav.distill import _best_round
 
-    assert _better({"success_rate": 0.5, "spl": 0.1}, [None, {"success_rate": 0.4, "spl": 0.9}])
-    assert not _better({"success_rate": 0.5, "spl": 0.1}, [{"success_rate": 0.5, "spl": 0.1}])  # ties keep the earlier
+    def val(r, success, spl):
+        return {"round": r, "validation": {"success_rate": success, "spl": spl}}
+
+    cfg = DistillConfig(features="bbox")
+    assert _best_round([{"round": 0}, val(1, 0.4, 0.9), val(2, 0.5, 0.1)], cfg)[0] == 2  # success before SPL
+    assert _best_round([val(0, 0.5, 0.1), val(1, 0.5, 0.1)], cfg)[0] == 0  # ties keep the earlier
     out = tmp_path / "val"
     rc = nav_main(["distill", "--features", "bbox", "--teacher", "servo", "--detector", detector, "--rounds", "2",
                    "--episodes-per-round", "2", "--episode-steps", "200", "--lstm", "16", "--out", str(out),

@@ -828,12 +828,14 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 stopped_by_time = True
             if validation is not None:
                 row["validation"] = validation
-                if _better(validation, [h.get("validation") for h in history]):
-                    sb3.save_controller(student, out / "best_student.zip", train_cfg, extra=meta)
                 if cfg.may_stop(r) and validation["success_rate"] >= cfg.stop_success:
                     row["stopped_here"] = True
                     stopped_by_success = True
             history.append(row)
+            if validation is not None:
+                best = _best_round(history, cfg)  # the one rule, as on the free score
+                if best is not None and best[0] == r:
+                    shutil.copyfile(out / f"student_round_{r:03d}.zip", out / "best_student.zip")
             (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
             for key in ("beta", "success_rate", "total_frames", "teacher_student_gap"):
                 writer.add_scalar(f"distill/{key}", row[key], r)
@@ -897,10 +899,6 @@ def _reached(cfg: DistillConfig, history: list[dict]) -> bool:
         "student_rollout") or {}).get("success_rate", -1.0) >= cfg.stop_success for h in history)
 
 
-def _better(new: dict, earlier: list) -> bool:
-    """Whether ``new`` beats every earlier validation (success, then SPL; ties keep the earlier)."""
-    key = (new["success_rate"], new["spl"])
-    return all(e is None or key > (e["success_rate"], e["spl"]) for e in earlier)
 
 
 def _action_space():
