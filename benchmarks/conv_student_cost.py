@@ -3,7 +3,7 @@ step, at several image sizes (batch 128, 2 threads by default: the 2-core machin
 
     python benchmarks/conv_student_cost.py --json benchmarks/results/conv_student_cost.json
 
-Why the ``conv`` / ``conv-bb`` distillation grid ran a smaller recipe (README, "Session 11").
+Why the ``conv`` / ``conv-bb`` distillation grid ran a smaller recipe (docs/RESULTS.md, "Session 11").
 """
 
 from __future__ import annotations

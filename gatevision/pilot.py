@@ -10,7 +10,7 @@ are kept between calls.
 
 ``GatePilot(..., escape=True)`` adds the escape reflex (``gatevision.reflex``) for a pilot that
 reads the detector's box: pinned against something it cannot see (a rope, a post), it backs
-off, steps aside and drives past (README, "Session 17"); ``star=True`` the star search: after a
+off, steps aside and drives past (docs/RESULTS.md, "Session 17"); ``star=True`` the star search: after a
 full turn without a confident box (turbid water), legs out and back at the gate's depth.
 
 The IMU is the env's 9 values (linear acceleration m/s^2, angular velocity rad/s, roll/pitch/

@@ -41,7 +41,7 @@ the distillation rollouts' seed * 10^6 + round * 10^4 ranges)."""
 @dataclass(frozen=True)
 class PipelineConfig:
     """The CPU preset of the whole pipeline (64.4 minutes on a 2-core machine, timed from a
-    fresh clone at 6452a3a, setup included; 38.2 at a402e30 on session 20's faster one; README)."""
+    fresh clone at 6452a3a, setup included; 38.2 at a402e30 on session 20's faster one; docs/RESULTS.md)."""
 
     train_n: int = 4000
     """Training images (the paper's 4000)."""
@@ -75,7 +75,7 @@ class PipelineConfig:
     (the oracle-bb teacher of stage 3, issue 8's own route), 'servo-detector' (the servo on the
     real detector's box) or 'servo-gated' (the oracle box while the detector shows the gate;
     ``nav.servo.SERVO_TEACHERS``). Chosen by measurement, on the same dataset, detector and
-    teacher for both routes (README, "Session 21"): students of bbox / basic-bb, 100 episodes,
+    teacher for both routes (docs/RESULTS.md, "Session 21"): students of bbox / basic-bb, 100 episodes,
     servo route 0.98 / 0.99, 0.99 / 0.99, 0.94 / 0.99; PPO route 0.98 / 1.00, 0.97 / 1.00,
     0.95 / 0.93 (sessions 20 seeds 0 and 2, session 21 seed 0 on another machine): level on
     bbox, and the PPO route's basic-bb moves with its teacher, whose own quality varies from run
@@ -92,7 +92,7 @@ class PipelineConfig:
     """Episodes rolled out per DAgger round."""
     distill_epochs: int = 16
     """Passes over the aggregated data per round (``DistillConfig.epochs``: 4 underfit and the
-    students collapsed once they drove; README, session 8)."""
+    students collapsed once they drove; docs/RESULTS.md, session 8)."""
     distill_stop_success: float | None = 0.975
     """``DistillConfig.stop_success``: a student that passes 39 of the 40 student-only episodes
     of a round is kept and the run stops (the session-9 run kept round 2's students, which
@@ -102,7 +102,7 @@ class PipelineConfig:
     of its own (beta-0) rollouts may stop the run. 1 (since session 25): the main job's `bbox`
     student over 3 training seeds passed `unity` 0.997 +- 0.006 from round 3 against 0.950 +- 0.010
     from round 2, which the first-student rule (0, the main job before session 25) kept on two of
-    the three (README, "Session 25: the students' stop rule"); the students stage took 14.8 min
+    the three (docs/RESULTS.md, "Session 25: the students' stop rule"); the students stage took 14.8 min
     against 10.6 on session 24's machine."""
     distill_minutes: float = 40.0
     """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
@@ -122,7 +122,7 @@ class PipelineConfig:
     rows '<F> (DAgger student) + escape, detector'; ~2 min each on 2 cores). The layered
     controller a robot would run: every bbox timeout of sessions 20-21's main jobs was a student
     pinned against the top bar or the panel 0.1 m before the gate plane, and with the reflex the
-    servo route's bbox student passed 0.98 instead of 0.94 on the same 100 episodes (README,
+    servo route's bbox student passed 0.98 instead of 0.94 on the same 100 episodes (docs/RESULTS.md,
     "Session 21"). The plain rows stay: they are issue 8's measure of the students."""
     start: str = "unity"
     """Start preset of training and evaluation."""

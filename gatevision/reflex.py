@@ -196,7 +196,7 @@ class StarConfig:
     """The star search: after a full turn (a net 360 deg of yaw) without a box of confidence
     ``threshold``, drive the ``legs`` out and back from where the turn ended, each
     ``leg_decisions`` out and as many back at ``leg_depth``, then watch for a full turn again;
-    a confident box ends the search at once. Designed on the suite's ``murky`` cell (README,
+    a confident box ends the search at once. Designed on the suite's ``murky`` cell (docs/RESULTS.md,
     session 16): the ``unity`` start puts the robot 5.9 +- 1 m from the gate, facing it or
     turned 90 deg, and a leg along the start heading (or square to it) crosses the gate plane
     inside the opening where the gate never showed."""
@@ -222,7 +222,7 @@ class StarConfig:
     """Decisions of turning on the spot without a confident box, after a glimpse on a leg
     handed back to the controller, that resume the legs (1 s: the controller lost the gate
     and searches again). Added after tracing a ``murky`` episode (coastal 3C, seed 300002,
-    README session 18): the -90 deg leg brought the robot to 2.9 m from the gate, the box
+    docs/RESULTS.md session 18): the -90 deg leg brought the robot to 2.9 m from the gate, the box
     reached 0.5 for a frame, the learned controller took over, lost it and spun there until
     the time ran out."""
 

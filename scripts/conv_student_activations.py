@@ -6,7 +6,7 @@ against the same network freshly built (same seed), on two recorded episodes of 
 Prints, for the trained and the fresh network: the CNN's 512 features (mean, max, share of
 zeros), the Data-Processing output (mean, max, spread over frames) and the LSTM's input
 pre-activations (mean |W x|): pre-activations of tens saturate the LSTM's gates, so no
-gradient reaches the CNN (README, Exp. 2 "Session 12").
+gradient reaches the CNN (docs/RESULTS.md, Exp. 2 "Session 12").
 """
 
 from __future__ import annotations

@@ -78,7 +78,7 @@ for det in shipped new; do
     --seed 200000 --out "$OUT/turn_${det}_hard_200000.json"
 done
 
-# 5. the shipped students with the new detector (the shipped detector's rows: README, same seeds)
+# 5. the shipped students with the new detector (the shipped detector's rows: docs/RESULTS.md, same seeds)
 ev() {  # name start episodes args...
   local name=$1 start=$2 n=$3; shift 3
   done_or "$OUT/$name" || { "$BIN/gatevision-nav" eval "$@" --detector "$DET" --start "$start" --episodes "$n" \

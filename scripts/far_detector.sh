@@ -8,7 +8,7 @@
 #
 #   bash scripts/far_detector.sh            (after the main job: needs runs/main)
 #   MAIN=runs/main OUT=runs/far bash scripts/far_detector.sh
-#   SKIP_MAIN=1 ...   skips the main detector's hard-start evals (the README's start-preset table
+#   SKIP_MAIN=1 ...   skips the main detector's hard-start evals (docs/RESULTS.md's start-preset table
 #                     has them: same seeds, same detector)
 # ~45 minutes on 2 cores (datagen 4400 images, 3000 detector steps, 5 x 50 episodes).
 set -euo pipefail

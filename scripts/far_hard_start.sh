@@ -70,7 +70,7 @@ ev servo_hard hard 50 --policy servo --features bbox
 ev servo_sweep_hard hard 50 --policy servo-sweep --features bbox
 
 # 5. students distilled with the far detector from the sweeping servo on a unity + hard mix
-#    (session 10's recipe, README), scored on hard (50) and unity (100)
+#    (session 10's recipe, docs/RESULTS.md), scored on hard (50) and unity (100)
 for f in $STUDENTS; do
   [ -f "$OUT/$f/student.zip" ] || "$BIN/gatevision-nav" distill --features "$f" --teacher "$TEACHER" \
     --teacher-search sweep --start unity --randomize hard-start --detector "$DET" --rounds 8 \

@@ -1,5 +1,5 @@
 """What the servo sees on hard-start episodes: the detector's confidence and the oracle's
-view, decision by decision (the check behind the README's "why the hard start times out").
+view, decision by decision (the check behind docs/RESULTS.md's "why the hard start times out").
 
     python scripts/hard_start_confidence.py --seeds 100004 100040 [--detector runs/main/detector/detector.onnx]
 """

@@ -2,7 +2,7 @@
 camera placed on the gate's axis at the opening's height, facing it, at several distances, the
 same scene seeds for every water type; per (water, distance) the median and lowest box
 confidence over the seeds, and a picture (rows: water types; columns: distances). Used for the
-README's reading of the ``murky`` cell (session 18).
+docs/RESULTS.md's reading of the ``murky`` cell (session 18).
 
     python scripts/murky_range.py --detector runs/far13/detector/detector.onnx \
         --json benchmarks/results/murky_s18/range.json --png docs/murky_s18/range.png

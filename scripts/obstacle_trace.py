@@ -1,7 +1,7 @@
 """Trace the servo in the robustness suite's ``obstacle`` (or ``nominal``) condition with the
 oracle box and no camera: per seed, the start, buoy-cluster and gate-centre depths, the outcome,
 the decisions in contact, the escapes started and where the episode ended in gate coordinates
-(lateral, vertical, along the normal; m). The README's session-17 reading of the obstacle cell
+(lateral, vertical, along the normal; m). docs/RESULTS.md's session-17 reading of the obstacle cell
 (the vehicle pinned on the cluster's anchor rope, and ``servo-escape`` freeing it) comes from
 
     python scripts/obstacle_trace.py --condition obstacle            # the servo: 14 of 30

@@ -1,6 +1,6 @@
 """Trace single episodes of a robustness-suite cell: where each one ended in gate coordinates
 (lateral, vertical, along the normal; m) and how confident the detector got near the gate.
-Used for the README's reading of the ``servo-star`` misses in ``murky`` (session 16) and of the
+Used for docs/RESULTS.md's reading of the ``servo-star`` misses in ``murky`` (session 16) and of the
 paper-camera student's 5C misses (session 19, ``--camera paper``).
 
     python scripts/trace_episodes.py --controller servo-star --condition murky \

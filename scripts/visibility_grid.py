@@ -1,6 +1,6 @@
 """Positives ranked by how visible their gate is (a labelling rule): renders a small dataset
 with every positive's measure in its manifest and writes a grid, faintest first, each tile
-marked kept or dropped at the threshold. Used to choose the thresholds by eye (README):
+marked kept or dropped at the threshold. Used to choose the thresholds by eye (docs/RESULTS.md):
 
     python scripts/visibility_grid.py --out docs/visibility_labels.png --threshold 0.007
     python scripts/visibility_grid.py --look transfer --measure visibility --threshold 1.2 \

@@ -242,7 +242,7 @@ def with_look(cfg: DatagenConfig, look: str) -> DatagenConfig:
       field's synthetic-only detectors that transfer cover the real variation in the renderer
       (RESEARCH.md). Not a default: it renders 8.5 images/s with 2 workers at 416 (the
       generator's target is >= 60) and costs the ``cpu`` detector some quality on the paper's
-      look, which the navigation env renders (README, "Sim-to-real ablation, session 12");
+      look, which the navigation env renders (docs/RESULTS.md, "Sim-to-real ablation, session 12");
     - ``mixed``: ``transfer`` with half the images in the paper's look (``paper_share`` 0.5).
     """
 

@@ -25,7 +25,7 @@ and the vehicle's state in the gate frame (``GateNavEnv``'s ``privileged`` key).
 class BoxNoise:
     """A model of the detector's errors, applied to the oracle box when training on
     ``oracle-bb`` (all zero: the exact box). Defaults of ``measured()`` come from the CPU
-    detector's test-set errors (see README)."""
+    detector's test-set errors (see docs/RESULTS.md)."""
 
     centre_std: float = 0.0
     """Gaussian noise on x, y (image fractions)."""

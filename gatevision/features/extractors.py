@@ -22,7 +22,7 @@ class NatureCNN(nn.Module):
     image by that factor first (a CPU-sized option: 256 -> 128 px costs the CNN ~6x less;
     ``benchmarks/conv_student_cost.py``); 1 is the paper's full image. ``norm``: LayerNorm and
     tanh on the 512 features instead of the last ReLU (DrQ-v2's encoder trunk), so they stay
-    in [-1, 1]. Measured (README, Exp. 2 "Session 12"; ``scripts/conv_student_activations.py``):
+    in [-1, 1]. Measured (docs/RESULTS.md, Exp. 2 "Session 12"; ``scripts/conv_student_activations.py``):
     imitation at Adam 1e-3 blows the plain CNN's features up (mean 0.16 -> 10), the LSTM's
     gates saturate and the loss stays at the mean action's; with ``norm`` the DP layers blow
     up instead, and with ``norm`` and a 1e-4 learning rate the loss falls. Off (the paper's)

@@ -114,14 +114,14 @@ class DistillConfig:
     """How a servo teacher searches while it sees no gate (``ServoConfig.search``): 'spin' on
     the spot (the classical servo) or 'sweep' (after each full turn, drive along the heading of
     the best cue; the ``servo-sweep`` baseline, 0.92 vs 0.82 on the hard start with the main
-    detector, README) or 'star' (after a blind turn, out-and-back legs from where it ended: the
+    detector, docs/RESULTS.md) or 'star' (after a blind turn, out-and-back legs from where it ended: the
     ``servo-star`` baseline, for turbid water). Only for the servo teachers."""
     teacher_escape: bool = False
     """A servo teacher that steps around what blocks its approach (``ServoConfig.escape``: a box
     that stops moving while it drives means it is blocked; the ``servo-escape`` baseline). Only
     for the servo teachers. The teacher's stall rule reads its own forward command, not the
     executed (mixed) action: where a student hovers in front of a gate the teacher would drive
-    at, its labels can show an escape with no obstacle there. Measured (session 17, README): its
+    at, its labels can show an escape with no obstacle there. Measured (session 17, docs/RESULTS.md): its
     bbox student did not learn the escape; ``escape_policy`` puts it on top instead."""
     teacher_threshold: str | None = None
     """A servo teacher's box confidence threshold (``nav.servo.servo_threshold``): None, the
@@ -131,8 +131,8 @@ class DistillConfig:
     """The detector the student reads (.onnx); its input size sets the camera size."""
     rounds: int = 6
     """DAgger rounds (rollouts + training on the aggregate). With 4 epochs per round the bbox
-    student needed 12 (88% after 8, 100% after 12; 100 seeded episodes, README); with 16 every
-    student-driven round of two seeds passed 40/40, so 6 suffice (README, session 8)."""
+    student needed 12 (88% after 8, 100% after 12; 100 seeded episodes, docs/RESULTS.md); with 16 every
+    student-driven round of two seeds passed 40/40, so 6 suffice (docs/RESULTS.md, session 8)."""
     episodes_per_round: int = 40
     """Episodes rolled out per round."""
     beta_first: float = 1.0
@@ -145,13 +145,13 @@ class DistillConfig:
     student's own-rollout success rose 13% -> 3% -> 45% -> 40% -> 73% over four such rounds)."""
     epochs: int = 16
     """Passes over the aggregated data after each round. Measured (bbox, servo teacher, 6 rounds,
-    seeds 0 and 1, 100 seeded episodes; README session 8): 4 epochs underfit (the round-3
+    seeds 0 and 1, 100 seeded episodes; docs/RESULTS.md session 8): 4 epochs underfit (the round-3
     student's MSE on its own training round 0.065; a memoryless probe on the same inputs fits it
     at 0.017) and the students collapse once they drive (0.62 and 0.78 success); 16 epochs: no
     collapse (every student-driven round 40/40), 0.98 and 1.00."""
     batch_episodes: int = 4
     """Episodes per minibatch (4 rather than 16: 4x the gradient steps for the same compute;
-    measured: 88% vs 43% success, with the servo vs the PPO teacher, see README)."""
+    measured: 88% vs 43% success, with the servo vs the PPO teacher, see docs/RESULTS.md)."""
     tbptt: int = 32
     """Decisions per truncated-BPTT chunk (the LSTM state is carried, the gradient cut)."""
     loss_weighting: str = "chunk"

@@ -65,7 +65,7 @@ class ExperimentConfig:
     """``DistillConfig.tbptt`` of every distillation run (None: its default)."""
     learning_rate: float | None = None
     """``DistillConfig.learning_rate`` of every distillation run (None: its default, Adam 1e-3;
-    the ``conv`` students need 1e-4 with ``cnn_norm``: README, Exp. 2 "Session 12")."""
+    the ``conv`` students need 1e-4 with ``cnn_norm``: docs/RESULTS.md, Exp. 2 "Session 12")."""
     randomize: tuple[str, ...] = ()
     """Robustness conditions mixed into every run's training episodes (``nav.robust``); the
     evaluation stays on the nominal ``start``."""

@@ -41,7 +41,7 @@ in only 18% of them (a median 137 decisions after the detector last saw the gate
 rounds 7-9 it agrees (93-96%) but 59-71% of the search decisions lie further back than the
 32-decision BPTT window. ``servo-detector`` (``nav.distill.Teacher``) reads the real detector's box instead (one more
 detector call per decision): its every label is a function of what the student saw. Measured
-worse (one seed, README): the detector box's frame-to-frame jitter, through the servo's
+worse (one seed, docs/RESULTS.md): the detector box's frame-to-frame jitter, through the servo's
 switches, makes its labels noisier (loss 0.028 vs 0.005 after round 2; round 2's student
 alone passed 8 of 40 vs 35-40 of 40), so ``servo`` stays the default. ``servo-gated``
 (``nav.distill.DetectionGate``) takes the oracle box's geometry (no jitter) but only while
@@ -118,7 +118,7 @@ class ServoConfig:
     ``reflex``): the servo cannot see an obstacle, but it sees the image stop changing (the
     box still while it approaches or commits) or its search turn stop turning. Designed
     on the suite's ``obstacle`` cell, where what blocks the servo is the buoy cluster's anchor
-    rope at the height it flies (README, session 17)."""
+    rope at the height it flies (docs/RESULTS.md, session 17)."""
     reflex: EscapeConfig = field(default_factory=EscapeConfig)
     """The escape reflex's stall rule and manoeuvre (used with ``escape=True``)."""
 
@@ -149,7 +149,7 @@ SERVO_POLICIES = {"servo": ServoConfig(), "servo-sweep": ServoConfig(search="swe
                   "servo-star": ServoConfig(search="star"), "servo-escape": ServoConfig(escape=True)}
 """The servo baselines by name (``gatevision-nav eval --policy``, the robustness suite's
 ``--controllers``): ``servo`` spins on the spot while it searches (the classical baseline the
-README's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``),
+docs/RESULTS.md's servo rows use), ``servo-sweep`` runs forward between turns (``search='sweep'``),
 ``servo-star`` drives out-and-back legs from its start after a blind turn (``search='star'``:
 turbid water, where the gate is invisible from the start), ``servo-escape`` spins and steps
 around what blocks its approach (``escape=True``)."""
@@ -266,7 +266,7 @@ class VisualServo:
 
 def servo_threshold(spec: str | float | None, detector: str | None = None) -> float:
     """The servo's box-confidence threshold (``ServoConfig.threshold``) from a user's choice:
-    None -> ServoConfig's 0.5 (every servo figure in the README); 'detector' -> the operating
+    None -> ServoConfig's 0.5 (every servo figure in docs/RESULTS.md); 'detector' -> the operating
     threshold saved in the ``detector`` file (max F1 on its own test split: a detector trained
     on many negatives, e.g. session 13's murky fine-tune at 0.185, sits below 0.5, and a servo
     gated at 0.5 then ignores most of its boxes); or a number in (0, 1)."""

@@ -84,7 +84,7 @@ PPO_PRESETS = {
     "tiny": PPOConfig(n_envs=2, n_steps=16, n_minibatches=2, n_epochs=1, lstm_hidden=16, total_steps=128,
                       eval_every=64, eval_episodes=2),
 }
-"""``paper``: Table 3. ``cpu``: tuned for a 2-core machine (measured, README): sb3-contrib
+"""``paper``: Table 3. ``cpu``: tuned for a 2-core machine (measured, docs/RESULTS.md): sb3-contrib
 runs the LSTM step by step over every sequence that holds an episode start, so its update
 costs about n_epochs * n_minibatches / n_envs LSTM passes per sample: 16 in-process envs,
 2 minibatches of 1024 and 4 epochs make it 4x cheaper than the paper's ratio; a 64-unit

@@ -112,7 +112,7 @@ PRESETS = {
 """``paper``: Table 1 (run it on a GPU). ``cpu``: for a 2-core CPU (width 0.25, 256 input =
 8x8 grid, lr 1e-3, evaluation every 500 steps, the whole 4000-image training split in the
 buffer; about 0.4 s per step, 3000 steps or 30 minutes). Measured: the quality target
-(README) is met from step 1500 on. ``tiny``: smoke tests."""
+(docs/RESULTS.md) is met from step 1500 on. ``tiny``: smoke tests."""
 
 
 class RunFolderError(RuntimeError):
