@@ -100,8 +100,14 @@ class GatePilot:
             self.reflex.reset()
 
     def __call__(self, frame: np.ndarray, imu, depth) -> np.ndarray:
-        imu = np.asarray(imu, np.float32).reshape(1, 9)
-        depth = np.asarray(depth, np.float32).reshape(1, 1)
+        imu, depth = np.asarray(imu, np.float32), np.asarray(depth, np.float32)
+        if imu.size != 9 or depth.size != 1:
+            raise ValueError(f"imu must hold 9 values (linear acceleration, angular velocity, rotation: 3 each, as the env observes) "
+                             f"and depth 1, got imu of shape {imu.shape} and depth of shape {depth.shape}")
+        imu, depth = imu.reshape(1, 9), depth.reshape(1, 1)
+        frame_array = np.asarray(frame)
+        if frame_array.ndim != 3 or frame_array.shape[2] != 3 or frame_array.dtype != np.uint8:
+            raise ValueError(f"frame must be a uint8 (H, W, 3) RGB image, got {frame_array.dtype} {frame_array.shape}")
         if not (np.isfinite(imu).all() and np.isfinite(depth).all()):
             raise ValueError(f"imu and depth must be finite, got imu={imu.tolist()} depth={depth.tolist()}")
         obs = {"imu": imu, "depth": depth}
@@ -112,7 +118,7 @@ class GatePilot:
             size = int(self.policy.meta["image_size"])
             import cv2
 
-            obs["image"] = cv2.resize(np.asarray(frame, np.uint8), (size, size), interpolation=cv2.INTER_AREA)[None]
+            obs["image"] = cv2.resize(frame_array, (size, size), interpolation=cv2.INTER_AREA)[None]
         action = self.policy.step(obs, np.array([self._start]))[0]
         self._start = False
         if self.reflex is not None:

@@ -38,6 +38,15 @@ EVAL_SEED = 100_000
 the distillation rollouts' seed * 10^6 + round * 10^4 ranges)."""
 
 
+
+def _read_json(path: Path) -> dict:
+    """A stage's JSON file, or an error naming it (a run killed while writing can leave it truncated)."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{str(path)!r} is not readable JSON ({exc}); remove it (or its stage's folder) to redo "
+                         f"that stage") from exc
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """The CPU preset of the whole pipeline (64.4 minutes on a 2-core machine, timed from a
@@ -289,7 +298,7 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     if not (det_dir / "summary.json").exists():
         det_cfg = replace(PRESETS["cpu"], steps=cfg.detector_steps, max_minutes=cfg.detector_minutes, seed=cfg.seed)
         train(det_cfg, out / "dataset", det_dir, resume=(det_dir / "last.pt").exists(), progress=progress)
-    det_summary = json.loads((det_dir / "summary.json").read_text())
+    det_summary = _read_json(det_dir / "summary.json")
     onnx_path = det_dir / "detector.onnx"
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
     det_eval = evaluate_detector(onnx_path, out / "dataset_eval", "test")
@@ -318,7 +327,7 @@ def stage_teacher(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
     ctrl_dir = out / "teacher"
     if not (ctrl_dir / "summary.json").exists():
         train_controller(teacher_config(cfg), ctrl_dir, resume=(ctrl_dir / "last.zip").exists(), progress=progress)
-    return json.loads((ctrl_dir / "summary.json").read_text())
+    return _read_json(ctrl_dir / "summary.json")
 
 
 def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: bool) -> dict[str, dict]:
@@ -327,7 +336,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
     results = {}
     for features in cfg.students:
         run_dir = out / f"student_{features}"
-        done = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").exists() else None
+        done = _read_json(run_dir / "summary.json") if (run_dir / "summary.json").exists() else None
         cut = bool(done and (done.get("last_round") or {}).get("cut_by_time_limit"))
         if done is None or cut or (done["rounds_done"] < cfg.distill_rounds and not done.get("stopped_by_success")):
             # none yet, stopped early by the cap (a round cut mid-training is trained again), or fewer rounds
@@ -340,7 +349,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
                                  loss_weighting=cfg.distill_loss_weighting, stop_success=cfg.distill_stop_success,
                                  stop_min_own_rounds=cfg.distill_stop_min_own_rounds)
             distill(dcfg, run_dir, resume=(run_dir / "distill_config.json").exists(), progress=progress)
-        results[features] = json.loads((run_dir / "summary.json").read_text())
+        results[features] = _read_json(run_dir / "summary.json")
     return results
 
 
@@ -382,13 +391,19 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
         key = eval_key(run_cfg, model_file, detector, episodes)
         if "+ escape" in name:  # as the suite's escaping cells: the reflex's settings and version
             key["reflex"] = json.loads(json.dumps(escape_key()))
-        result = json.loads(cache.read_text()) if cache.exists() else None
+        try:
+            result = json.loads(cache.read_text()) if cache.exists() else None
+        except ValueError:  # a cache cut short by a killed run: evaluated again, the file rewritten whole
+            print(f"{cache}: unreadable evaluation cache, evaluating {name} again", flush=True)
+            result = None
         if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
             print(f"evaluating {name} on {episodes} episodes", flush=True)
             result = evaluate_policy(make(), run_cfg, episodes=episodes, seed=EVAL_SEED, n_envs=cfg.workers)
             result["key"] = key
             cache.parent.mkdir(parents=True, exist_ok=True)
-            cache.write_text(json.dumps(result) + "\n")
+            tmp = cache.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(result) + "\n")
+            tmp.replace(cache)  # whole or not at all
         results[name] = {"name": name, **result["summary"]}
         if "detector" in name and "+ escape" not in name:  # the reflex rows: in the outcome bars
             fig = out / "eval" / f"paths_{tag}.png"

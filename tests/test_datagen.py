@@ -140,6 +140,18 @@ def test_refuses_a_different_dataset_and_overwrites_only_with_flag(tmp_path, tin
     assert (foreign / "notes.txt").read_text() == "mine"  # only our own files are ever removed
 
 
+def test_overwrite_never_removes_a_yolo_folder_it_did_not_write(tmp_path, tiny_cfg):
+    photos = tmp_path / "real"  # a hand-labelled folder of real photos: images/, labels/, no dataset.json
+    (photos / "images" / "test").mkdir(parents=True)
+    (photos / "labels" / "test").mkdir(parents=True)
+    (photos / "images" / "test" / "a.jpg").write_bytes(b"jpeg")
+    (photos / "labels" / "test" / "a.txt").write_text("0 0.5 0.5 0.2 0.2\n")
+    with pytest.raises(DatasetMismatchError, match="did not write"):
+        generate(tiny_cfg, photos, overwrite=True, progress=False)
+    assert (photos / "images" / "test" / "a.jpg").read_bytes() == b"jpeg"
+    assert (photos / "labels" / "test" / "a.txt").is_file()
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"n": 0}, "n .training images. must be >= 1"),
     ({"n": -5}, ">= 1"),

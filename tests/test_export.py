@@ -5,6 +5,7 @@ episode by episode."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,7 +71,13 @@ def test_gate_pilot_from_a_frame_and_eval_agreement(tmp_path, detector, capsys):
         from gatevision.pilot import GatePilot
 
         GatePilot(tmp_path / "pilot.onnx", detector=detector)(np.zeros((64, 64, 3), np.uint8), [np.nan] * 9, 1.0)
+    with pytest.raises(ValueError, match="imu must hold 9 values"):
+        GatePilot(tmp_path / "pilot.onnx", detector=detector)(np.zeros((64, 64, 3), np.uint8), np.zeros(8), 1.0)
+    with pytest.raises(ValueError, match="uint8"):  # a float frame in [0, 1] is refused, not cast to black
+        GatePilot(tmp_path / "pilot.onnx", detector=detector)(np.full((64, 64, 3), 0.5), np.zeros(9), 1.0)
     assert nav_main(["eval", "--pilot", str(tmp_path / "nope.onnx")]) == 2
+    assert nav_main(["export", "--model", str(model), "--out", str(model)]) == 2  # never over the controller
+    assert Path(model).is_file() and capsys.readouterr().err.count("the controller itself") == 1
     # the escape reflex on the robot: the same frame again and again is a pinned vehicle
     pilot = GatePilot(tmp_path / "pilot.onnx", detector=detector, escape=True)
     frame = np.zeros((64, 64, 3), np.uint8)

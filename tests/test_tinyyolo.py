@@ -195,6 +195,9 @@ def test_checkpoint_and_dataset_errors(tmp_path, tiny_data):
     label.write_text("1 0.5 0.5 0.2 0.2\n")
     with pytest.raises(DatasetError, match="class 1 out of range"):
         YoloDataset.load(broken, "train")
+    label.write_text("0.9 0.5 0.5 0.2 0.2\n")  # not class 0 rounded down: a broken or foreign format
+    with pytest.raises(DatasetError, match="not a whole number"):
+        YoloDataset.load(broken, "train")
     label.write_text("0 0.5 0.5 1.2 0.2\n")
     with pytest.raises(DatasetError, match=r"must lie in \[0, 1\]"):
         YoloDataset.load(broken, "train")
@@ -229,6 +232,20 @@ def test_cli_train_resume_eval_export(tmp_path, tiny_data, capsys):
         assert "mean IoU" in table and "FPR on negatives" in table
     assert json.loads((tmp_path / "m.json").read_text())["images"] == 8
     assert yolo_main(["eval", "--weights", str(tmp_path / "missing.onnx"), "--data", str(tiny_data)]) == 2
+    capsys.readouterr()
+    for flags, said in ((["--batch-size", "0"], "batch size"), (["--threshold", "5"], "threshold")):
+        assert yolo_main(["eval", "--weights", str(tmp_path / "d.onnx"), "--data", str(tiny_data), *flags]) == 2
+        assert said in capsys.readouterr().err
+    # a mistyped --data with --overwrite is refused before the old run is removed
+    assert yolo_main(["--data", str(tmp_path / "typo"), "--out", str(out), "--preset", "tiny", "--overwrite",
+                      "--no-progress"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert (out / "best.pt").is_file() and (out / "last.pt").is_file()
+    assert yolo_main(["export", "--weights", str(out / "best.pt"), "--out", str(out / "best.pt")]) == 2
+    assert "checkpoint itself" in capsys.readouterr().err and load_model(out / "best.pt")
+    for field, value in (("threads", -1), ("threads", 0), ("max_minutes", 0.0)):
+        with pytest.raises(ValueError, match=field):
+            replace(PRESETS["tiny"], **{field: value})
 
 
 def test_eval_on_real_photo_layout_any_size_png_jpeg_and_declared_negatives(tmp_path, capsys):

@@ -110,11 +110,17 @@ def prepare(out: Path, config: dict, overwrite: bool) -> None:
             raise DatasetMismatchError(
                 f"output folder {str(out)!r} holds a different dataset (differs in: {', '.join(diff) or 'format'}); "
                 f"choose another --out or pass --overwrite to replace it")
-    elif out.is_dir() and any(out.iterdir()) and not overwrite:
+    elif out.is_dir() and any(out.iterdir()):
         foreign = sorted(p.name for p in out.iterdir())[:5]
-        raise DatasetMismatchError(
-            f"output folder {str(out)!r} is not empty and holds no gatevision dataset (found {foreign}); "
-            f"choose an empty or new folder, or pass --overwrite")
+        theirs = sorted(name for name in OWNED if (out / name).exists())
+        if theirs:  # images/, labels/ or data.yaml that no gatevision-datagen wrote: someone's own data
+            raise DatasetMismatchError(
+                f"output folder {str(out)!r} holds {theirs} but no gatevision dataset.json: a YOLO dataset this tool "
+                f"did not write, which even --overwrite does not remove; choose another --out")
+        if not overwrite:
+            raise DatasetMismatchError(
+                f"output folder {str(out)!r} is not empty and holds no gatevision dataset (found {foreign}); "
+                f"choose an empty or new folder, or pass --overwrite")
     if overwrite:
         for name in OWNED:
             target = out / name

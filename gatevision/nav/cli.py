@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 from gatevision import cliconf, raykit
 from gatevision.features.registry import FEATURES, get_feature
@@ -387,6 +388,8 @@ def _export(argv) -> int:
     from gatevision.nav.sb3 import export_pilot
 
     args.model = resolve_model(args.model)
+    if Path(args.out).resolve() == Path(args.model).resolve():
+        raise ValueError(f"--out {args.out!r} is the controller itself; the export would overwrite it: name a .onnx path")
     info = export_pilot(args.model, args.out)
     info["parity"] = check_parity(args.model, args.out, seed=args.seed, detector=args.detector)
     print(json.dumps(info, indent=2))
@@ -490,7 +493,10 @@ COMMANDS = {"features": _features, "train": _train, "distill": _distill, "eval":
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
-        print("usage: gatevision-nav {features,train,distill,eval,experiment} [--help]\n\n"
+        if argv and argv[0] not in ("-h", "--help"):
+            print(f"gatevision-nav: error: unknown command {argv[0]!r}; the commands are {', '.join(COMMANDS)}\n",
+                  file=sys.stderr)
+        print("usage: gatevision-nav {features,train,distill,eval,export,experiment} [--help]\n\n"
               "  features    list the visual feature configurations (Table 6)\n"
               "  train       train a RecurrentPPO controller (e.g. --features basic-bb --detector det.onnx)\n"
               "  distill     DAgger: a privileged teacher -> a vision student (e.g. --features basic-bb)\n"

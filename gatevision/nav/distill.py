@@ -723,16 +723,16 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         if diffs:
             raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
                              f"its own settings (see distill_config.json) or start a new run")
-    if overwrite and not resume:
-        for p in [*out.glob("student*.zip"), out / "best_student.zip", *(out / "data").glob("round_*.npz"),
-                  out / "rounds.json", out / "summary.json"]:
-            p.unlink(missing_ok=True)
     if cfg.detector is None:
         raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
     if teacher is None and cfg.teacher not in SERVO_TEACHERS and not Path(cfg.teacher).is_file():
         raise FileNotFoundError(f"teacher {cfg.teacher!r} does not exist (a controller .zip, or one of "
                                 f"{', '.join(SERVO_TEACHERS)})")
     image_size = cfg.image_size or GateDetector(cfg.detector).input_size
+    if overwrite and not resume:  # only once the teacher and detector are checked: a mistyped flag removes nothing
+        for p in [*out.glob("student*.zip"), out / "best_student.zip", *(out / "data").glob("round_*.npz"),
+                  out / "rounds.json", out / "summary.json"]:
+            p.unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
     from gatevision.nav.robust import randomization

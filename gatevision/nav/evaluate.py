@@ -220,7 +220,9 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     env_cfg = target.env
     if env_overrides:
         env_cfg = replace(env_cfg, **env_overrides)
-    n_envs = max(1, min(n_envs, episodes))
+    if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+        raise ValueError(f"n_envs (--envs) must be an integer >= 1, got {n_envs!r}")
+    n_envs = min(n_envs, episodes)
     if subprocess is None:
         subprocess = env_cfg.image_size is not None
     recorder = _EvalRecorder(env_cfg.vehicle.physics_dt)

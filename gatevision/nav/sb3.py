@@ -134,9 +134,14 @@ def read_meta(path: str | Path) -> dict:
                 return json.loads(z.read(META_NAME))
     except zipfile.BadZipFile:
         raise ValueError(f"controller {str(path)!r} is not a valid .zip (corrupt or not an SB3 model)") from None
+    except ValueError as exc:  # a truncated or hand-edited gatevision.json
+        raise ValueError(f"controller {str(path)!r}: its {META_NAME} is not readable JSON ({exc})") from None
     beside = path.parent / "nav_config.json"
     if beside.is_file():
-        return {"config": json.loads(beside.read_text())}
+        try:
+            return {"config": json.loads(beside.read_text())}
+        except ValueError as exc:
+            raise ValueError(f"{str(beside)!r} (the config of controller {str(path)!r}) is not readable JSON ({exc})") from None
     raise FileNotFoundError(f"controller {str(path)!r} holds no {META_NAME} and no nav_config.json lies beside it: "
                             f"its features configuration is unknown")
 
@@ -223,7 +228,11 @@ class TrainingCallback(BaseCallback):
         self.history: list[dict] = []
         hist = out / "eval_history.json"
         if hist.exists():
-            self.history = json.loads(hist.read_text())
+            try:
+                self.history = json.loads(hist.read_text())
+            except ValueError as exc:
+                raise ValueError(f"{str(hist)!r} is not readable JSON ({exc}); the run cannot resume its "
+                                 f"model selection: remove the file, or start again with --overwrite") from None
         self.best = max((h["score"] for h in self.history), default=-np.inf)
         self.progress = progress
         self.timed_out = False

@@ -227,16 +227,16 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
     if (out / "last.zip").exists() and not (resume or overwrite):
         raise FileExistsError(f"{str(out)!r} already holds a controller run; pass --resume to continue it "
                               f"or --overwrite to start again")
-    if overwrite and not resume:
-        for name in ("last.zip", "best.zip", "eval_history.json"):
-            (out / name).unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
     resuming = resume and (out / "last.zip").exists()
     if resuming:
         saved = NavTrainConfig.from_dict(sb3.read_meta(out / "last.zip")["config"])
         _check_resume(saved, cfg, out)
     if cfg.init_from and not resuming and not Path(cfg.init_from).is_file():
         raise FileNotFoundError(f"--init-from {cfg.init_from!r} does not exist")
+    if overwrite and not resume:  # only once the inputs are checked: a mistyped flag removes nothing
+        for name in ("last.zip", "best.zip", "eval_history.json"):
+            (out / name).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     (out / "nav_config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
     # Without images an env step costs ~0.5 ms: in-process envs beat subprocesses (IPC costs
     # more than the step; measured 2x) and torch may use the cores for the update. With

@@ -146,6 +146,8 @@ def run_export(argv, prog: str = "gatevision-export-onnx") -> int:
 
     args = export_parser(prog).parse_args(argv)
     out = args.out or str(Path(args.weights).with_suffix(".onnx"))
+    if Path(out).resolve() == Path(args.weights).resolve():
+        raise ValueError(f"--out {out!r} is the checkpoint itself; the export would overwrite it: name an .onnx path")
     print(json.dumps(export_checkpoint(args.weights, out), indent=2))
     return 0
 

@@ -58,10 +58,13 @@ def parse_label(path: Path) -> np.ndarray:
         if len(parts) != 5:
             raise DatasetError(f"{path}:{lineno}: expected 'class cx cy w h', got {line!r}")
         try:
-            cls = int(float(parts[0]))
+            cls_value = float(parts[0])
             cx, cy, w, h = (float(v) for v in parts[1:])
         except ValueError:
             raise DatasetError(f"{path}:{lineno}: not numbers: {line!r}") from None
+        if not cls_value.is_integer():  # '0.9' is no class: a foreign or broken format, not class 0
+            raise DatasetError(f"{path}:{lineno}: class {parts[0]!r} is not a whole number (single-class detector: only 0)")
+        cls = int(cls_value)
         if cls != 0:
             raise DatasetError(f"{path}:{lineno}: class {cls} out of range (single-class detector: only 0)")
         values = np.array([cx, cy, w, h])

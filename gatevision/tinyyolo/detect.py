@@ -98,6 +98,29 @@ class _Outputs:
             self.jsonl.close()
 
 
+def _check_outputs(files: list[Path], save: Path, save_txt: bool) -> None:
+    """Refuse a --save that would write over an input or let two inputs write the same output
+    (an annotated copy, a video, or a label file), before anything is written."""
+    owner: dict[Path, Path] = {}
+    for f in files:
+        video = f.suffix.lower() in VIDEO_EXTS
+        targets = [save / (f"{f.stem}.mp4" if video else f.name)]
+        if save_txt and not video:
+            targets.append(save / "labels" / f"{f.stem}.txt")
+        for target in targets:
+            if target.resolve() == f.resolve():
+                raise ValueError(f"--save {str(save)!r} would overwrite the input {str(f)!r} with its annotated copy: "
+                                 f"save into another folder")
+            if target in owner and owner[target] != f:
+                raise ValueError(f"{str(owner[target])!r} and {str(f)!r} would both write {str(target)!r}: rename one, "
+                                 f"or run them with separate --save folders")
+            owner[target] = f
+    written = {target.resolve() for target in owner}
+    for f in files:  # another input's output landing on this input
+        if f.resolve() in written:
+            raise ValueError(f"--save {str(save)!r} would overwrite the input {str(f)!r}: save into another folder")
+
+
 def run(source: str, weights: str | None = None, conf: float | None = None, save: str | None = None,
         save_txt: bool = False, strict: bool = False, batch: int = 16, progress: bool = True) -> dict:
     """Detect the gate in every frame of ``source``; returns counts, the detections and the
@@ -115,6 +138,8 @@ def run(source: str, weights: str | None = None, conf: float | None = None, save
     if batch < 1:
         raise ValueError(f"--batch must be >= 1, got {batch}")
     files = expand_sources(source)
+    if save:
+        _check_outputs(files, Path(save), save_txt)
     out = _Outputs(Path(save) if save else None, save_txt)
     results: list[Detection] = []
     failed: list[dict] = []

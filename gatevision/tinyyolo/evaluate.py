@@ -24,6 +24,10 @@ def evaluate_detector(weights: str | Path | GateDetector, data: str | Path, spli
     """Metrics of ``weights`` on ``data``'s ``split``; ``threshold`` None: the model's own;
     ``missing_labels`` 'negative' reads an image without a label file as a negative (real
     photos of other pool objects), 'error' (default) refuses it."""
+    if not isinstance(batch, int) or batch < 1:
+        raise ValueError(f"batch size must be an integer >= 1, got {batch!r}")
+    if threshold is not None and not 0.0 <= threshold <= 1.0:
+        raise ValueError(f"threshold must be a box confidence in [0, 1], got {threshold!r}")
     det = weights if isinstance(weights, GateDetector) else GateDetector(weights)
     ds = YoloDataset.load(data, split, missing_labels=missing_labels)
     return detection_metrics(predict_split(det, ds, batch), ds.boxes,

@@ -84,6 +84,10 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.select must be one of {SELECT_METRICS}, got {self.select!r}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
+            raise ValueError(f"TrainConfig.threads must be an integer >= 1 or None (torch's default), got {self.threads!r}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"TrainConfig.max_minutes must be > 0 or None (no time limit), got {self.max_minutes!r}")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ValueError(f"device must be auto, cpu or cuda[:N], got {self.device!r}")
 
@@ -259,6 +263,8 @@ def _prepare_run(cfg: TrainConfig, data, eval_data, out: Path, resume: bool, ove
                          f"images ({str(eval_data)!r}) through the {eval_camera!r} camera")
     if camera is not None:  # the model records what it was trained to see
         cfg = replace(cfg, model=replace(cfg.model, camera=camera))
+    for folder, split in ((data, "train"), (eval_data or data, "test")):  # before --overwrite removes anything
+        YoloDataset.load(folder, split)
     out.mkdir(parents=True, exist_ok=True)
     cfg, state = _open_run(cfg, out, resume, overwrite, dist)
     if dist.main:
