@@ -105,7 +105,8 @@ def build_parser(base: DatagenConfig | None = None) -> argparse.ArgumentParser:
     p.add_argument("--ray-retries", type=int, default=3, help="retries of a failed Ray task")
     p.add_argument("--preview", action="store_true", help="also write preview.png: 16 images with their boxes")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace a different dataset in --out (only the files this tool writes are removed)")
+                   help="replace a different dataset in --out (only the files this tool writes are removed; a YOLO "
+                        "folder without gatevision's dataset.json, e.g. real photos, is never replaced)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     cliconf.add_config_flags(p, DatagenConfig, d, skip=("water.types",), title="DatagenConfig fields")
     return p
