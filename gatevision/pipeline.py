@@ -31,6 +31,7 @@ from pathlib import Path
 
 from gatevision.datagen import DatagenConfig, generate, write_preview
 from gatevision.datagen.config import with_look
+from gatevision.datagen.layout import atomic_write
 from gatevision.sim.camera import CameraConfig, camera_aspect
 
 EVAL_SEED = 100_000
@@ -400,10 +401,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             print(f"evaluating {name} on {episodes} episodes", flush=True)
             result = evaluate_policy(make(), run_cfg, episodes=episodes, seed=EVAL_SEED, n_envs=cfg.workers)
             result["key"] = key
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            tmp = cache.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(result) + "\n")
-            tmp.replace(cache)  # whole or not at all
+            atomic_write(cache, (json.dumps(result) + "\n").encode())  # whole or not at all
         results[name] = {"name": name, **result["summary"]}
         if "detector" in name and "+ escape" not in name:  # the reflex rows: in the outcome bars
             fig = out / "eval" / f"paths_{tag}.png"

@@ -78,6 +78,12 @@ def wait_all(ray, futures: Iterable, bar=None, weights: dict | None = None) -> t
     return results, errors
 
 
+def check_retries(retries) -> None:
+    """A task's retry count (``--ray-retries``) is a count: Ray reads -1 as "retry for ever"."""
+    if not isinstance(retries, int) or retries < 0:
+        raise ValueError(f"ray_retries (--ray-retries) must be an integer >= 0, got {retries!r}")
+
+
 def add_argument(parser, what: str) -> None:
     """The ``--ray [ADDRESS]`` flag, the same on every command."""
     parser.add_argument("--ray", nargs="?", const=LOCAL, default=None, metavar="ADDRESS",

@@ -2,7 +2,6 @@
 --overwrite never deletes a run whose new inputs do not check out, gatevision-detect never
 writes over its inputs, truncated JSON files are named, counts must be counts."""
 
-import json
 import zipfile
 
 import cv2
@@ -76,7 +75,6 @@ def test_truncated_json_files_are_named(tmp_path):
         z.writestr(META_NAME, '{"config": ')
     with pytest.raises(ValueError, match=f"c.zip.*{META_NAME} is not readable JSON"):
         read_meta(tmp_path / "c.zip")
-    assert json.loads('{"ok": 1}')  # the helper reads what json reads
     (tmp_path / "fine.json").write_text('{"ok": 1}')
     assert _read_json(tmp_path / "fine.json") == {"ok": 1}
 

@@ -120,8 +120,9 @@ def generate(cfg: DatagenConfig, out: str | Path, *, workers: int = 1, shard: Sh
     over a Ray cluster in blocks of :data:`RAY_BLOCK`, each task retried ``ray_retries``
     times; every image depends only on (config, split, index), so the files are the same
     bytes as a local run's. Returns a summary (counts, images/s, paths)."""
-    if not isinstance(ray_retries, int) or ray_retries < 0:  # Ray reads -1 as "retry for ever"
-        raise ValueError(f"ray_retries (--ray-retries) must be an integer >= 0, got {ray_retries!r}")
+    from gatevision import raykit
+
+    raykit.check_retries(ray_retries)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     out = Path(out)

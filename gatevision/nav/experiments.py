@@ -315,8 +315,9 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path | None = None, *, prog
     or as Ray tasks (``ray``: an address or ``"local"``; each task retried ``ray_retries``
     times), then write the table, plots and report (:func:`summarize`). Failed runs are
     listed in ``failures.json`` and the report; rerunning the command resumes them."""
-    if not isinstance(ray_retries, int) or ray_retries < 0:  # Ray reads -1 as "retry for ever"
-        raise ValueError(f"ray_retries (--ray-retries) must be an integer >= 0, got {ray_retries!r}")
+    from gatevision import raykit
+
+    raykit.check_retries(ray_retries)
     out = Path(out or f"runs/exp-{cfg.which}")
     out.mkdir(parents=True, exist_ok=True)
     (out / "experiment.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")

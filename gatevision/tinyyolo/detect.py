@@ -101,23 +101,18 @@ class _Outputs:
 def _check_outputs(files: list[Path], save: Path, save_txt: bool) -> None:
     """Refuse a --save that would write over an input or let two inputs write the same output
     (an annotated copy, a video, or a label file), before anything is written."""
-    owner: dict[Path, Path] = {}
+    owner: dict[Path, Path] = {}  # output -> the input that writes it
     for f in files:
         video = f.suffix.lower() in VIDEO_EXTS
         targets = [save / (f"{f.stem}.mp4" if video else f.name)]
         if save_txt and not video:
             targets.append(save / "labels" / f"{f.stem}.txt")
-        for target in targets:
-            if target.resolve() == f.resolve():
-                raise ValueError(f"--save {str(save)!r} would overwrite the input {str(f)!r} with its annotated copy: "
-                                 f"save into another folder")
-            if target in owner and owner[target] != f:
+        for target in (t.resolve() for t in targets):
+            if owner.setdefault(target, f) != f:
                 raise ValueError(f"{str(owner[target])!r} and {str(f)!r} would both write {str(target)!r}: rename one, "
                                  f"or run them with separate --save folders")
-            owner[target] = f
-    written = {target.resolve() for target in owner}
-    for f in files:  # another input's output landing on this input
-        if f.resolve() in written:
+    for f in files:
+        if f.resolve() in owner:
             raise ValueError(f"--save {str(save)!r} would overwrite the input {str(f)!r}: save into another folder")
 
 
