@@ -14,7 +14,10 @@ with ``all`` (seed ``--test-seed``, default ``--seed + 1``), on one rendered wit
 look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
-datasets, trainings and evaluations are kept. Writes ``ablation.json`` and ``ablation.md``.
+datasets, trainings and evaluations are kept. Writes ``ablation.json``, ``ablation.md`` and
+``ablation.png`` (AP@0.5 and FPR per variant on both splits; ``--plot-with`` adds other seeds'
+output folders scored on the same splits, drawn as one point per seed; ``--plot-only`` redraws
+from the finished ``ablation.json`` files without rendering or training anything).
 
 At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (18 variants: ~7 h): run it in
 the background, or on a cluster with the datagen's ``--ray``.
@@ -26,6 +29,8 @@ import argparse
 import json
 from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 from gatevision.datagen import DatagenConfig, generate
 from gatevision.datagen.config import with_look
@@ -69,6 +74,58 @@ def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> 
     return {k: m[k] for k in KEYS}
 
 
+def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
+    """Each variant's rows over the output folders (one row per folder that measured it), in
+    the order first seen; reference rows (``ref:``, a shipped detector that may have changed
+    between the runs) only from the first folder."""
+    rows: dict[str, list[dict]] = {}
+    for n, folder in enumerate(folders):
+        path = Path(folder) / "ablation.json"
+        if not path.exists():
+            raise FileNotFoundError(f"{str(path)!r} not found: not a sim2real_ablation output folder")
+        try:
+            results = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{str(path)!r} is not valid JSON ({e})") from None
+        for variant, row in results.items():
+            if n and variant.startswith("ref:"):
+                continue
+            rows.setdefault(variant, []).append(row)
+    return rows
+
+
+def plot(rows: dict[str, list[dict]], path: Path) -> None:
+    """AP@0.5 and FPR on the negatives, per variant, on the all-on and the paper-look splits:
+    a bar at the mean over the seeds that measured it, a point per seed, and a dashed line at
+    ``all``'s mean (the reference each ``no-<group>`` row is read against)."""
+    from matplotlib.figure import Figure
+
+    names = list(rows)
+    fig = Figure(figsize=(max(7.0, 0.75 * len(names) + 2), 6.5))
+    axes = fig.subplots(2, 2, sharex=True)
+    for col, split in enumerate(("all_on", "paper_look")):
+        for row, (key, label) in enumerate((("ap_50", "AP@0.5"), ("fpr_negatives", "false positives on negatives"))):
+            ax = axes[row, col]
+            for i, name in enumerate(names):
+                vals = [r[split][key] for r in rows[name] if split in r]
+                colour = "tab:gray" if name.startswith("ref:") else "tab:blue" if name.startswith("no-") else "tab:orange"
+                ax.bar(i, float(np.mean(vals)), color=colour, alpha=0.45)
+                ax.plot([i] * len(vals), vals, "k.", ms=6)
+            if "all" in rows:
+                ax.axhline(float(np.mean([r[split][key] for r in rows["all"]])), color="tab:orange", ls="--", lw=1)
+            ax.set_ylabel(label)
+            ax.set_ylim(0, 1 if key == "ap_50" else max(0.2, *(r[split][key] for v in rows.values() for r in v)) * 1.1)
+            ax.grid(axis="y", alpha=0.3)
+            if row == 0:
+                ax.set_title({"all_on": "test split with every randomization on",
+                              "paper_look": "test split in the paper's look"}[split])
+            ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
+    fig.suptitle("Sim-to-real ablation: bar = mean over seeds, dot = one seed, dashed = 'all' (everything on)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="runs/ablation")
@@ -89,10 +146,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reference", nargs="*", default=[], metavar="WEIGHTS",
                    help="trained detectors (.onnx/.pt) also scored on the same splits, as rows 'ref:<file>' "
                         "(e.g. weights/detector.onnx; not trained here)")
+    p.add_argument("--plot-with", nargs="*", default=[], metavar="DIR",
+                   help="other output folders of this script (other seeds, same --test-seed) drawn in ablation.png")
+    p.add_argument("--plot-only", action="store_true",
+                   help="only redraw ablation.png from the finished ablation.json files (--out and --plot-with)")
     args = p.parse_args(argv)
+    out = Path(args.out)
+    folders = [out, *map(Path, args.plot_with)]
+    if args.plot_only:
+        plot(_rows_by_variant(folders), out / "ablation.png")
+        print(f"wrote {out / 'ablation.png'}")
+        return 0
     for v in args.variants:
         variant_config(v, DatagenConfig())
-    out = Path(args.out)
+    for folder in args.plot_with:  # before hours of training, not after
+        if not (Path(folder) / "ablation.json").exists():
+            raise SystemExit(f"--plot-with {folder!r}: no ablation.json there (not a sim2real_ablation output folder)")
     out.mkdir(parents=True, exist_ok=True)
     tcfg = PRESETS[args.preset]
     if args.steps:
@@ -147,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset, {args.n} images per variant)\n\n"
                                      f"{table}\n")
     print(table)
+    plot(_rows_by_variant(folders), out / "ablation.png")
     return 0
 
 

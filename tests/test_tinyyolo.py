@@ -293,6 +293,20 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args + ["--reference", result["no-snow"]["best"]]) == 0  # a detector trained elsewhere
     ref = json.loads((out / "ablation.json").read_text())["ref:best.pt"]
     assert ref["paper_look"] == result["no-snow"]["paper_look"] and "| ref:best.pt |" in (out / "ablation.md").read_text()
+    assert (out / "ablation.png").stat().st_size > 0
+    other = tmp_path / "seed2"  # another seed's folder: its variant rows join, its reference rows do not
+    other.mkdir()
+    (other / "ablation.json").write_text(json.dumps({"no-snow": result["no-snow"], "ref:old.onnx": ref}))
+    rows = ablation._rows_by_variant([out, other])
+    assert len(rows["no-snow"]) == 2 and "ref:old.onnx" not in rows and len(rows["ref:best.pt"]) == 1
+    (out / "ablation.png").unlink()
+    assert ablation.main(["--out", str(out), "--plot-only", "--plot-with", str(other)]) == 0
+    assert (out / "ablation.png").stat().st_size > 0
+    with pytest.raises(SystemExit, match="no ablation.json"):  # refused before any rendering or training
+        ablation.main(args + ["--plot-with", str(tmp_path / "nowhere")])
+    (other / "ablation.json").write_text("{")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        ablation.main(["--out", str(out), "--plot-only", "--plot-with", str(other)])
     with pytest.raises(SystemExit, match="--test-seed 1 equals --seed"):  # held-out images drawn like training ones
         ablation.main(args + ["--seed", "1", "--test-seed", "1"])
     with pytest.raises(ValueError, match="unknown variant"):
