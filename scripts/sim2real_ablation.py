@@ -9,7 +9,10 @@ above), ``all`` (``full`` plus the gate family, hard negatives, random optics, r
 textures and visibility-aware labels: the generator's ``transfer`` look), ``mixed`` (half the
 images ``all``, half ``paper``) and ``no-<group>`` (``all`` but one group: a camera effect,
 ``surface``, ``gate-family``, ``hard-negatives``, ``optics``, ``pool-texture`` or
-``visibility``: every drawn gate labelled, seen or not), and evaluates each on one held-out test split rendered
+``visibility``: every drawn gate labelled, seen or not); any of these with ``+strong`` (e.g.
+``paper+strong``) trains on that variant's own images with ``gatevision-train-yolo
+--augment-strength strong`` (the photometric set for real cameras: fog, sun flare, ISO noise,
+motion blur, colour jitter, CLAHE) instead of the paper's augmentation), and evaluates each on one held-out test split rendered
 with ``all`` (seed ``--test-seed``, default ``--seed + 1``), on one rendered with the paper's look (same seed: the
 look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
@@ -51,7 +54,18 @@ VARIANTS = ("paper", "camera", "full", "all", "mixed", *(f"no-{g}" for g in GROU
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 
 
+STRONG = "+strong"
+"""Variant suffix: the same images, trained with the strong photometric augmentation."""
+
+
+def split_variant(name: str) -> tuple[str, str]:
+    """``'paper+strong'`` -> ``('paper', 'strong')``; ``'paper'`` -> ``('paper', 'paper')``: the
+    variant whose images it trains on, and the augmentation strength (``TrainConfig.augment_strength``)."""
+    return (name[: -len(STRONG)], "strong") if name.endswith(STRONG) else (name, "paper")
+
+
 def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
+    name = split_variant(name)[0]
     if name == "paper":
         return with_look(base, "paper")
     if name in ("camera", "full"):
@@ -64,7 +78,7 @@ def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
         return replace(with_look(base, "transfer"), **GROUPS[name[3:]])
     if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:
         return replace(with_look(base, "transfer"), camera_fx_off=(name[3:],))
-    raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}")
+    raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}, each also with {STRONG!r}")
 
 
 def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> dict:
@@ -108,7 +122,8 @@ def plot(rows: dict[str, list[dict]], path: Path) -> None:
             ax = axes[row, col]
             for i, name in enumerate(names):
                 vals = [r[split][key] for r in rows[name] if split in r]
-                colour = "tab:gray" if name.startswith("ref:") else "tab:blue" if name.startswith("no-") else "tab:orange"
+                colour = ("tab:gray" if name.startswith("ref:") else "tab:green" if name.endswith(STRONG)
+                          else "tab:blue" if name.startswith("no-") else "tab:orange")
                 ax.bar(i, float(np.mean(vals)), color=colour, alpha=0.45)
                 ax.plot([i] * len(vals), vals, "k.", ms=6)
             if "all" in rows:
@@ -187,12 +202,13 @@ def main(argv: list[str] | None = None) -> int:
         done = results.get(v, {})
         if done.get("preset") == args.preset and done.get("n") == args.n and "paper_look" in done:
             continue  # finished (a row from before the paper-look split is measured again)
-        data = out / "data" / v
+        images, strength = split_variant(v)
+        data = out / "data" / images  # a '+strong' variant shares its images with the plain one
         generate(variant_config(v, base), data, workers=args.workers, progress=True)
         run = out / "runs" / v
-        train(tcfg, data, run, resume=(run / "last.pt").exists(), progress=True)
+        train(replace(tcfg, augment_strength=strength), data, run, resume=(run / "last.pt").exists(), progress=True)
         row = {"preset": args.preset, "n": args.n, "best": str(run / "best.pt"), "data_seed": args.seed,
-               "test_seed": test_seed, "train_seed": tcfg.seed,
+               "test_seed": test_seed, "train_seed": tcfg.seed, "augment_strength": strength,
                "all_on": _metrics(run / "best.pt", held_out), "paper_look": _metrics(run / "best.pt", paper_look)}
         if args.eval_data:
             row["real"] = _metrics(run / "best.pt", args.eval_data,

@@ -284,7 +284,7 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args) == 0
     result = json.loads((out / "ablation.json").read_text())
     assert set(result["no-snow"]) == {"preset", "n", "best", "all_on", "paper_look", "real", "data_seed", "test_seed",
-                                      "train_seed"}
+                                      "train_seed", "augment_strength"}
     assert (result["no-snow"]["data_seed"], result["no-snow"]["test_seed"], result["no-snow"]["train_seed"]) == (0, 1, 0)
     assert (out / "test_paper" / "dataset.json").is_file()
     assert "| no-snow |" in (out / "ablation.md").read_text()
@@ -294,6 +294,13 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     ref = json.loads((out / "ablation.json").read_text())["ref:best.pt"]
     assert ref["paper_look"] == result["no-snow"]["paper_look"] and "| ref:best.pt |" in (out / "ablation.md").read_text()
     assert (out / "ablation.png").stat().st_size > 0
+    assert ablation.main(args + ["--variants", "no-snow+strong"]) == 0  # same images, strong augmentation
+    assert not (out / "data" / "no-snow+strong").exists()
+    strong = json.loads((out / "runs" / "no-snow+strong" / "train_config.json").read_text())
+    assert strong["augment_strength"] == "strong"
+    assert json.loads((out / "ablation.json").read_text())["no-snow+strong"]["augment_strength"] == "strong"
+    assert ablation.split_variant("paper+strong") == ("paper", "strong") and ablation.split_variant("all") == ("all", "paper")
+    assert ablation.variant_config("paper+strong", DatagenConfig()) == ablation.variant_config("paper", DatagenConfig())
     other = tmp_path / "seed2"  # another seed's folder: its variant rows join, its reference rows do not
     other.mkdir()
     (other / "ablation.json").write_text(json.dumps({"no-snow": result["no-snow"], "ref:old.onnx": ref}))
