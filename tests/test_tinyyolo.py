@@ -345,6 +345,24 @@ def test_strong_augmentation_keeps_boxes_valid():
         build_augmentation(96, seed=0, strength="extreme")
 
 
+def test_water_haze_veils_toward_a_brightened_mean():
+    import albumentations as A
+    from gatevision.tinyyolo.data import _water_haze
+
+    img = np.zeros((32, 32, 3), np.uint8)
+    img[:, 16:] = 200  # mean 100 per channel
+    haze = A.Compose([_water_haze()(strength=(0.3, 0.3), p=1)], seed=0)
+    out = haze(image=img)["image"]
+    assert out.shape == img.shape and out.dtype == np.uint8
+    # veil a = 0.3 * field (field in [0.4, 1]); colour = 100 + 155 * lift (lift in [0.2, 0.5]): 131..177.5
+    dark, bright = out[:, :16].astype(float), out[:, 16:].astype(float)
+    assert (dark >= 0.3 * 0.4 * 131 - 1).all() and (dark <= 0.3 * 177.5 + 1).all()  # black lifted toward the veil
+    assert (bright <= 200 + 1).all() and bright.mean() - dark.mean() < 200 * (1 - 0.3 * 0.4) + 1  # contrast cut
+    assert np.array_equal(A.Compose([_water_haze()(strength=(0.3, 0.3), p=1)], seed=0)(image=img)["image"], out)
+    with pytest.raises(ValueError, match="WaterHaze strength"):
+        _water_haze()(strength=(0.5, 0.2))
+
+
 def test_average_precision_and_threshold_by_hand():
     from gatevision.tinyyolo.metrics import choose_threshold
 

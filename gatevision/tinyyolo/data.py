@@ -159,6 +159,42 @@ class YoloDataset:
 AUGMENTATIONS = ("paper", "strong")
 
 
+def _water_haze():
+    """``WaterHaze`` (an albumentations transform; built on first use, as albumentations is)."""
+    import albumentations as A
+
+    class WaterHaze(A.ImageOnlyTransform):
+        """Haze under water: the image veiled toward its own brightened mean colour (the
+        backscatter a turbid medium adds), thicker in some places than others (a 4x4 random
+        field upscaled). The strong set's fog: albumentations' ``RandomFog`` draws hundreds of
+        blurred discs, 2.8 s per 256-px image on a 2-core CPU (this made ``strong`` training
+        5x slower per step); this costs about a millisecond."""
+
+        def __init__(self, strength: tuple[float, float] = (0.1, 0.35), p: float = 0.5):
+            super().__init__(p=p)
+            if not 0 <= strength[0] <= strength[1] <= 1:
+                raise ValueError(f"WaterHaze strength must be 0 <= low <= high <= 1, got {strength}")
+            self.strength = strength
+
+        def get_params_dependent_on_data(self, params, data):
+            h, w = params["shape"][:2]
+            field = self.random_generator.uniform(0.4, 1.0, (4, 4)).astype(np.float32)
+            return {"alpha": self.py_random.uniform(*self.strength),
+                    "veil": cv2.resize(field, (w, h), interpolation=cv2.INTER_CUBIC).clip(0, 1),
+                    "lift": self.py_random.uniform(0.2, 0.5)}
+
+        def apply(self, img, alpha, veil, lift, **params):
+            mean = img.reshape(-1, img.shape[-1]).mean(0, dtype=np.float32)
+            colour = mean + (np.float32(255) - mean) * np.float32(lift)
+            a = (np.float32(alpha) * veil)[..., None]
+            return (img * (1 - a) + colour * a).clip(0, 255).astype(np.uint8)
+
+        def get_transform_init_args_names(self):
+            return ("strength",)
+
+    return WaterHaze
+
+
 def build_augmentation(size: int, seed: int, strength: str = "paper"):
     """The paper's online augmentation (Table 1), bbox-aware (albumentations): horizontal
     flip, a random crop that keeps the gate, gaussian blur and noise, contrast
@@ -166,14 +202,15 @@ def build_augmentation(size: int, seed: int, strength: str = "paper"):
     than 30% of it visible) is dropped and the image becomes a negative.
 
     ``strength='strong'`` adds albumentations' photometric set for real cameras under water
-    (fog, sun flare, ISO noise, motion blur, colour jitter, CLAHE), each with its own
-    probability; its effect on real photos is not measured yet (issue 9's ablation)."""
+    (haze, sun flare, ISO noise, motion blur, colour jitter, CLAHE), each with its own
+    probability; the haze is this project's ``WaterHaze`` (albumentations' ``RandomFog`` cost
+    2.8 s an image). Its effect on real photos is not measured (issue 9)."""
     import albumentations as A
 
     if strength not in AUGMENTATIONS:
         raise ValueError(f"augmentation strength must be one of {AUGMENTATIONS}, got {strength!r}")
     strong = [
-        A.RandomFog(fog_coef_range=(0.1, 0.35), alpha_coef=0.08, p=0.15),
+        _water_haze()(strength=(0.1, 0.35), p=0.15),
         A.RandomSunFlare(flare_roi=(0.0, 0.0, 1.0, 0.4), src_radius=max(8, size // 4), p=0.08),
         A.ISONoise(color_shift=(0.01, 0.05), intensity=(0.1, 0.5), p=0.25),
         A.MotionBlur(blur_limit=(3, 7), p=0.2),
