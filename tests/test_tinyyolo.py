@@ -1,5 +1,6 @@
 """TinyYOLO: loss analytics, tap shapes, augmentation, overfitting, ONNX parity, CLI, errors."""
 
+import csv
 import json
 import shutil
 from dataclasses import replace
@@ -449,6 +450,21 @@ def test_an_interrupted_and_resumed_run_ends_with_the_weights_of_a_straight_one(
     assert set(w1) == set(w2)
     for k in w1:
         torch.testing.assert_close(w2[k], w1[k], rtol=1e-5, atol=1e-6)
+
+
+def test_a_run_stopped_before_its_first_checkpoint_starts_again_with_its_own_logs(tmp_path, tiny_data):
+    """Stopped before step ``checkpoint_every``, a run leaves train.csv (empty, or rows of steps it
+    cannot resume) but no last.pt: the next run in the folder starts afresh with a header (an empty
+    file without one crashed the first checkpoint's plot)."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "train.csv").write_text("")
+    (out / "eval.csv").write_text("step,loss\n500,1.0\n")
+    cfg = replace(PRESETS["tiny"], steps=4, checkpoint_every=4, buffer_size=8, log_every=2)
+    train(cfg, tiny_data, out, progress=False)
+    rows = list(csv.DictReader((out / "train.csv").open()))
+    assert [int(r["step"]) for r in rows] == [2, 4]
+    assert [int(r["step"]) for r in csv.DictReader((out / "eval.csv").open())] == [4]
 
 
 def test_init_from_starts_a_run_from_a_checkpoints_weights(tmp_path, tiny_data, capsys):

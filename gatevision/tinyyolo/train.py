@@ -207,6 +207,9 @@ def _open_run(cfg: TrainConfig, out: Path, resume: bool, overwrite: bool, dist: 
     elif overwrite and dist.main:
         for name in ("last.pt", "best.pt", "train.csv", "eval.csv"):
             (out / name).unlink(missing_ok=True)
+    elif not last_path.exists() and dist.main:  # a run stopped before its first checkpoint saved nothing to
+        for name in ("train.csv", "eval.csv"):  # resume: its logs would head this run's (or, empty, leave it
+            (out / name).unlink(missing_ok=True)  # without a header)
     return cfg, state
 
 
@@ -478,7 +481,7 @@ class _RunLogs:
         self.eval = self._csv(out / "eval.csv", EVAL_FIELDS) if main else (lambda row: None)
 
     def _csv(self, path: Path, fields: list[str]):
-        new = not path.exists()
+        new = not path.exists() or path.stat().st_size == 0
         fh = path.open("a", newline="")
         self._files.append(fh)
         writer = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
