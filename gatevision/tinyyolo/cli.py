@@ -58,8 +58,8 @@ def train_parser(base=None, run: dict | None = None) -> argparse.ArgumentParser:
     p.add_argument("--augment", action=argparse.BooleanOptionalAction, default=None,
                    help="online augmentation on (the presets) or off (--no-augment)")
     p.add_argument("--augment-strength", choices=("paper", "strong"), default=None,
-                   help="paper (the default): Table 1's set; strong: also fog, sun flare, ISO noise, motion blur, colour "
-                        "jitter, CLAHE (albumentations)")
+                   help="paper (the default): Table 1's set; strong: also water haze, sun flare, ISO noise, motion blur, "
+                        "colour jitter, CLAHE (albumentations; the haze is gatevision's)")
     p.add_argument("--max-minutes", type=float, help="stop after this many minutes (final checkpoint kept)")
     p.add_argument("--device", help="auto, cpu or cuda")
     p.add_argument("--threads", type=int, help="torch CPU threads")

@@ -44,7 +44,7 @@ class TrainConfig:
     augment: bool = True
     """Online augmentation (flip, bbox-safe crop, blur, noise, contrast, affine)."""
     augment_strength: str = "paper"
-    """'paper' (Table 1's set) or 'strong' (plus fog, sun flare, ISO noise, motion blur, colour
+    """'paper' (Table 1's set) or 'strong' (plus water haze, sun flare, ISO noise, motion blur, colour
     jitter, CLAHE: ``data.build_augmentation``)."""
     seed: int = 0
     """Seeds weights, buffer draws, batches and augmentation."""
