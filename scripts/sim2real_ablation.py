@@ -9,7 +9,8 @@ above), ``all`` (``full`` plus the gate family, hard negatives, random optics, r
 textures and visibility-aware labels: the generator's ``transfer`` look), ``mixed`` (half the
 images ``all``, half ``paper``) and ``no-<group>`` (``all`` but one group: a camera effect,
 ``surface``, ``gate-family``, ``hard-negatives``, ``optics``, ``pool-texture`` or
-``visibility``: every drawn gate labelled, seen or not); any of these with ``+strong`` (e.g.
+``visibility``: every drawn gate labelled, seen or not), ``paper+<group>`` (the paper's look with
+one group added: ``gate-family``, ``hard-negatives``, ``optics`` or ``pool-texture``); any of these with ``+strong`` (e.g.
 ``paper+strong``) trains on that variant's own images with ``gatevision-train-yolo
 --augment-strength strong`` (the photometric set for real cameras: fog, sun flare, ISO noise,
 motion blur, colour jitter, CLAHE) instead of the paper's augmentation), and evaluates each on one held-out test split rendered
@@ -22,7 +23,7 @@ datasets, trainings and evaluations are kept. Writes ``ablation.json``, ``ablati
 output folders scored on the same splits, drawn as one point per seed; ``--plot-only`` redraws
 from the finished ``ablation.json`` files without rendering or training anything).
 
-At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (18 variants: ~7 h): run it in
+At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (25 variants: ~10 h): run it in
 the background, or on a cluster with the datagen's ``--ray``.
 """
 
@@ -50,7 +51,13 @@ GROUPS = {"surface": {"randomization": "camera"}, "gate-family": {"gate_family":
           "visibility": {"min_visibility": 0.0, "invisible_gates": "negative"}}
 """What switching a group off means, relative to ``all`` (the generator's ``transfer`` look,
 ``gatevision.datagen.config.with_look``)."""
-VARIANTS = ("paper", "camera", "full", "all", "mixed", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS))
+ADDED = {"gate-family": {"gate_family": "robosub"}, "hard-negatives": {"hard_negatives": True},
+         "optics": {"optics": "random"}, "pool-texture": {"pool_texture": "random"}}
+"""What switching a group on means, relative to ``paper`` (the ``paper+<group>`` variants: the
+paper's look with one group of ``all`` added; the camera and surface groups are the ``camera``
+and ``full`` variants)."""
+VARIANTS = ("paper", "camera", "full", "all", "mixed", *(f"no-{g}" for g in GROUPS), *(f"no-{e}" for e in CAMERA_EFFECTS),
+            *(f"paper+{g}" for g in ADDED))
 KEYS = ("mean_iou", "recall_50", "precision_50", "ap_50", "fpr_negatives")
 
 
@@ -74,6 +81,8 @@ def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
         return with_look(base, "transfer")
     if name == "mixed":
         return with_look(base, "mixed")
+    if name.startswith("paper+") and name[6:] in ADDED:
+        return replace(with_look(base, "paper"), **ADDED[name[6:]])
     if name.startswith("no-") and name[3:] in GROUPS:
         return replace(with_look(base, "transfer"), **GROUPS[name[3:]])
     if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:

@@ -323,6 +323,11 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert every.randomization == "full" and every.gate_family and every.hard_negatives and every.optics == "random"
     assert ablation.variant_config("no-optics", DatagenConfig()).optics == "fixed"
     assert ablation.variant_config("no-surface", DatagenConfig()).randomization == "camera"
+    paper = ablation.variant_config("paper", DatagenConfig())  # add-one-in: the paper's look and one group
+    assert ablation.variant_config("paper+hard-negatives", DatagenConfig()) == replace(paper, hard_negatives=True)
+    assert ablation.variant_config("paper+gate-family+strong", DatagenConfig()) == replace(paper, gate_family="robosub")
+    with pytest.raises(ValueError, match="unknown variant"):
+        ablation.variant_config("paper+surface", DatagenConfig())  # that one is the 'full' variant
 
 
 def test_strong_augmentation_keeps_boxes_valid():
