@@ -10,7 +10,8 @@ textures and visibility-aware labels: the generator's ``transfer`` look), ``mixe
 images ``all``, half ``paper``) and ``no-<group>`` (``all`` but one group: a camera effect,
 ``surface``, ``gate-family``, ``hard-negatives``, ``optics``, ``pool-texture`` or
 ``visibility``: every drawn gate labelled, seen or not), ``paper+<group>`` (the paper's look with
-one group added: ``gate-family``, ``hard-negatives``, ``optics`` or ``pool-texture``); any of these with ``+strong`` (e.g.
+one group added: ``gate-family``, ``hard-negatives``, ``optics`` or ``pool-texture``; several joined
+by ``+``, e.g. ``paper+gate-family+hard-negatives``); any of these with ``+strong`` (e.g.
 ``paper+strong``) trains on that variant's own images with ``gatevision-train-yolo
 --augment-strength strong`` (the photometric set for real cameras: fog, sun flare, ISO noise,
 motion blur, colour jitter, CLAHE) instead of the paper's augmentation), and evaluates each on one held-out test split rendered
@@ -81,13 +82,17 @@ def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
         return with_look(base, "transfer")
     if name == "mixed":
         return with_look(base, "mixed")
-    if name.startswith("paper+") and name[6:] in ADDED:
-        return replace(with_look(base, "paper"), **ADDED[name[6:]])
+    if name.startswith("paper+") and all(g in ADDED for g in name[6:].split("+")):
+        cfg = with_look(base, "paper")
+        for group in name[6:].split("+"):
+            cfg = replace(cfg, **ADDED[group])
+        return cfg
     if name.startswith("no-") and name[3:] in GROUPS:
         return replace(with_look(base, "transfer"), **GROUPS[name[3:]])
     if name.startswith("no-") and name[3:] in CAMERA_EFFECTS:
         return replace(with_look(base, "transfer"), camera_fx_off=(name[3:],))
-    raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)}, each also with {STRONG!r}")
+    raise ValueError(f"unknown variant {name!r}; known: {', '.join(VARIANTS)} (paper+ groups may be "
+                     f"joined: paper+{'+'.join(ADDED)}), each also with {STRONG!r}")
 
 
 def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> dict:

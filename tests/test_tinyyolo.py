@@ -326,6 +326,8 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     paper = ablation.variant_config("paper", DatagenConfig())  # add-one-in: the paper's look and one group
     assert ablation.variant_config("paper+hard-negatives", DatagenConfig()) == replace(paper, hard_negatives=True)
     assert ablation.variant_config("paper+gate-family+strong", DatagenConfig()) == replace(paper, gate_family="robosub")
+    both = ablation.variant_config("paper+gate-family+hard-negatives", DatagenConfig())
+    assert both == replace(paper, gate_family="robosub", hard_negatives=True)
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("paper+surface", DatagenConfig())  # that one is the 'full' variant
 
