@@ -95,6 +95,14 @@ def variant_config(name: str, base: DatagenConfig) -> DatagenConfig:
                      f"joined: paper+{'+'.join(ADDED)}), each also with {STRONG!r}")
 
 
+def _capped(row: dict, run: Path, steps: int) -> bool:
+    """Whether a row's training was stopped by the time cap before its steps: from the row, or,
+    for a row written before rows recorded it, from its run's ``summary.json``."""
+    if "stopped_by_time_limit" not in row and (run / "summary.json").exists():
+        row = json.loads((run / "summary.json").read_text())
+    return bool(row.get("stopped_by_time_limit")) and row.get("steps", 0) < steps
+
+
 def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> dict:
     det = GateDetector(weights)
     ds = YoloDataset.load(data, "test", missing_labels=missing_labels)
@@ -161,6 +169,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), help=f"subset of: {', '.join(VARIANTS)}")
     p.add_argument("--preset", default="cpu", choices=sorted(PRESETS))
     p.add_argument("--steps", type=int, default=None, help="override the preset's steps")
+    p.add_argument("--max-minutes", type=float, default=None,
+                   help="each training's time cap (default: the preset's, 30 min at 'cpu'); a row whose training the "
+                        "cap stopped before its steps is marked (steps, capped) and trained on, from its last.pt, "
+                        "when the script is run again")
     p.add_argument("--n", type=int, default=4000, help="training images per variant")
     p.add_argument("--test-n", type=int, default=200, help="test images (each variant's, and the all-on split)")
     p.add_argument("--image-size", type=int, default=None, help="render size (default: the preset's input)")
@@ -197,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
         tcfg = replace(tcfg, steps=args.steps, checkpoint_every=min(tcfg.checkpoint_every, args.steps))
     if args.train_seed is not None:
         tcfg = replace(tcfg, seed=args.train_seed)
+    if args.max_minutes is not None:
+        tcfg = replace(tcfg, max_minutes=args.max_minutes)
     test_seed = args.seed + 1 if args.test_seed is None else args.test_seed
     if test_seed == args.seed:
         raise SystemExit(f"--test-seed {test_seed} equals --seed: the held-out splits would be drawn like the training "
@@ -214,15 +228,21 @@ def main(argv: list[str] | None = None) -> int:
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
     for v in args.variants:
         done = results.get(v, {})
-        if done.get("preset") == args.preset and done.get("n") == args.n and "paper_look" in done:
-            continue  # finished (a row from before the paper-look split is measured again)
+        run = out / "runs" / v
+        if (done.get("preset") == args.preset and done.get("n") == args.n and "paper_look" in done
+                and not _capped(done, run, tcfg.steps)):
+            continue  # finished (a row from before the paper-look split, or cut short by the cap, is done again)
         images, strength = split_variant(v)
         data = out / "data" / images  # a '+strong' variant shares its images with the plain one
         generate(variant_config(v, base), data, workers=args.workers, progress=True)
-        run = out / "runs" / v
-        train(replace(tcfg, augment_strength=strength), data, run, resume=(run / "last.pt").exists(), progress=True)
+        summary = train(replace(tcfg, augment_strength=strength), data, run, resume=(run / "last.pt").exists(),
+                        progress=True)
+        if summary["stopped_by_time_limit"]:
+            print(f"{v}: the {tcfg.max_minutes}-min cap stopped the training at step {summary['steps']} of "
+                  f"{tcfg.steps}; its row is marked capped (run again, with a larger --max-minutes, to train on)")
         row = {"preset": args.preset, "n": args.n, "best": str(run / "best.pt"), "data_seed": args.seed,
                "test_seed": test_seed, "train_seed": tcfg.seed, "augment_strength": strength,
+               "steps": summary["steps"], "stopped_by_time_limit": summary["stopped_by_time_limit"],
                "all_on": _metrics(run / "best.pt", held_out), "paper_look": _metrics(run / "best.pt", paper_look)}
         if args.eval_data:
             row["real"] = _metrics(run / "best.pt", args.eval_data,
@@ -241,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
              "|---|" + "---|" * len(cols)]
     for v, row in results.items():
         cells = [" / ".join(f"{row[c][k]:.3f}" for k in KEYS) if c in row else "not measured" for c in cols]
-        lines.append(f"| {v} | " + " | ".join(cells) + " |")
+        capped = f" (capped at step {row['steps']})" if row.get("stopped_by_time_limit") else ""
+        lines.append(f"| {v}{capped} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset, {args.n} images per variant)\n\n"
                                      f"{table}\n")

@@ -285,7 +285,8 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args) == 0
     result = json.loads((out / "ablation.json").read_text())
     assert set(result["no-snow"]) == {"preset", "n", "best", "all_on", "paper_look", "real", "data_seed", "test_seed",
-                                      "train_seed", "augment_strength"}
+                                      "train_seed", "augment_strength", "steps", "stopped_by_time_limit"}
+    assert (result["no-snow"]["steps"], result["no-snow"]["stopped_by_time_limit"]) == (4, False)
     assert (result["no-snow"]["data_seed"], result["no-snow"]["test_seed"], result["no-snow"]["train_seed"]) == (0, 1, 0)
     assert (out / "test_paper" / "dataset.json").is_file()
     assert "| no-snow |" in (out / "ablation.md").read_text()
@@ -298,6 +299,16 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args + ["--variants", "no-snow+strong"]) == 0  # same images, strong augmentation
     assert not (out / "data" / "no-snow+strong").exists()
     strong = json.loads((out / "runs" / "no-snow+strong" / "train_config.json").read_text())
+    capped = args + ["--variants", "no-vignetting", "--max-minutes", "1e-5"]  # the cap stops it after one step
+    assert ablation.main(capped) == 0
+    row = json.loads((out / "ablation.json").read_text())["no-vignetting"]
+    assert (row["steps"], row["stopped_by_time_limit"]) == (1, True)
+    assert "| no-vignetting (capped at step 1) |" in (out / "ablation.md").read_text()
+    assert ablation.main(capped[:-1] + ["30"]) == 0  # run again with room: trained on from its last.pt, not redone
+    row = json.loads((out / "ablation.json").read_text())["no-vignetting"]
+    assert (row["steps"], row["stopped_by_time_limit"]) == (4, False)
+    with open(out / "runs" / "no-vignetting" / "eval.csv") as f:
+        assert [int(r["step"]) for r in csv.DictReader(f)] == [1, 4]  # the capped checkpoint, then the end
     assert strong["augment_strength"] == "strong"
     assert json.loads((out / "ablation.json").read_text())["no-snow+strong"]["augment_strength"] == "strong"
     assert ablation.split_variant("paper+strong") == ("paper", "strong") and ablation.split_variant("all") == ("all", "paper")
