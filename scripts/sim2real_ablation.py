@@ -113,7 +113,7 @@ def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> 
 def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
     """Each variant's rows over the output folders (one row per folder that measured it), in
     the order first seen; reference rows (``ref:``, a shipped detector that may have changed
-    between the runs) only from the first folder."""
+    between the runs) only from the first folder; rows the time cap stopped short are left out."""
     rows: dict[str, list[dict]] = {}
     for n, folder in enumerate(folders):
         path = Path(folder) / "ablation.json"
@@ -125,6 +125,9 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
             raise ValueError(f"{str(path)!r} is not valid JSON ({e})") from None
         for variant, row in results.items():
             if n and variant.startswith("ref:"):
+                continue
+            if row.get("stopped_by_time_limit"):  # a shorter training than its neighbours: not drawn
+                print(f"{path}: {variant!r} was stopped by the time cap at step {row.get('steps')}; left out of the plot")
                 continue
             rows.setdefault(variant, []).append(row)
     return rows

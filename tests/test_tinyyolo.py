@@ -318,6 +318,8 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     (other / "ablation.json").write_text(json.dumps({"no-snow": result["no-snow"], "ref:old.onnx": ref}))
     rows = ablation._rows_by_variant([out, other])
     assert len(rows["no-snow"]) == 2 and "ref:old.onnx" not in rows and len(rows["ref:best.pt"]) == 1
+    (other / "ablation.json").write_text(json.dumps({"no-snow": {**result["no-snow"], "stopped_by_time_limit": True}}))
+    assert len(ablation._rows_by_variant([out, other])["no-snow"]) == 1  # a capped row is not drawn
     (out / "ablation.png").unlink()
     assert ablation.main(["--out", str(out), "--plot-only", "--plot-with", str(other)]) == 0
     assert (out / "ablation.png").stat().st_size > 0
