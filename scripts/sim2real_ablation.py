@@ -19,7 +19,10 @@ with ``all`` (seed ``--test-seed``, default ``--seed + 1``), on one rendered wit
 look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any
 size, PNG or JPEG; ``--unlabelled-negative`` declares images without a label file
 negatives). Each variant's own test split picks its checkpoint. Resumable: finished
-datasets, trainings and evaluations are kept. Writes ``ablation.json``, ``ablation.md`` and
+datasets, trainings and evaluations are kept; a training the time cap (``--max-minutes``, default
+the preset's) stopped before its steps is marked in its row and trained on from its ``last.pt`` when
+the script runs again (give the slow machine a larger cap: a capped row is a shorter training than
+its neighbours, and the plot leaves it out). Writes ``ablation.json``, ``ablation.md`` and
 ``ablation.png`` (AP@0.5 and FPR per variant on both splits; ``--plot-with`` adds other seeds'
 output folders scored on the same splits, drawn as one point per seed; ``--plot-only`` redraws
 from the finished ``ablation.json`` files without rendering or training anything).
