@@ -13,7 +13,7 @@ images ``all``, half ``paper``) and ``no-<group>`` (``all`` but one group: a cam
 one group added: ``gate-family``, ``hard-negatives``, ``optics`` or ``pool-texture``; several joined
 by ``+``, e.g. ``paper+gate-family+hard-negatives``); any of these with ``+strong`` (e.g.
 ``paper+strong``) trains on that variant's own images with ``gatevision-train-yolo
---augment-strength strong`` (the photometric set for real cameras: fog, sun flare, ISO noise,
+--augment-strength strong`` (the photometric set for real cameras: water haze, sun flare, ISO noise,
 motion blur, colour jitter, CLAHE) instead of the paper's augmentation), and evaluates each on one held-out test split rendered
 with ``all`` (seed ``--test-seed``, default ``--seed + 1``), on one rendered with the paper's look (same seed: the
 look the navigation env renders, where the controllers use the detector) and, if given, on a real YOLO-layout folder (``--eval-data``; photos of any

@@ -299,6 +299,8 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args + ["--variants", "no-snow+strong"]) == 0  # same images, strong augmentation
     assert not (out / "data" / "no-snow+strong").exists()
     strong = json.loads((out / "runs" / "no-snow+strong" / "train_config.json").read_text())
+    assert strong["augment_strength"] == "strong"
+    assert json.loads((out / "ablation.json").read_text())["no-snow+strong"]["augment_strength"] == "strong"
     capped = args + ["--variants", "no-vignetting", "--max-minutes", "1e-5"]  # the cap stops it after one step
     assert ablation.main(capped) == 0
     row = json.loads((out / "ablation.json").read_text())["no-vignetting"]
@@ -309,8 +311,6 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert (row["steps"], row["stopped_by_time_limit"]) == (4, False)
     with open(out / "runs" / "no-vignetting" / "eval.csv") as f:
         assert [int(r["step"]) for r in csv.DictReader(f)] == [1, 4]  # the capped checkpoint, then the end
-    assert strong["augment_strength"] == "strong"
-    assert json.loads((out / "ablation.json").read_text())["no-snow+strong"]["augment_strength"] == "strong"
     assert ablation.split_variant("paper+strong") == ("paper", "strong") and ablation.split_variant("all") == ("all", "paper")
     assert ablation.variant_config("paper+strong", DatagenConfig()) == ablation.variant_config("paper", DatagenConfig())
     other = tmp_path / "seed2"  # another seed's folder: its variant rows join, its reference rows do not

@@ -167,8 +167,8 @@ def _water_haze():
         """Haze under water: the image veiled toward its own brightened mean colour (the
         backscatter a turbid medium adds), thicker in some places than others (a 4x4 random
         field upscaled). The strong set's fog: albumentations' ``RandomFog`` draws hundreds of
-        blurred discs, 2.8 s per 256-px image on a 2-core CPU (this made ``strong`` training
-        5x slower per step); this costs about a millisecond."""
+        blurred discs, 162 ms CPU per 256-px image against this one's 3.5 ms
+        (``benchmarks/augment_speed.py``), and made ``strong`` training several times slower per step."""
 
         def __init__(self, strength: tuple[float, float] = (0.1, 0.35), p: float = 0.5):
             super().__init__(p=p)
@@ -203,8 +203,8 @@ def build_augmentation(size: int, seed: int, strength: str = "paper"):
 
     ``strength='strong'`` adds albumentations' photometric set for real cameras under water
     (haze, sun flare, ISO noise, motion blur, colour jitter, CLAHE), each with its own
-    probability; the haze is this project's ``WaterHaze`` (albumentations' ``RandomFog`` cost
-    2.8 s an image). Its effect on real photos is not measured (issue 9)."""
+    probability; the haze is this project's ``WaterHaze`` (albumentations' ``RandomFog`` cost 46x
+    more CPU, ``benchmarks/augment_speed.py``). Its effect on real photos is not measured (issue 9)."""
     import albumentations as A
 
     if strength not in AUGMENTATIONS:
