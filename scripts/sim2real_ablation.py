@@ -24,8 +24,10 @@ the preset's) stopped before its steps is marked in its row and trained on from 
 the script runs again (give the slow machine a larger cap: a capped row is a shorter training than
 its neighbours, and the plot leaves it out). Writes ``ablation.json``, ``ablation.md`` and
 ``ablation.png`` (AP@0.5 and FPR per variant on both splits; ``--plot-with`` adds other seeds'
-output folders scored on the same splits, drawn as one point per seed; ``--plot-only`` redraws
-from the finished ``ablation.json`` files without rendering or training anything).
+output folders scored on the same splits, drawn as one point per seed; a folder scored on other
+splits is refused, and a variant's seed pair counted once), ``ablation_seeds.md`` and
+``ablation_seeds.json`` (each variant's mean +- sample std over those seeds); ``--plot-only``
+redraws both from the finished ``ablation.json`` files without rendering or training anything.
 
 At the ``cpu`` preset a variant costs ~20-30 min on 2 cores (25 variants: ~10 h): run it in
 the background, or on a cluster with the datagen's ``--ray``.
@@ -118,6 +120,7 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
     the order first seen; reference rows (``ref:``, a shipped detector that may have changed
     between the runs) only from the first folder; rows the time cap stopped short are left out."""
     rows: dict[str, list[dict]] = {}
+    test_seeds: dict[str, tuple[int, str]] = {}
     for n, folder in enumerate(folders):
         path = Path(folder) / "ablation.json"
         if not path.exists():
@@ -132,8 +135,56 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
             if row.get("stopped_by_time_limit"):  # a shorter training than its neighbours: not drawn
                 print(f"{path}: {variant!r} was stopped by the time cap at step {row.get('steps')}; left out of the plot")
                 continue
+            if row.get("test_seed") is not None:  # rows from before test_seed was recorded used seed + 1 = 1
+                first = test_seeds.setdefault("seed", (row["test_seed"], str(path)))
+                if row["test_seed"] != first[0]:
+                    raise ValueError(f"{str(path)!r}: {variant!r} was scored on the held-out splits of --test-seed "
+                                     f"{row['test_seed']}, rows of {first[1]!r} on {first[0]}: seeds compare only "
+                                     f"on the same splits")
+            seeds = (row.get("data_seed"), row.get("train_seed"))
+            if None not in seeds and any((r.get("data_seed"), r.get("train_seed")) == seeds for r in rows.get(variant, [])):
+                print(f"{path}: {variant!r} at data seed {seeds[0]}, training seed {seeds[1]} is already counted "
+                      f"from an earlier folder; left out")
+                continue
             rows.setdefault(variant, []).append(row)
     return rows
+
+
+def seed_summary(rows: dict[str, list[dict]]) -> dict[str, dict]:
+    """Each variant's spread over the seeds that measured it: per split and metric, the mean and
+    the sample standard deviation (ddof 1; 0 for one seed) with the seed count ``n``."""
+    out: dict[str, dict] = {}
+    for variant, vrows in rows.items():
+        cell: dict = {"n": len(vrows)}
+        for split in ("all_on", "paper_look", "real"):
+            vals = {k: [r[split][k] for r in vrows if split in r] for k in KEYS}
+            if vals["ap_50"]:
+                cell[split] = {k: {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0}
+                               for k, v in vals.items()}
+        out[variant] = cell
+    return out
+
+
+def write_seed_summary(rows: dict[str, list[dict]], out: Path) -> None:
+    """``ablation_seeds.json`` and ``ablation_seeds.md``: :func:`seed_summary` of the rows drawn
+    in ``ablation.png`` (this folder and ``--plot-with``'s), AP@0.5 and false positives."""
+    summary = seed_summary(rows)
+    (out / "ablation_seeds.json").write_text(json.dumps(summary, indent=2) + "\n")
+    cols = [c for c in ("all_on", "paper_look", "real") if any(c in s for s in summary.values())]
+    lines = ["| variant | seeds | " + " | ".join(f"{c}: AP@0.5 / false positives" for c in cols) + " |",
+             "|---|---|" + "---|" * len(cols)]
+    for v, s in summary.items():
+        cells = []
+        for c in cols:
+            if c not in s:
+                cells.append("not measured")
+                continue
+            ap, fp = s[c]["ap_50"], s[c]["fpr_negatives"]
+            pm = (lambda m: f"{m['mean']:.3f} +- {m['std']:.3f}") if s["n"] > 1 else (lambda m: f"{m['mean']:.3f}")
+            cells.append(f"{pm(ap)} / {pm(fp)}")
+        lines.append(f"| {v} | {s['n']} | " + " | ".join(cells) + " |")
+    (out / "ablation_seeds.md").write_text("# Sim-to-real ablation over seeds (mean +- sample std)\n\n"
+                                           + "\n".join(lines) + "\n")
 
 
 def plot(rows: dict[str, list[dict]], path: Path) -> None:
@@ -201,8 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     folders = [out, *map(Path, args.plot_with)]
     if args.plot_only:
-        plot(_rows_by_variant(folders), out / "ablation.png")
-        print(f"wrote {out / 'ablation.png'}")
+        rows = _rows_by_variant(folders)
+        plot(rows, out / "ablation.png")
+        write_seed_summary(rows, out)
+        print(f"wrote {out / 'ablation.png'} and {out / 'ablation_seeds.md'}")
         return 0
     for v in args.variants:
         variant_config(v, DatagenConfig())
@@ -273,7 +326,9 @@ def main(argv: list[str] | None = None) -> int:
     (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset, {args.n} images per variant)\n\n"
                                      f"{table}\n")
     print(table)
-    plot(_rows_by_variant(folders), out / "ablation.png")
+    rows = _rows_by_variant(folders)
+    plot(rows, out / "ablation.png")
+    write_seed_summary(rows, out)
     return 0
 
 

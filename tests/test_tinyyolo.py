@@ -315,14 +315,21 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.variant_config("paper+strong", DatagenConfig()) == ablation.variant_config("paper", DatagenConfig())
     other = tmp_path / "seed2"  # another seed's folder: its variant rows join, its reference rows do not
     other.mkdir()
-    (other / "ablation.json").write_text(json.dumps({"no-snow": result["no-snow"], "ref:old.onnx": ref}))
+    seed2 = {**result["no-snow"], "data_seed": 2, "train_seed": 1}
+    (other / "ablation.json").write_text(json.dumps({"no-snow": seed2, "ref:old.onnx": ref}))
     rows = ablation._rows_by_variant([out, other])
     assert len(rows["no-snow"]) == 2 and "ref:old.onnx" not in rows and len(rows["ref:best.pt"]) == 1
-    (other / "ablation.json").write_text(json.dumps({"no-snow": {**result["no-snow"], "stopped_by_time_limit": True}}))
+    (other / "ablation.json").write_text(json.dumps({"no-snow": {**seed2, "stopped_by_time_limit": True}}))
     assert len(ablation._rows_by_variant([out, other])["no-snow"]) == 1  # a capped row is not drawn
     (out / "ablation.png").unlink()
     assert ablation.main(["--out", str(out), "--plot-only", "--plot-with", str(other)]) == 0
     assert (out / "ablation.png").stat().st_size > 0
+    assert "| no-snow | 1 |" in (out / "ablation_seeds.md").read_text()  # the capped seed is not counted
+    (other / "ablation.json").write_text(json.dumps({"no-snow": result["no-snow"]}))  # the same seeds again
+    assert len(ablation._rows_by_variant([out, other])["no-snow"]) == 1
+    (other / "ablation.json").write_text(json.dumps({"no-snow": {**seed2, "test_seed": 7}}))
+    with pytest.raises(ValueError, match="test-seed 7"):  # scored on other held-out images
+        ablation._rows_by_variant([out, other])
     with pytest.raises(SystemExit, match="no ablation.json"):  # refused before any rendering or training
         ablation.main(args + ["--plot-with", str(tmp_path / "nowhere")])
     (other / "ablation.json").write_text("{")
@@ -343,6 +350,25 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert both == replace(paper, gate_family="robosub", hard_negatives=True)
     with pytest.raises(ValueError, match="unknown variant"):
         ablation.variant_config("paper+surface", DatagenConfig())  # that one is the 'full' variant
+
+
+def test_sim2real_ablation_seed_summary_is_the_mean_and_sample_std():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ablation", Path(__file__).parents[1] / "scripts" /
+                                                  "sim2real_ablation.py")
+    ablation = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ablation)
+    cell = {k: 0.0 for k in ablation.KEYS}
+    rows = {"all": [{"all_on": {**cell, "ap_50": 0.4, "fpr_negatives": 0.1}, "paper_look": cell},
+                    {"all_on": {**cell, "ap_50": 0.6, "fpr_negatives": 0.05}, "paper_look": cell}],
+            "paper": [{"all_on": {**cell, "ap_50": 0.3}, "paper_look": {**cell, "ap_50": 0.9}}]}
+    s = ablation.seed_summary(rows)
+    assert s["all"]["n"] == 2 and s["all"]["all_on"]["ap_50"]["mean"] == pytest.approx(0.5)
+    assert s["all"]["all_on"]["ap_50"]["std"] == pytest.approx(0.2 / np.sqrt(2))  # |a - b| / sqrt(2)
+    assert s["all"]["all_on"]["fpr_negatives"]["mean"] == pytest.approx(0.075)
+    assert s["paper"]["n"] == 1 and s["paper"]["paper_look"]["ap_50"] == {"mean": 0.9, "std": 0.0}
+    assert "real" not in s["all"]
 
 
 def test_strong_augmentation_keeps_boxes_valid():
