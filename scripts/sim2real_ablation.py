@@ -150,11 +150,25 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
     return rows
 
 
+def _drawing_order(names) -> list[str]:
+    """The looks first (``paper``, ``mixed``, ``all``, ...), then the ``no-<group>`` rows, then the
+    ``paper+<group>`` rows, then the reference detectors; the order first seen within each."""
+    names = list(names)
+
+    def key(name: str) -> tuple[int, int]:
+        kind = 3 if name.startswith("ref:") else 2 if "+" in name else 1 if name.startswith("no-") else 0
+        return kind, names.index(name)
+
+    looks = {"paper": 0, "camera": 1, "full": 2, "mixed": 3, "all": 4}
+    return sorted(names, key=lambda n: (key(n)[0], looks.get(n, 9), key(n)[1]))
+
+
 def seed_summary(rows: dict[str, list[dict]]) -> dict[str, dict]:
     """Each variant's spread over the seeds that measured it: per split and metric, the mean and
     the sample standard deviation (ddof 1; 0 for one seed) with the seed count ``n``."""
     out: dict[str, dict] = {}
-    for variant, vrows in rows.items():
+    for variant in _drawing_order(rows):
+        vrows = rows[variant]
         cell: dict = {"n": len(vrows)}
         for split in ("all_on", "paper_look", "real"):
             vals = {k: [r[split][k] for r in vrows if split in r] for k in KEYS}
@@ -193,7 +207,7 @@ def plot(rows: dict[str, list[dict]], path: Path) -> None:
     ``all``'s mean (the reference each ``no-<group>`` row is read against)."""
     from matplotlib.figure import Figure
 
-    names = list(rows)
+    names = _drawing_order(rows)
     fig = Figure(figsize=(max(7.0, 0.75 * len(names) + 2), 6.5))
     axes = fig.subplots(2, 2, sharex=True)
     for col, split in enumerate(("all_on", "paper_look")):

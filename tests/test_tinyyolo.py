@@ -369,6 +369,9 @@ def test_sim2real_ablation_seed_summary_is_the_mean_and_sample_std():
     assert s["all"]["all_on"]["fpr_negatives"]["mean"] == pytest.approx(0.075)
     assert s["paper"]["n"] == 1 and s["paper"]["paper_look"]["ap_50"] == {"mean": 0.9, "std": 0.0}
     assert "real" not in s["all"]
+    assert list(s) == ["paper", "all"]  # the looks in their order, whatever order the folders gave
+    assert ablation._drawing_order(["ref:d.onnx", "paper+strong", "no-optics", "all", "no-surface", "paper"]) == [
+        "paper", "all", "no-optics", "no-surface", "paper+strong", "ref:d.onnx"]
 
 
 def test_strong_augmentation_keeps_boxes_valid():
