@@ -151,16 +151,16 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
 
 
 def _drawing_order(names) -> list[str]:
-    """The looks first (``paper``, ``mixed``, ``all``, ...), then the ``no-<group>`` rows, then the
-    ``paper+<group>`` rows, then the reference detectors; the order first seen within each."""
-    names = list(names)
-
-    def key(name: str) -> tuple[int, int]:
-        kind = 3 if name.startswith("ref:") else 2 if "+" in name else 1 if name.startswith("no-") else 0
-        return kind, names.index(name)
-
+    """The looks first (``paper``, ``camera``, ``full``, ``mixed``, ``all``), then the ``no-<group>``
+    rows, then the joined variants (``paper+<group>``, ``<variant>+strong``), then the reference
+    detectors; within each, the order first seen."""
     looks = {"paper": 0, "camera": 1, "full": 2, "mixed": 3, "all": 4}
-    return sorted(names, key=lambda n: (key(n)[0], looks.get(n, 9), key(n)[1]))
+
+    def kind(name: str) -> int:
+        return 3 if name.startswith("ref:") else 2 if "+" in name else 1 if name.startswith("no-") else 0
+
+    seen = list(names)
+    return sorted(seen, key=lambda n: (kind(n), looks.get(n, len(looks)), seen.index(n)))
 
 
 def seed_summary(rows: dict[str, list[dict]]) -> dict[str, dict]:
@@ -172,9 +172,10 @@ def seed_summary(rows: dict[str, list[dict]]) -> dict[str, dict]:
         cell: dict = {"n": len(vrows)}
         for split in ("all_on", "paper_look", "real"):
             vals = {k: [r[split][k] for r in vrows if split in r] for k in KEYS}
-            if vals["ap_50"]:
-                cell[split] = {k: {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0}
-                               for k, v in vals.items()}
+            if vals["ap_50"]:  # a split some seeds did not score (e.g. ``real``) has its own count
+                cell[split] = {"n": len(vals["ap_50"]),
+                               **{k: {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0}
+                                  for k, v in vals.items()}}
         out[variant] = cell
     return out
 
@@ -194,8 +195,8 @@ def write_seed_summary(rows: dict[str, list[dict]], out: Path) -> None:
                 cells.append("not measured")
                 continue
             ap, fp = s[c]["ap_50"], s[c]["fpr_negatives"]
-            pm = (lambda m: f"{m['mean']:.3f} +- {m['std']:.3f}") if s["n"] > 1 else (lambda m: f"{m['mean']:.3f}")
-            cells.append(f"{pm(ap)} / {pm(fp)}")
+            pm = (lambda m: f"{m['mean']:.3f} +- {m['std']:.3f}") if s[c]["n"] > 1 else (lambda m: f"{m['mean']:.3f}")
+            cells.append(f"{pm(ap)} / {pm(fp)}" + (f" ({s[c]['n']} seeds)" if s[c]["n"] != s["n"] else ""))
         lines.append(f"| {v} | {s['n']} | " + " | ".join(cells) + " |")
     (out / "ablation_seeds.md").write_text("# Sim-to-real ablation over seeds (mean +- sample std)\n\n"
                                            + "\n".join(lines) + "\n")

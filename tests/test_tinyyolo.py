@@ -368,7 +368,7 @@ def test_sim2real_ablation_seed_summary_is_the_mean_and_sample_std():
     assert s["all"]["all_on"]["ap_50"]["std"] == pytest.approx(0.2 / np.sqrt(2))  # |a - b| / sqrt(2)
     assert s["all"]["all_on"]["fpr_negatives"]["mean"] == pytest.approx(0.075)
     assert s["paper"]["n"] == 1 and s["paper"]["paper_look"]["ap_50"] == {"mean": 0.9, "std": 0.0}
-    assert "real" not in s["all"]
+    assert "real" not in s["all"] and s["all"]["all_on"]["n"] == 2
     assert list(s) == ["paper", "all"]  # the looks in their order, whatever order the folders gave
     assert ablation._drawing_order(["ref:d.onnx", "paper+strong", "no-optics", "all", "no-surface", "paper"]) == [
         "paper", "all", "no-optics", "no-surface", "paper+strong", "ref:d.onnx"]
