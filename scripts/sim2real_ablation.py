@@ -120,7 +120,7 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
     the order first seen; reference rows (``ref:``, a shipped detector that may have changed
     between the runs) only from the first folder; rows the time cap stopped short are left out."""
     rows: dict[str, list[dict]] = {}
-    test_seeds: dict[str, tuple[int, str]] = {}
+    first: tuple[int, str] | None = None  # the first row's test seed and folder
     for n, folder in enumerate(folders):
         path = Path(folder) / "ablation.json"
         if not path.exists():
@@ -136,7 +136,7 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
                 print(f"{path}: {variant!r} was stopped by the time cap at step {row.get('steps')}; left out of the plot")
                 continue
             if row.get("test_seed") is not None:  # rows from before test_seed was recorded used seed + 1 = 1
-                first = test_seeds.setdefault("seed", (row["test_seed"], str(path)))
+                first = first or (row["test_seed"], str(path))
                 if row["test_seed"] != first[0]:
                     raise ValueError(f"{str(path)!r}: {variant!r} was scored on the held-out splits of --test-seed "
                                      f"{row['test_seed']}, rows of {first[1]!r} on {first[0]}: seeds compare only "

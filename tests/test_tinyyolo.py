@@ -272,13 +272,19 @@ def test_eval_on_real_photo_layout_any_size_png_jpeg_and_declared_negatives(tmp_
     assert m["images"] == 4 and m["positives"] == 2 and m["negatives"] == 2
 
 
-def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
+def _ablation_script():
+    """``scripts/sim2real_ablation.py`` loaded as a module (scripts are not a package)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("ablation", Path(__file__).parents[1] / "scripts" /
                                                   "sim2real_ablation.py")
     ablation = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ablation)
+    return ablation
+
+
+def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
+    ablation = _ablation_script()
     out = tmp_path / "abl"
     args = ["--out", str(out), "--preset", "tiny", "--steps", "4", "--n", "8", "--test-n", "4", "--image-size", "96",
             "--variants", "no-snow", "--workers", "1", "--eval-data", str(out / "test_all_on")]
@@ -353,12 +359,7 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
 
 
 def test_sim2real_ablation_seed_summary_is_the_mean_and_sample_std():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("ablation", Path(__file__).parents[1] / "scripts" /
-                                                  "sim2real_ablation.py")
-    ablation = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ablation)
+    ablation = _ablation_script()
     cell = {k: 0.0 for k in ablation.KEYS}
     rows = {"all": [{"all_on": {**cell, "ap_50": 0.4, "fpr_negatives": 0.1}, "paper_look": cell},
                     {"all_on": {**cell, "ap_50": 0.6, "fpr_negatives": 0.05}, "paper_look": cell}],
