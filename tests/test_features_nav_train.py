@@ -1,6 +1,7 @@
 """Feature registry, detector features for a batch of envs, RecurrentPPO training, evaluation."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -227,3 +228,32 @@ def test_cnn_pool_halves_the_cnn_input_and_travels_with_the_controller(tmp_path,
     features = normed(torch.rand(4, 3, 36, 36) * 1000.0)  # however large the input, the features stay bounded
     assert features.abs().max() <= 1.0 and features.shape == (4, 512)
     assert nav_main(["eval", "--model", str(out / "best.zip"), "--episodes", "1"]) == 0
+
+
+def test_critic_warmup_freezes_the_actor_and_trains_the_critic(tmp_path, capsys):
+    """--ppo.critic-warmup: an actor copied by --init-from does not move while the warm-up
+    lasts (every update of a run shorter than it), the critic does; after it the actor learns."""
+    from gatevision.nav.sb3 import actor_parameters, load_controller
+
+    base = ["train", "--features", "oracle-bb", "--preset", "tiny", "--steps", "128", "--episode-steps", "200",
+            "--no-progress"]
+    assert nav_main([*base, "--out", str(tmp_path / "x")]) == 0
+    capsys.readouterr()
+    start = tmp_path / "x" / "last.zip"
+    for name, warmup in (("frozen", 128), ("half", 64)):
+        assert nav_main([*base, "--out", str(tmp_path / name), "--init-from", str(start), "--critic", "privileged",
+                         "--ppo.critic-warmup", str(warmup)]) == 0
+        summary = json.loads(capsys.readouterr().out)
+        # tiny preset: 2 envs x 16 steps per rollout, so 4 updates in 128 steps
+        assert summary["critic_warmup"] == {"steps": warmup, "actor_frozen_updates": warmup // 32}
+    src = load_controller(start)[0].policy
+    frozen = load_controller(tmp_path / "frozen" / "last.zip")[0].policy
+    half = load_controller(tmp_path / "half" / "last.zip")[0].policy
+    assert all(torch.equal(a, b) for a, b in zip(actor_parameters(src), actor_parameters(frozen)))
+    assert not all(torch.equal(a, b) for a, b in zip(actor_parameters(src), actor_parameters(half)))
+    # the critic learned during the warm-up: its value head (copied from the start, same shape) moved
+    assert "value_net.weight" not in summary["init_from"]["skipped"]
+    assert not torch.equal(src.value_net.weight, frozen.value_net.weight)
+    assert all(p.requires_grad for p in actor_parameters(frozen))
+    with pytest.raises(ValueError, match="critic_warmup must be >= 0"):
+        replace(TINY_PPO, critic_warmup=-1)

@@ -215,6 +215,51 @@ def action_mean_sequence(policy: BasePolicy, obs: dict[str, torch.Tensor], state
     return policy.action_net(latent), state
 
 
+def actor_parameters(policy) -> list[torch.nn.Parameter]:
+    """The parameters that make the actor's action: its features extractor (shared with the
+    critic when the policy shares one), LSTM, policy MLP, action head and log std."""
+    modules = [policy.pi_features_extractor, policy.lstm_actor, policy.mlp_extractor.policy_net, policy.action_net]
+    params = {id(p): p for m in modules for p in m.parameters()}
+    if isinstance(getattr(policy, "log_std", None), torch.nn.Parameter):
+        params[id(policy.log_std)] = policy.log_std
+    return list(params.values())
+
+
+class CriticWarmup(BaseCallback):
+    """Freeze the actor (``actor_parameters``) until ``steps`` environment steps: the
+    updates before then train the critic alone (``PPOConfig.critic_warmup``). Adam skips a
+    parameter without a gradient, so a frozen parameter does not move at all."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+        self.frozen = False
+        self.frozen_updates = 0
+
+    def _set(self, frozen: bool) -> None:
+        for p in actor_parameters(self.model.policy):
+            p.requires_grad_(not frozen)
+        self.frozen = frozen
+
+    def _on_training_start(self) -> None:
+        if self.num_timesteps < self.steps:
+            self._set(True)
+
+    def _on_rollout_start(self) -> None:
+        if self.frozen and self.num_timesteps >= self.steps:
+            self._set(False)
+
+    def _on_rollout_end(self) -> None:
+        self.frozen_updates += self.frozen  # the update that follows this rollout
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.frozen:
+            self._set(False)
+
+
 class TrainingCallback(BaseCallback):
     """tqdm progress, the wall-time limit, periodic evaluation with best/last checkpoints."""
 

@@ -61,12 +61,20 @@ class PPOConfig:
     """Seeded episodes per evaluation."""
     max_minutes: float | None = None
     """Stop after this much wall time (a final evaluation and checkpoint are kept)."""
+    critic_warmup: int = 0
+    """Environment steps at the start of a run during which only the critic learns: the
+    actor's parameters (its extractor, LSTM, action head and log std) are frozen and the
+    rollouts are the starting actor's. For an actor copied from a distilled student
+    (``init_from``): its new critic otherwise steers the first updates with value
+    estimates of noise. Not in the paper (0: off; the paper trains from scratch)."""
 
     def __post_init__(self) -> None:
         for name in ("n_envs", "n_steps", "n_minibatches", "n_epochs", "lstm_hidden", "total_steps", "eval_every",
                      "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PPOConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.critic_warmup < 0:
+            raise ValueError(f"PPOConfig.critic_warmup must be >= 0 steps, got {self.critic_warmup}")
         if (self.n_envs * self.n_steps) % self.n_minibatches:
             raise ValueError(f"n_envs * n_steps ({self.n_envs * self.n_steps}) must divide into "
                              f"{self.n_minibatches} minibatches")
@@ -257,10 +265,11 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
         if cfg.init_from:
             init = sb3.init_from(model, cfg.init_from)
     callback = sb3.TrainingCallback(cfg, out, model.num_timesteps, progress, lambda m: selection_metrics(m, cfg))
+    warmup = sb3.CriticWarmup(cfg.ppo.critic_warmup)
     start = time.perf_counter()
     start_steps = model.num_timesteps
     try:
-        model.learn(total_timesteps=max(cfg.ppo.total_steps - model.num_timesteps, 1), callback=callback,
+        model.learn(total_timesteps=max(cfg.ppo.total_steps - model.num_timesteps, 1), callback=[warmup, callback],
                     reset_num_timesteps=False, tb_log_name="run")
         elapsed = time.perf_counter() - start  # training only: the final evaluation is not counted
         final = callback.evaluate()
@@ -272,6 +281,8 @@ def train_controller(cfg: NavTrainConfig, out: str | Path, *, resume: bool = Fal
                "final": final, "best_score": callback.best, "out": str(out)}
     if cfg.protocol == "paper":
         summary["paper_final"] = paper_final(out, cfg)
+    if cfg.ppo.critic_warmup:
+        summary["critic_warmup"] = {"steps": cfg.ppo.critic_warmup, "actor_frozen_updates": warmup.frozen_updates}
     if init is not None:
         summary["init_from"] = {"path": cfg.init_from, "copied": len(init["copied"]), "skipped": init["skipped"]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
