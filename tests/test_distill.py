@@ -3,6 +3,7 @@ predict, a fixed linear teacher is imitated, beta schedule, resume == uninterrup
 the student loads in eval / train --init-from, the privileged critic reads what the actor
 does not."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -129,6 +130,48 @@ def test_resume_gives_the_same_data_and_student(tmp_path, detector):
     with pytest.raises(ValueError, match="other settings"):
         distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "seed": 3}), tmp_path / "a", resume=True,
                 progress=False)
+
+
+def test_score_last_scores_the_last_student_and_a_longer_resume_is_the_straight_run(tmp_path, detector):
+    """--score-last rolls out round `rounds`'s episodes with the last student alone: the same
+    rollouts (and score) a longer straight run makes in that round; a resume with more rounds
+    trains on them and ends with the straight run's student. A finished run resumed with
+    --score-last is scored the same way."""
+    from gatevision.nav.cli import parse_distill
+
+    tiny = {**TINY, "beta_rounds": 2, "episodes_per_round": 2, "episode_steps": 200, "epochs": 1}  # beta 1, 0, 0 in
+    # a 2- and a 3-round run alike
+    distill(DistillConfig(features="bbox", detector=detector, **{**tiny, "rounds": 3}), tmp_path / "a", progress=False)
+    two = DistillConfig(features="bbox", detector=detector, **{**tiny, "rounds": 2})
+    distill(dataclasses.replace(two, score_last=True), tmp_path / "b", progress=False)
+    distill(two, tmp_path / "c", progress=False)
+    assert "student_rollout" not in json.loads((tmp_path / "c" / "rounds.json").read_text())[-1]
+    assert not (tmp_path / "c" / "data" / "round_002.npz").exists()
+    distill(dataclasses.replace(two, score_last=True), tmp_path / "c", resume=True, progress=False)
+    straight = json.loads((tmp_path / "a" / "rounds.json").read_text())
+    for folder in ("b", "c"):
+        rounds = json.loads((tmp_path / folder / "rounds.json").read_text())
+        assert len(rounds) == 2 and not (tmp_path / folder / "student_round_002.zip").exists()
+        assert rounds[1]["student_rollout"] == straight[1]["student_rollout"]  # round 1's student, scored
+        a, b = DaggerData(tmp_path / "a" / "data").load(2), DaggerData(tmp_path / folder / "data").load(2)
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a), folder
+        summary = json.loads((tmp_path / folder / "summary.json").read_text())
+        best = summary["best_round"]
+        assert best == max((0, 1), key=lambda r: (rounds[r]["student_rollout"]["success_rate"], -r))
+        assert (tmp_path / folder / "best_student.zip").read_bytes() == (
+            tmp_path / folder / f"student_round_{best:03d}.zip").read_bytes()
+    distill(DistillConfig(features="bbox", detector=detector, **{**tiny, "rounds": 3}), tmp_path / "b", resume=True,
+            progress=False)
+    sa = load_controller(tmp_path / "a" / "student.zip")[0].policy.state_dict()
+    sb = load_controller(tmp_path / "b" / "student.zip")[0].policy.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    untimed = lambda rows: [{k: v for k, v in row.items() if not k.endswith("_s")} for row in rows]  # noqa: E731
+    assert untimed(json.loads((tmp_path / "b" / "rounds.json").read_text())) == untimed(straight)
+    with pytest.raises(ValueError, match="beta_last 0"):
+        DistillConfig(score_last=True, beta_last=0.1)
+    with pytest.raises(ValueError, match="validation_episodes 0"):
+        DistillConfig(score_last=True, validation_episodes=4)
+    assert parse_distill(["--features", "bbox", "--detector", detector, "--score-last"])[0].score_last
 
 
 def test_resume_trains_a_round_cut_by_the_time_limit_again(tmp_path, detector, monkeypatch):

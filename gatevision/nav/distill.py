@@ -187,6 +187,14 @@ class DistillConfig:
     previous round's student for free (their rollouts are that student alone, deterministic,
     on fresh seeded episodes: ``student_rollout`` in rounds.json), and the best of those is
     kept as ``best_student.zip`` (the last round's student is scored only by validation)."""
+    score_last: bool = False
+    """Score the last round's student too: after the last round's training, roll out round
+    ``rounds``'s episodes (``round_seeds(rounds)``) with that student alone (beta 0,
+    deterministic), the same free score every later round gives the round before, so the last
+    student can be kept as ``best_student.zip``. Costs one round's rollouts. The rollouts are
+    saved as ``data/round_NNN.npz``: a resume with more rounds trains on them without rolling
+    them out again, and ends as a straight run of that length. Needs ``beta_last`` 0 and
+    ``validation_episodes`` 0 (validation already scores every round)."""
     stop_success: float | None = None
     """Stop early once a student alone reaches this success rate on its scoring episodes (the
     free score of a beta-0 round's rollouts, or ``validation_episodes``): that student is kept
@@ -262,6 +270,10 @@ class DistillConfig:
             raise ValueError(f"minutes must be > 0, got {self.minutes}")
         if not isinstance(self.stop_min_own_rounds, int) or self.stop_min_own_rounds < 0:
             raise ValueError(f"DistillConfig.stop_min_own_rounds must be an integer >= 0, got {self.stop_min_own_rounds!r}")
+        if self.score_last and (self.beta_last != 0.0 or self.validation_episodes):
+            raise ValueError(f"DistillConfig.score_last scores the last student alone on the next round's rollouts: "
+                             f"it needs beta_last 0 (got {self.beta_last}) and validation_episodes 0 (got "
+                             f"{self.validation_episodes}; validation already scores every round)")
         if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
             raise ValueError(f"DistillConfig.stop_success must be in (0, 1] (or None), got {self.stop_success}")
 
@@ -715,7 +727,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                               f"--overwrite to start again")
     if resume and cfg_path.exists():
         saved = json.loads(cfg_path.read_text())
-        free = {"rounds", "minutes", "beta_last", "stop_success", "stop_min_own_rounds"}
+        free = {"rounds", "minutes", "beta_last", "stop_success", "stop_min_own_rounds", "score_last"}
         defaults = {f.name: f.default for f in dataclasses.fields(DistillConfig)}  # keys added since: defaults
         wanted = json.loads(json.dumps(cfg.to_dict()))  # tuples as lists, as they come back from disk
         defaults = json.loads(json.dumps(defaults, default=str))
@@ -769,13 +781,42 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.rounds * cfg.episodes_per_round, initial=done_rounds * cfg.episodes_per_round,
+        bar = tqdm(total=(cfg.rounds + cfg.score_last) * cfg.episodes_per_round,
+                   initial=done_rounds * cfg.episodes_per_round,
                    unit="episode", desc=f"distill {cfg.features}", dynamic_ncols=True)
     stopped_by_time = False
     stopped_by_success = _reached(cfg, history)
     if not stopped_by_success:  # resumed with a stricter bar (or none): the old stop no longer holds
         for h in history:
             h.pop("stopped_here", None)
+
+    def rolled_out(r: int) -> tuple[dict, float]:
+        """Round ``r``'s rollouts and their success rate (from disk when an interrupted or a
+        score-last run left them: the same data, not rolled out again)."""
+        if data.path(r).exists():
+            round_data = data.load(r)
+        else:
+            round_data = _rollout(cfg, env_cfg, space, adapter, student, r, cfg.beta(r), bar, teacher, faults)
+            data.write(r, round_data)
+        return round_data, _outcomes(round_data)
+
+    def free_score(r: int, round_data: dict, outcomes: float) -> bool:
+        """Round ``r``'s pure-student rollouts were round ``r - 1``'s student alone, deterministic,
+        on fresh seeded episodes: its validation, for free. True: it passed ``stop_success``
+        (it is kept, and round ``r`` is not trained on; its data stays on disk)."""
+        history[-1]["student_rollout"] = {"success_rate": outcomes, "episodes": int(len(round_data["lengths"]))}
+        best = _best_round(history, cfg)  # the one rule, also used for the summary
+        if best is not None and best[0] == r - 1:
+            shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
+        passed = cfg.may_stop(r - 1) and outcomes >= cfg.stop_success
+        if passed:
+            history[-1]["stopped_here"] = True
+            (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
+            if bar is not None:
+                bar.write(f"round {r}: the round-{r - 1} student alone passed {outcomes:.3f} >= "
+                          f"stop_success {cfg.stop_success}: stopping")
+        return passed
+
     try:
         for r in range(done_rounds, cfg.rounds):
             if stopped_by_success:
@@ -785,29 +826,11 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                 break
             t0 = time.perf_counter()
             beta = cfg.beta(r)
-            if data.path(r).exists():  # rolled out before an interruption: same data, not rolled out again
-                round_data = data.load(r)
-            else:
-                round_data = _rollout(cfg, env_cfg, space, adapter, student, r, beta, bar, teacher, faults)
-                data.write(r, round_data)
+            round_data, outcomes = rolled_out(r)
             data.rounds.append(round_data)
-            outcomes = _outcomes(round_data)
-            if beta == 0.0 and history and not cfg.validation_episodes:
-                # a pure-student round's rollouts were the previous round's student alone,
-                # deterministic, on fresh seeded episodes: its validation, for free
-                history[-1]["student_rollout"] = {"success_rate": outcomes, "episodes": int(len(round_data["lengths"]))}
-                best = _best_round(history, cfg)  # the one rule, also used for the summary
-                if best is not None and best[0] == r - 1:
-                    shutil.copyfile(out / f"student_round_{r - 1:03d}.zip", out / "best_student.zip")
-                if cfg.may_stop(r - 1) and outcomes >= cfg.stop_success:
-                    # it passed the bar: keep it, do not train on this round (its data stays on disk)
-                    history[-1]["stopped_here"] = True
-                    (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
-                    stopped_by_success = True
-                    if bar is not None:
-                        bar.write(f"round {r}: the round-{r - 1} student alone passed {outcomes:.3f} >= "
-                                  f"stop_success {cfg.stop_success}: stopping")
-                    break
+            if beta == 0.0 and history and not cfg.validation_episodes and free_score(r, round_data, outcomes):
+                stopped_by_success = True
+                break
             t1 = time.perf_counter()
             fit = train_student(student.policy, data, featurize, cfg, r, deadline=deadline)
             with torch.no_grad():
@@ -844,6 +867,18 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             if bar is not None:
                 bar.write(f"round {r}: beta {beta:.2f}, {row['frames']} frames (total {row['total_frames']}), "
                           f"rollout success {outcomes:.2f}, loss {fit['losses'][-1] if fit['losses'] else float('nan'):.4f}")
+        last = cfg.rounds
+        if (cfg.score_last and len(history) == last and "student_rollout" not in history[-1]
+                and not stopped_by_time and not stopped_by_success):
+            if deadline is not None and time.perf_counter() > deadline:
+                stopped_by_time = True
+            else:  # the last student alone on round `last`'s episodes (beta 0: DistillConfig checks it)
+                round_data, outcomes = rolled_out(last)
+                stopped_by_success = free_score(last, round_data, outcomes)
+                (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
+                if bar is not None:
+                    bar.write(f"score-last: round {last - 1}'s student alone: success {outcomes:.2f} on round "
+                              f"{last}'s episodes (data/round_{last:03d}.npz, kept for a resume with more rounds)")
     finally:
         if bar is not None:
             bar.close()
