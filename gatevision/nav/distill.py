@@ -186,7 +186,8 @@ class DistillConfig:
     ones. 0: no extra episodes; the rounds after the beta decay (beta 0) still score the
     previous round's student for free (their rollouts are that student alone, deterministic,
     on fresh seeded episodes: ``student_rollout`` in rounds.json), and the best of those is
-    kept as ``best_student.zip`` (the last round's student is scored only by validation)."""
+    kept as ``best_student.zip`` (the last round's student is scored only by validation or
+    ``score_last``)."""
     score_last: bool = False
     """Score the last round's student too: after the last round's training, roll out round
     ``rounds``'s episodes (``round_seeds(rounds)``) with that student alone (beta 0,
@@ -811,7 +812,6 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         passed = cfg.may_stop(r - 1) and outcomes >= cfg.stop_success
         if passed:
             history[-1]["stopped_here"] = True
-            (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
             if bar is not None:
                 bar.write(f"round {r}: the round-{r - 1} student alone passed {outcomes:.3f} >= "
                           f"stop_success {cfg.stop_success}: stopping")
@@ -829,6 +829,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
             round_data, outcomes = rolled_out(r)
             data.rounds.append(round_data)
             if beta == 0.0 and history and not cfg.validation_episodes and free_score(r, round_data, outcomes):
+                (out / "rounds.json").write_text(json.dumps(history, indent=2) + "\n")
                 stopped_by_success = True
                 break
             t1 = time.perf_counter()
