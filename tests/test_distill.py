@@ -132,6 +132,46 @@ def test_resume_gives_the_same_data_and_student(tmp_path, detector):
                 progress=False)
 
 
+def test_train_episodes_draws_that_many_recorded_episodes_each_epoch(tmp_path, detector, monkeypatch):
+    """3 episodes a round, 3 epochs, one episode per minibatch: with train_episodes 2 each epoch
+    trains on 2 distinct recorded episodes (6 minibatches a round, whatever the aggregate's size);
+    with train_episodes >= the aggregate it is the default run, bit for bit."""
+    import gatevision.nav.distill as dm
+
+    seen = []
+    real = dm._Featurizer.__call__
+
+    def spy(self, data, keys):
+        seen.append(list(keys))
+        return real(self, data, keys)
+
+    monkeypatch.setattr(dm._Featurizer, "__call__", spy)
+    base = {**TINY, "epochs": 3, "batch_episodes": 1}
+    distill(DistillConfig(features="bbox", detector=detector, **base, train_episodes=2), tmp_path / "two",
+            progress=False)
+    assert len(seen) == 2 * 3 * 2  # rounds x epochs x drawn episodes
+    epochs = [[k for batch in seen[i:i + 2] for k in batch] for i in range(0, len(seen), 2)]
+    assert all(len(set(e)) == 2 for e in epochs)  # without replacement within an epoch
+    assert all(k[0] == 0 for e in epochs[:3] for k in e)  # round 0 trains on round 0's episodes only
+    assert len({k for e in epochs[3:] for k in e}) > 2  # round 1's epochs draw different episodes
+    rounds = json.loads((tmp_path / "two" / "rounds.json").read_text())
+    assert [len(r["losses"]) for r in rounds] == [3, 3]
+    assert json.loads((tmp_path / "two" / "distill_config.json").read_text())["train_episodes"] == 2
+    seen.clear()
+    distill(DistillConfig(features="bbox", detector=detector, **base), tmp_path / "all", progress=False)
+    assert len(seen) == 3 * 3 + 6 * 3
+    distill(DistillConfig(features="bbox", detector=detector, **base, train_episodes=100), tmp_path / "many",
+            progress=False)
+    sa = load_controller(tmp_path / "all" / "student.zip")[0].policy.state_dict()
+    sb = load_controller(tmp_path / "many" / "student.zip")[0].policy.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    with pytest.raises(ValueError, match="other settings"):  # a different draw is a different run
+        distill(DistillConfig(features="bbox", detector=detector, **base, train_episodes=1), tmp_path / "two",
+                resume=True, progress=False)
+    with pytest.raises(ValueError, match="train_episodes"):
+        DistillConfig(features="bbox", detector=detector, train_episodes=0)
+
+
 def test_score_last_scores_the_last_student_and_a_longer_resume_is_the_straight_run(tmp_path, detector):
     """--score-last rolls out round `rounds`'s episodes with the last student alone: the same
     rollouts (and score) a longer straight run makes in that round; a resume with more rounds

@@ -297,6 +297,8 @@ def experiment_parser(base=None) -> argparse.ArgumentParser:
                         "weighs the same in the imitation loss")
     p.add_argument("--epochs", type=int, default=d.epochs,
                    help="--method distill: passes over the aggregate per round (None: distill's default)")
+    p.add_argument("--train-episodes", type=int, default=d.train_episodes,
+                   help="--method distill: recorded episodes drawn per training pass (None: all of them)")
     p.add_argument("--teacher-search", choices=SEARCHES, default=d.teacher_search,
                    help="--method distill: how a servo teacher searches: spin on the spot, sweep (drive on "
                         "along the best cue's heading after each full turn) or star (out-and-back legs after a "
@@ -359,6 +361,7 @@ def _experiment(argv) -> int:
                                image_size=args.image_size, teacher=teacher, rounds=args.rounds,
                                episodes_per_round=args.episodes_per_round, episode_steps=args.episode_steps,
                                loss_weighting=args.loss_weighting, epochs=args.epochs,
+                               train_episodes=args.train_episodes,
                                teacher_search=args.teacher_search, start=args.start,
                                stop_success=args.stop_success, tbptt=args.tbptt, randomize=tuple(args.randomize),
                                cnn_pool=args.cnn_pool, cnn_norm=args.cnn_norm, learning_rate=args.lr)

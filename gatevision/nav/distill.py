@@ -149,6 +149,14 @@ class DistillConfig:
     student's MSE on its own training round 0.065; a memoryless probe on the same inputs fits it
     at 0.017) and the students collapse once they drive (0.62 and 0.78 success); 16 epochs: no
     collapse (every student-driven round 40/40), 0.98 and 1.00."""
+    train_episodes: int | None = None
+    """Episodes per training pass (epoch): each epoch draws this many of the aggregate's
+    recorded episodes, without replacement (seeded), so a round's training costs at most
+    ``epochs x train_episodes`` episode passes however large the aggregate grows. None (the
+    default): every recorded episode, every epoch. Late rounds are otherwise mostly training
+    (11-round ``basic-bb`` recipe, seed 0, docs/RESULTS.md session 34: 335 s of training against
+    84 s of rollouts in round 10); the policy carries over from round to round, so old rounds
+    need not be fitted from scratch again."""
     batch_episodes: int = 4
     """Episodes per minibatch (4 rather than 16: 4x the gradient steps for the same compute;
     measured: 88% vs 43% success, with the servo vs the PPO teacher, see docs/RESULTS.md)."""
@@ -241,6 +249,9 @@ class DistillConfig:
         for name in ("rounds", "episodes_per_round", "epochs", "batch_episodes", "tbptt", "lstm_hidden", "n_envs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"DistillConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.train_episodes is not None and (not isinstance(self.train_episodes, int) or self.train_episodes < 1):
+            raise ValueError(f"DistillConfig.train_episodes must be an integer >= 1 (or None: all), got "
+                             f"{self.train_episodes!r}")
         for name in ("beta_first", "beta_last"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"DistillConfig.{name} must be in [0, 1], got {getattr(self, name)}")
@@ -640,8 +651,9 @@ def _best_round(history: list[dict], cfg: DistillConfig) -> tuple[int, dict, str
 
 def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: DistillConfig, round_index: int,
                   deadline: float | None = None, progress=None) -> dict:
-    """``cfg.epochs`` passes of truncated BPTT over all recorded episodes: masked MSE
-    between the actor's mean action and the teacher's. Returns the mean loss per epoch."""
+    """``cfg.epochs`` passes of truncated BPTT over all recorded episodes (or, each pass, a seeded
+    draw of ``cfg.train_episodes`` of them): masked MSE between the actor's mean action and the
+    teacher's. Returns the mean loss per epoch."""
     from gatevision.nav.sb3 import action_mean_sequence
 
     rng = np.random.default_rng([cfg.seed, round_index, 1])
@@ -654,7 +666,7 @@ def train_student(policy, data: DaggerData, featurize: _Featurizer, cfg: Distill
     for _ in range(cfg.epochs):
         if deadline is not None and time.perf_counter() > deadline:
             break
-        order = rng.permutation(len(keys))
+        order = rng.permutation(len(keys))[:cfg.train_episodes]  # None: all of them
         total, count = 0.0, 0.0
         for s in range(0, len(order), cfg.batch_episodes):
             batch = [keys[i] for i in order[s:s + cfg.batch_episodes]]

@@ -54,6 +54,9 @@ class ExperimentConfig:
     """``DistillConfig.loss_weighting`` of every distillation run (``chunk`` or ``episode``)."""
     epochs: int | None = None
     """``DistillConfig.epochs`` of every distillation run (None: its default)."""
+    train_episodes: int | None = None
+    """``DistillConfig.train_episodes`` of every distillation run (None: every recorded episode
+    each epoch)."""
     teacher_search: str = "spin"
     """``DistillConfig.teacher_search``: how a servo teacher searches (``spin`` or ``sweep``)."""
     start: str = "unity"
@@ -84,6 +87,10 @@ class ExperimentConfig:
             raise ValueError(f"teacher_search must be one of {SEARCHES}, got {self.teacher_search!r}")
         if self.epochs is not None and self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+        if self.train_episodes is not None and self.train_episodes < 1:
+            raise ValueError(f"train_episodes must be >= 1 (or None: all), got {self.train_episodes}")
+        if self.train_episodes is not None and self.method != "distill":
+            raise ValueError("train_episodes applies to --method distill")
         if self.learning_rate is not None and not self.learning_rate > 0:
             raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
         if self.learning_rate is not None and self.method != "distill":
@@ -273,6 +280,7 @@ def run_one(cfg: ExperimentConfig, out: str | Path, name: str, seed: int, progre
                              **_cnn_options(cfg, name),
                              **({} if cfg.epochs is None else {"epochs": cfg.epochs}),
                              **({} if cfg.tbptt is None else {"tbptt": cfg.tbptt}),
+                             **({} if cfg.train_episodes is None else {"train_episodes": cfg.train_episodes}),
                              **({} if cfg.learning_rate is None else {"learning_rate": cfg.learning_rate}))
         summary = distill(dcfg, folder, resume=(folder / "distill_config.json").exists(), progress=progress)
         model, scfg = load_controller(chosen_student(folder))
