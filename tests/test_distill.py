@@ -127,6 +127,13 @@ def test_resume_gives_the_same_data_and_student(tmp_path, detector):
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
     with pytest.raises(FileExistsError, match="--resume"):
         distill(cfg, tmp_path / "a", progress=False)
+    # rounds 2 -> 3 under beta_rounds 4 would stretch the decay: round 1 rolled out at beta 0 would be
+    # beta 0.5 in a straight 3-round run (nothing is written before the check)
+    before = (tmp_path / "a" / "rounds.json").read_text()
+    with pytest.raises(ValueError, match="round 1 beta 0.500, but it was rolled out at beta 0.000"):
+        distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "rounds": 3}), tmp_path / "a",
+                resume=True, progress=False)
+    assert (tmp_path / "a" / "rounds.json").read_text() == before
     with pytest.raises(ValueError, match="other settings"):
         distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "seed": 3}), tmp_path / "a", resume=True,
                 progress=False)

@@ -748,6 +748,16 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
         if diffs:
             raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
                              f"its own settings (see distill_config.json) or start a new run")
+        rounds_file = out / "rounds.json"
+        if rounds_file.exists():
+            changed = [(h["round"], h["beta"], cfg.beta(h["round"])) for h in json.loads(rounds_file.read_text())
+                       if "beta" in h and not np.isclose(h["beta"], cfg.beta(h["round"]))]
+            if changed:  # e.g. beta_rounds > rounds: more rounds stretch the decay over rounds already rolled out
+                r, was, now = changed[0]
+                raise ValueError(f"--resume: with rounds={cfg.rounds} the beta schedule gives round {r} beta {now:.3f}, but "
+                                 f"it was rolled out at beta {was:.3f} (beta_rounds={cfg.beta_rounds} spans min(beta_rounds, "
+                                 f"rounds) rounds), so the resumed run would not be the straight run of {cfg.rounds} rounds; "
+                                 f"start a new run, or resume a run whose rounds >= beta_rounds")
     if cfg.detector is None:
         raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
     if teacher is None and cfg.teacher not in SERVO_TEACHERS and not Path(cfg.teacher).is_file():
