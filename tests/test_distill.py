@@ -731,3 +731,37 @@ def test_detector_faults_randomization_shows_the_student_what_it_trains_on(tmp_p
                 compared += 1
                 np.testing.assert_allclose(x["bbox"][i], shown, atol=2e-2)
     assert changed > 0 and compared > frames // 2
+
+
+def test_round_variant_script_retrains_one_round_and_scores_it(tmp_path, detector):
+    """scripts/distill_round_variant.py with no real change repeats the base run's round R and its
+    score; with a change it records it; a base without round R's files is refused by name."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "distill_round_variant.py"
+    tiny = {**TINY, "beta_rounds": 2, "episodes_per_round": 2, "episode_steps": 200, "epochs": 1}  # beta 1, 0
+    distill(DistillConfig(features="bbox", detector=detector, score_last=True, **tiny), tmp_path / "base", progress=False)
+    base = json.loads((tmp_path / "base" / "rounds.json").read_text())
+
+    def run(out, *extra):
+        return subprocess.run([sys.executable, str(script), str(tmp_path / "base"), "1", str(tmp_path / out), *extra],
+                              capture_output=True, text=True)
+
+    same = run("same", "--set", "epochs=1")
+    assert same.returncode == 0, same.stderr
+    rows = json.loads((tmp_path / "same" / "rounds.json").read_text())
+    assert rows[1]["losses"] == base[1]["losses"] and rows[1]["student_rollout"] == base[1]["student_rollout"]
+    assert "RESULT round 1" in same.stdout
+    changed = run("lr", "--set", "learning_rate=0.0003")
+    assert changed.returncode == 0, changed.stderr
+    assert json.loads((tmp_path / "lr" / "distill_config.json").read_text())["learning_rate"] == 0.0003
+    assert json.loads((tmp_path / "lr" / "rounds.json").read_text())[1]["losses"] != base[1]["losses"]
+    for r in (0, 1):
+        assert (tmp_path / "lr" / "data" / f"round_{r:03d}.npz").read_bytes() == (
+            tmp_path / "base" / "data" / f"round_{r:03d}.npz").read_bytes()
+    exists = run("lr", "--set", "epochs=2")
+    assert exists.returncode != 0 and "--overwrite" in exists.stderr
+    (tmp_path / "base" / "student_round_000.zip").unlink()
+    refused = run("none")
+    assert refused.returncode != 0 and "student_round_000.zip" in refused.stderr and not (tmp_path / "none").exists()
