@@ -54,6 +54,8 @@ def main() -> None:
         key, sep, text = item.partition("=")
         if not sep:
             raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+        if key in ("rounds", "score_last"):
+            raise SystemExit(f"--set {key}: the script sets it (rounds = R + 1, score_last true)")
         saved[key] = _value(text)
     saved.update(rounds=r + 1, score_last=True)
     cfg = cliconf.config_from_dict(DistillConfig, saved)  # names an unknown field, checks the values

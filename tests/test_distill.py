@@ -760,6 +760,7 @@ def test_round_variant_script_retrains_one_round_and_scores_it(tmp_path, detecto
     for r in (0, 1):
         assert (tmp_path / "lr" / "data" / f"round_{r:03d}.npz").read_bytes() == (
             tmp_path / "base" / "data" / f"round_{r:03d}.npz").read_bytes()
+    assert "the script sets it" in run("r", "--set", "rounds=5").stderr and not (tmp_path / "r").exists()
     exists = run("lr", "--set", "epochs=2")
     assert exists.returncode != 0 and "--overwrite" in exists.stderr
     (tmp_path / "base" / "student_round_000.zip").unlink()

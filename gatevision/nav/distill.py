@@ -50,7 +50,12 @@ few long episodes (95th depth percentile), whose teacher labels say 'up' for hun
 decisions; the round-3 student trained on that aggregate surfaced within 7-19 decisions in
 all 40 round-4 episodes (the teacher said 'down', -0.5 to -1.0), 0/40. Measured closed loop
 (session 8, bbox, seeds 0 and 1): 'episode' 0.88 / 0.70 against 'chunk' 0.62 / 0.78, and it
-still collapsed; the cause was underfitting (see ``DistillConfig.epochs``)."""
+still collapsed; the cause was underfitting (see ``DistillConfig.epochs``). With 16 epochs
+(session 36, docs/RESULTS.md "Sessions 35-36"): the ``basic-bb`` recipe's round-3 student,
+trained on an aggregate where 3 circling timeouts carry 79% of the teacher-executed gap,
+collapsed under 'chunk' at all 3 seeds (13, 8, 1 of 40); round 3 retrained with 'episode' 37/40.
+The recipe cut to 7 rounds with 'episode' passes ``hard`` 0.93 +- 0.02 over 3 seeds in 20-30 min.
+The default stays 'chunk': the recorded recipes and the main job's rows were measured with it."""
 
 ROUND_SEED_STRIDE = 1_000_000
 """Episode seeds of round r are seed * ROUND_SEED_STRIDE + r * 10 000 + k: disjoint from the
@@ -156,7 +161,8 @@ class DistillConfig:
     default): every recorded episode, every epoch. Late rounds are otherwise mostly training
     (11-round ``basic-bb`` recipe, seed 0, docs/RESULTS.md session 34: 335 s of training against
     84 s of rollouts in round 10); the policy carries over from round to round, so old rounds
-    need not be fitted from scratch again."""
+    need not be fitted from scratch again. Measured (session 35, that recipe, seed 0, N = 100):
+    34.5 instead of 52.3 min, but ``hard`` 0.85 instead of 0.91, hence off by default."""
     batch_episodes: int = 4
     """Episodes per minibatch (4 rather than 16: 4x the gradient steps for the same compute;
     measured: 88% vs 43% success, with the servo vs the PPO teacher, see docs/RESULTS.md)."""
