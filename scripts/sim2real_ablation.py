@@ -241,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), help=f"subset of: {', '.join(VARIANTS)}")
     p.add_argument("--preset", default="cpu", choices=sorted(PRESETS))
     p.add_argument("--steps", type=int, default=None, help="override the preset's steps")
+    p.add_argument("--width", type=float, default=None,
+                   help="override the preset's channel multiplier (the cpu preset's 0.25; 0.5 doubles every layer's "
+                        "channels, ~4x the multiply-adds); recorded in each row; an --out whose rows have another width is refused")
     p.add_argument("--max-minutes", type=float, default=None,
                    help="each training's time cap (default: the preset's, 30 min at 'cpu'); a row whose training the "
                         "cap stopped before its steps is marked (steps, capped) and trained on, from its last.pt, "
@@ -281,6 +284,8 @@ def main(argv: list[str] | None = None) -> int:
     tcfg = PRESETS[args.preset]
     if args.steps:
         tcfg = replace(tcfg, steps=args.steps, checkpoint_every=min(tcfg.checkpoint_every, args.steps))
+    if args.width is not None:
+        tcfg = replace(tcfg, model=replace(tcfg.model, width=args.width))
     if args.train_seed is not None:
         tcfg = replace(tcfg, seed=args.train_seed)
     if args.max_minutes is not None:
@@ -292,6 +297,13 @@ def main(argv: list[str] | None = None) -> int:
     size = args.image_size or tcfg.model.input_size
     from gatevision.sim.camera import CameraConfig
 
+    results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
+    for v in args.variants:  # before any rendering
+        done = results.get(v)
+        if done and "preset" in done and done.get("width", PRESETS[done["preset"]].model.width) != tcfg.model.width:
+            raise SystemExit(f"{out}: variant {v!r} was trained there at width "
+                             f"{done.get('width', PRESETS[done['preset']].model.width)}, not {tcfg.model.width}; give "
+                             f"another --out for another --width")
     base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
     held_out = out / "test_all_on"
     generate(replace(variant_config("all", base), seed=test_seed, n=1), held_out, workers=args.workers,
@@ -299,7 +311,6 @@ def main(argv: list[str] | None = None) -> int:
     paper_look = out / "test_paper"
     generate(replace(variant_config("paper", base), seed=test_seed, n=1), paper_look, workers=args.workers,
              progress=True)
-    results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
     for v in args.variants:
         done = results.get(v, {})
         run = out / "runs" / v
@@ -315,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{v}: the {tcfg.max_minutes}-min cap stopped the training at step {summary['steps']} of "
                   f"{tcfg.steps}; its row is marked capped (run again, with a larger --max-minutes, to train on)")
         row = {"preset": args.preset, "n": args.n, "best": str(run / "best.pt"), "data_seed": args.seed,
-               "test_seed": test_seed, "train_seed": tcfg.seed, "augment_strength": strength,
+               "test_seed": test_seed, "train_seed": tcfg.seed, "augment_strength": strength, "width": tcfg.model.width,
                "steps": summary["steps"], "stopped_by_time_limit": summary["stopped_by_time_limit"],
                "all_on": _metrics(run / "best.pt", held_out), "paper_look": _metrics(run / "best.pt", paper_look)}
         if args.eval_data:

@@ -291,7 +291,7 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(args) == 0
     result = json.loads((out / "ablation.json").read_text())
     assert set(result["no-snow"]) == {"preset", "n", "best", "all_on", "paper_look", "real", "data_seed", "test_seed",
-                                      "train_seed", "augment_strength", "steps", "stopped_by_time_limit"}
+                                      "train_seed", "augment_strength", "steps", "stopped_by_time_limit", "width"}
     assert (result["no-snow"]["steps"], result["no-snow"]["stopped_by_time_limit"]) == (4, False)
     assert (result["no-snow"]["data_seed"], result["no-snow"]["test_seed"], result["no-snow"]["train_seed"]) == (0, 1, 0)
     assert (out / "test_paper" / "dataset.json").is_file()
@@ -341,6 +341,13 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     (other / "ablation.json").write_text("{")
     with pytest.raises(ValueError, match="not valid JSON"):
         ablation.main(["--out", str(out), "--plot-only", "--plot-with", str(other)])
+    assert result["no-snow"]["width"] == ablation.PRESETS["tiny"].model.width
+    with pytest.raises(SystemExit, match="width 0.125, not 0.25; give another --out"):  # before any rendering
+        ablation.main(args + ["--width", "0.25"])
+    wide = tmp_path / "wide"  # another width in another folder: the network the row records
+    assert ablation.main(args[:1] + [str(wide)] + args[2:-2] + ["--width", "0.25"]) == 0
+    assert json.loads((wide / "ablation.json").read_text())["no-snow"]["width"] == 0.25
+    assert json.loads((wide / "runs" / "no-snow" / "train_config.json").read_text())["model"]["width"] == 0.25
     with pytest.raises(SystemExit, match="--test-seed 1 equals --seed"):  # held-out images drawn like training ones
         ablation.main(args + ["--seed", "1", "--test-seed", "1"])
     with pytest.raises(ValueError, match="unknown variant"):
