@@ -2,6 +2,10 @@
 vs ONNX Runtime, for the paper-sized and the CPU-preset networks (same run, same machine).
 
     python benchmarks/detector_speed.py --json benchmarks/results/detector.json
+    python benchmarks/detector_speed.py --cpu-widths 0.5 --json benchmarks/results/detector_widths.json
+
+``--cpu-widths`` adds the CPU-preset network at other channel multipliers (``cpu@0.5``: what
+``scripts/sim2real_ablation.py --width 0.5`` trains), timed in the same run.
 
 Issue target: ONNX Runtime at least 1.5x faster than torch eager at batch 1 on this CPU.
 """
@@ -39,11 +43,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", default="benchmarks/results/detector.json")
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--cpu-widths", type=float, nargs="*", default=[], metavar="W",
+                        help="also time the cpu preset's network at these channel multipliers (e.g. 0.5)")
     args = parser.parse_args()
     torch.set_num_threads(os.cpu_count() or 1)
     results = {"threads": torch.get_num_threads(), "networks": {}}
-    for name in ("paper", "cpu"):
-        mcfg = PRESETS[name].model
+    from dataclasses import replace
+
+    networks = {"paper": PRESETS["paper"].model, "cpu": PRESETS["cpu"].model}
+    networks.update({f"cpu@{w:g}": replace(PRESETS["cpu"].model, width=w) for w in args.cpu_widths})
+    for name, mcfg in networks.items():
         model = TinyYolo(mcfg).eval()
         size = mcfg.input_size
         entry = {"input_size": size, "width": mcfg.width, "params": sum(p.numel() for p in model.parameters())}

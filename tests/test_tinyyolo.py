@@ -611,3 +611,26 @@ def test_select_keeps_the_checkpoint_best_by_the_chosen_metric(tmp_path, tiny_da
         TrainConfig(select="loss")
     with pytest.raises(RunFolderError, match="ap_50"):
         train(replace(cfg, steps=50, select="mean_iou"), tiny_data, tmp_path / "ap_50", resume=True, progress=False)
+
+
+def test_plot_eval_curves_draws_runs_and_refuses_a_missing_or_foreign_file(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("curves", Path(__file__).parents[1] / "scripts" / "plot_eval_curves.py")
+    curves = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(curves)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "eval.csv").write_text("step,loss,mean_iou,recall_50,precision_50,ap_50,ap_50_95,fpr_negatives,threshold\n"
+                                  "500,0.9,0.25,0.1,0.1,0.02,0.0,0.3,0.1\n1000,0.7,0.4,0.35,0.3,0.2,0.04,0.25,0.1\n")
+    label, cols = curves.read_eval(f"wide={run / 'eval.csv'}")
+    assert label == "wide" and cols["step"] == [500.0, 1000.0] and cols["ap_50"] == [0.02, 0.2]
+    assert curves.read_eval(str(run))[0] == "run"  # a run folder, labelled by its name
+    assert curves.main(["--out", str(tmp_path / "c.png"), str(run), f"b={run}"]) == 0
+    assert (tmp_path / "c.png").stat().st_size > 0
+    with pytest.raises(SystemExit, match="no eval.csv"):
+        curves.main(["--out", str(tmp_path / "d.png"), str(tmp_path / "nowhere")])
+    (tmp_path / "train.csv").write_text("step,loss\n50,1.0\n")
+    with pytest.raises(SystemExit, match="not a detector eval.csv"):
+        curves.read_eval(str(tmp_path / "train.csv"))
+    assert not (tmp_path / "d.png").exists()
