@@ -20,8 +20,9 @@ METRICS = (("mean_iou", "mean IoU (test positives)"), ("ap_50", "AP@0.5"), ("fpr
 
 
 def read_eval(spec: str) -> tuple[str, dict[str, list[float]]]:
-    """``'LABEL=PATH'`` or ``'PATH'`` -> (label, {column: values}) from the ``eval.csv`` there."""
-    label, _, path = spec.rpartition("=")
+    """``'LABEL=PATH'`` or ``'PATH'`` -> (label, {column: values}) from the ``eval.csv`` there (a
+    spec that is itself an existing path is a path, whatever ``=`` it holds)."""
+    label, path = ("", spec) if Path(spec).exists() or "=" not in spec else spec.split("=", 1)
     p = Path(path)
     if p.is_dir():
         p = p / "eval.csv"
@@ -32,7 +33,15 @@ def read_eval(spec: str) -> tuple[str, dict[str, list[float]]]:
     missing = {"step", *(k for k, _ in METRICS)} - set(rows[0] if rows else ())
     if not rows or missing:
         raise SystemExit(f"{str(p)!r}: not a detector eval.csv (no rows, or no column {', '.join(sorted(missing))})")
-    return label or p.parent.name, {k: [float(r[k]) for r in rows] for k in rows[0] if k != "threshold"}
+    cols: dict[str, list[float]] = {}
+    for n, row in enumerate(rows, start=2):
+        for k in ("step", *(k for k, _ in METRICS)):
+            try:
+                cols.setdefault(k, []).append(float(row[k]))
+            except (TypeError, ValueError):
+                raise SystemExit(f"{str(p)!r} line {n}: {k} is {row[k]!r}, not a number (a row still being "
+                                 f"written?)") from None
+    return label or p.resolve().parent.name, cols
 
 
 def main(argv: list[str] | None = None) -> int:

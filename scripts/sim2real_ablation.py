@@ -108,6 +108,23 @@ def _capped(row: dict, run: Path, steps: int) -> bool:
     return bool(row.get("stopped_by_time_limit")) and row.get("steps", 0) < steps
 
 
+def _check_budget(results: dict, tcfg, out: Path) -> None:
+    """Refuse (SystemExit) a folder whose trained rows (any variant, not only those asked for) have
+    another network width, or finished another number of steps, than ``tcfg``: one folder holds
+    one training budget, so its table, plot and seed summary compare like with like (a row the time
+    cap stopped short is trained on, not refused)."""
+    for v, row in results.items():
+        if v.startswith("ref:") or "preset" not in row:
+            continue
+        width = row.get("width", PRESETS[row["preset"]].model.width)
+        if width != tcfg.model.width:
+            raise SystemExit(f"{out}: variant {v!r} was trained there at width {width}, not {tcfg.model.width}; "
+                             f"give another --out for another --width")
+        if "steps" in row and not row.get("stopped_by_time_limit") and row["steps"] != tcfg.steps:
+            raise SystemExit(f"{out}: variant {v!r} was trained there for {row['steps']} steps, not {tcfg.steps}; "
+                             f"give another --out for another --steps")
+
+
 def _metrics(weights: Path, data: str | Path, missing_labels: str = "error") -> dict:
     det = GateDetector(weights)
     ds = YoloDataset.load(data, "test", missing_labels=missing_labels)
@@ -141,6 +158,14 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
                     raise ValueError(f"{str(path)!r}: {variant!r} was scored on the held-out splits of --test-seed "
                                      f"{row['test_seed']}, rows of {first[1]!r} on {first[0]}: seeds compare only "
                                      f"on the same splits")
+            if "preset" in row and rows.get(variant):
+                other = rows[variant][0]
+                budget = (row.get("width", PRESETS[row["preset"]].model.width), row.get("steps"))
+                theirs = (other.get("width", PRESETS[other["preset"]].model.width), other.get("steps"))
+                if budget[0] != theirs[0] or None not in (budget[1], theirs[1]) and budget[1] != theirs[1]:
+                    raise ValueError(f"{str(path)!r}: {variant!r} was trained at width {budget[0]} for {budget[1]} "
+                                     f"steps, an earlier folder's at width {theirs[0]} for {theirs[1]}: seeds of "
+                                     f"one variant compare only at one training budget")
             seeds = (row.get("data_seed"), row.get("train_seed"))
             if None not in seeds and any((r.get("data_seed"), r.get("train_seed")) == seeds for r in rows.get(variant, [])):
                 print(f"{path}: {variant!r} at data seed {seeds[0]}, training seed {seeds[1]} is already counted "
@@ -243,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=None, help="override the preset's steps")
     p.add_argument("--width", type=float, default=None,
                    help="override the preset's channel multiplier (the cpu preset's 0.25; 0.5 doubles every layer's "
-                        "channels, ~4x the multiply-adds); recorded in each row; an --out whose rows have another width is refused")
+                        "channels, ~4x the multiply-adds); recorded in each row; an --out whose rows have another width (or, finished, another --steps) is refused "
+                        "before anything is rendered")
     p.add_argument("--max-minutes", type=float, default=None,
                    help="each training's time cap (default: the preset's, 30 min at 'cpu'); a row whose training the "
                         "cap stopped before its steps is marked (steps, capped) and trained on, from its last.pt, "
@@ -298,12 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     from gatevision.sim.camera import CameraConfig
 
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
-    for v in args.variants:  # before any rendering
-        done = results.get(v)
-        if done and "preset" in done and done.get("width", PRESETS[done["preset"]].model.width) != tcfg.model.width:
-            raise SystemExit(f"{out}: variant {v!r} was trained there at width "
-                             f"{done.get('width', PRESETS[done['preset']].model.width)}, not {tcfg.model.width}; give "
-                             f"another --out for another --width")
+    _check_budget(results, tcfg, out)  # before any rendering
     base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
     held_out = out / "test_all_on"
     generate(replace(variant_config("all", base), seed=test_seed, n=1), held_out, workers=args.workers,
@@ -349,7 +370,8 @@ def main(argv: list[str] | None = None) -> int:
         capped = f" (capped at step {row['steps']})" if row.get("stopped_by_time_limit") else ""
         lines.append(f"| {v}{capped} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
-    (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset, {args.n} images per variant)\n\n"
+    (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset at width {tcfg.model.width:g}, "
+                                     f"{tcfg.steps} steps, {args.n} images per variant)\n\n"
                                      f"{table}\n")
     print(table)
     rows = _rows_by_variant(folders)

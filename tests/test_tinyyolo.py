@@ -344,10 +344,20 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert result["no-snow"]["width"] == ablation.PRESETS["tiny"].model.width
     with pytest.raises(SystemExit, match="width 0.125, not 0.25; give another --out"):  # before any rendering
         ablation.main(args + ["--width", "0.25"])
+    with pytest.raises(SystemExit, match="for 4 steps, not 5; give another --out"):  # a finished row's budget
+        ablation.main(args + ["--steps", "5"])
+    bare = tmp_path / "bare"  # the refusal comes before anything is rendered
+    bare.mkdir()
+    (bare / "ablation.json").write_text((out / "ablation.json").read_text())
+    with pytest.raises(SystemExit, match="width 0.125, not 0.25"):
+        ablation.main(args[:1] + [str(bare)] + args[2:-2] + ["--width", "0.25"])
+    assert sorted(p.name for p in bare.iterdir()) == ["ablation.json"]
     wide = tmp_path / "wide"  # another width in another folder: the network the row records
     assert ablation.main(args[:1] + [str(wide)] + args[2:-2] + ["--width", "0.25"]) == 0
     assert json.loads((wide / "ablation.json").read_text())["no-snow"]["width"] == 0.25
     assert json.loads((wide / "runs" / "no-snow" / "train_config.json").read_text())["model"]["width"] == 0.25
+    with pytest.raises(ValueError, match="at width 0.25 for 4 steps, an earlier folder's at width 0.125"):
+        ablation._rows_by_variant([out, wide])  # not averaged as seeds of one variant
     with pytest.raises(SystemExit, match="--test-seed 1 equals --seed"):  # held-out images drawn like training ones
         ablation.main(args + ["--seed", "1", "--test-seed", "1"])
     with pytest.raises(ValueError, match="unknown variant"):
@@ -634,3 +644,6 @@ def test_plot_eval_curves_draws_runs_and_refuses_a_missing_or_foreign_file(tmp_p
     with pytest.raises(SystemExit, match="not a detector eval.csv"):
         curves.read_eval(str(tmp_path / "train.csv"))
     assert not (tmp_path / "d.png").exists()
+    (run / "eval.csv").write_text((run / "eval.csv").read_text() + "1500,0.6,0.45\n")  # a half-written row
+    with pytest.raises(SystemExit, match="line 4: ap_50 is None, not a number"):
+        curves.read_eval(str(run))
