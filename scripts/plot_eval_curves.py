@@ -17,6 +17,8 @@ import csv
 from pathlib import Path
 
 METRICS = (("mean_iou", "mean IoU (test positives)"), ("ap_50", "AP@0.5"), ("fpr_negatives", "FPR on negatives"))
+COLUMNS = ("step", *(k for k, _ in METRICS))
+"""The eval.csv columns read."""
 
 
 def read_eval(spec: str) -> tuple[str, dict[str, list[float]]]:
@@ -30,12 +32,12 @@ def read_eval(spec: str) -> tuple[str, dict[str, list[float]]]:
         raise SystemExit(f"{spec!r}: no eval.csv at {str(p)!r} (give a training's eval.csv or its run folder)")
     with open(p, newline="") as f:
         rows = list(csv.DictReader(f))
-    missing = {"step", *(k for k, _ in METRICS)} - set(rows[0] if rows else ())
+    missing = set(COLUMNS) - set(rows[0] if rows else ())
     if not rows or missing:
         raise SystemExit(f"{str(p)!r}: not a detector eval.csv (no rows, or no column {', '.join(sorted(missing))})")
     cols: dict[str, list[float]] = {}
     for n, row in enumerate(rows, start=2):
-        for k in ("step", *(k for k, _ in METRICS)):
+        for k in COLUMNS:
             try:
                 cols.setdefault(k, []).append(float(row[k]))
             except (TypeError, ValueError):

@@ -108,6 +108,12 @@ def _capped(row: dict, run: Path, steps: int) -> bool:
     return bool(row.get("stopped_by_time_limit")) and row.get("steps", 0) < steps
 
 
+def _budget(row: dict) -> tuple[float, int | None]:
+    """A trained row's (network width, steps); rows from before they were recorded: the preset's
+    width, steps None."""
+    return row.get("width", PRESETS[row["preset"]].model.width), row.get("steps")
+
+
 def _check_budget(results: dict, tcfg, out: Path) -> None:
     """Refuse (SystemExit) a folder whose trained rows (any variant, not only those asked for) have
     another network width, or finished another number of steps, than ``tcfg``: one folder holds
@@ -116,12 +122,12 @@ def _check_budget(results: dict, tcfg, out: Path) -> None:
     for v, row in results.items():
         if v.startswith("ref:") or "preset" not in row:
             continue
-        width = row.get("width", PRESETS[row["preset"]].model.width)
+        width, steps = _budget(row)
         if width != tcfg.model.width:
             raise SystemExit(f"{out}: variant {v!r} was trained there at width {width}, not {tcfg.model.width}; "
                              f"give another --out for another --width")
-        if "steps" in row and not row.get("stopped_by_time_limit") and row["steps"] != tcfg.steps:
-            raise SystemExit(f"{out}: variant {v!r} was trained there for {row['steps']} steps, not {tcfg.steps}; "
+        if steps is not None and not row.get("stopped_by_time_limit") and steps != tcfg.steps:
+            raise SystemExit(f"{out}: variant {v!r} was trained there for {steps} steps, not {tcfg.steps}; "
                              f"give another --out for another --steps")
 
 
@@ -159,9 +165,7 @@ def _rows_by_variant(folders: list[Path]) -> dict[str, list[dict]]:
                                      f"{row['test_seed']}, rows of {first[1]!r} on {first[0]}: seeds compare only "
                                      f"on the same splits")
             if "preset" in row and rows.get(variant):
-                other = rows[variant][0]
-                budget = (row.get("width", PRESETS[row["preset"]].model.width), row.get("steps"))
-                theirs = (other.get("width", PRESETS[other["preset"]].model.width), other.get("steps"))
+                budget, theirs = _budget(row), _budget(rows[variant][0])
                 if budget[0] != theirs[0] or None not in (budget[1], theirs[1]) and budget[1] != theirs[1]:
                     raise ValueError(f"{str(path)!r}: {variant!r} was trained at width {budget[0]} for {budget[1]} "
                                      f"steps, an earlier folder's at width {theirs[0]} for {theirs[1]}: seeds of "
@@ -268,8 +272,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=None, help="override the preset's steps")
     p.add_argument("--width", type=float, default=None,
                    help="override the preset's channel multiplier (the cpu preset's 0.25; 0.5 doubles every layer's "
-                        "channels, ~4x the multiply-adds); recorded in each row; an --out whose rows have another width (or, finished, another --steps) is refused "
-                        "before anything is rendered")
+                        "channels, ~4x the multiply-adds); recorded in each row. An --out whose rows have another "
+                        "width (or, finished, another --steps) is refused before anything is rendered")
     p.add_argument("--max-minutes", type=float, default=None,
                    help="each training's time cap (default: the preset's, 30 min at 'cpu'); a row whose training the "
                         "cap stopped before its steps is marked (steps, capped) and trained on, from its last.pt, "
