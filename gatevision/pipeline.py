@@ -139,12 +139,17 @@ class PipelineConfig:
     camera: str = "square"
     """Camera of the dataset, the detector and the controllers ('square' or 'paper',
     ``sim.camera.CAMERAS``)."""
-    look: str = "paper"
+    look: str = "mixed"
     """The dataset's randomization (``datagen.config.with_look``): 'paper' (the paper's look,
     which the navigation env renders), 'transfer' (every randomization group on: the
     detector meant for real pools) or 'mixed' (half of each). With 'transfer' or 'mixed' the
     detector is also judged on a paper-look split of the same seed (the look its controllers
-    see in the env)."""
+    see in the env). 'mixed' since session 38 (issue 9: the main job's detector is the one
+    judged on real pool photographs): over 3 seeds of the sim-to-real ablation it beats the
+    paper look on the randomized split in every seed (AP@0.5 0.39 +- 0.11 vs 0.26 +- 0.03) and
+    keeps the paper look nearly as well (0.90 +- 0.09 vs 0.96 +- 0.02; 'transfer': 0.49 +- 0.06
+    and 0.81 +- 0.08), docs/RESULTS.md, "Session 18: a third seed of `mixed`"; the main job's
+    controllers with it: "Session 38" there. 'paper' reproduces the main job before session 38."""
     episode_steps: int = 4000
     """L_episode in physics steps (Table 3); smaller only for tests."""
 
