@@ -267,7 +267,9 @@ def plot(rows: dict[str, list[dict]], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="runs/ablation")
-    p.add_argument("--variants", nargs="+", default=list(VARIANTS), help=f"subset of: {', '.join(VARIANTS)}")
+    p.add_argument("--variants", nargs="*", default=list(VARIANTS),
+                   help=f"subset of: {', '.join(VARIANTS)} (given with none: only score --reference on the held-out "
+                        f"splits, training nothing)")
     p.add_argument("--preset", default="cpu", choices=sorted(PRESETS))
     p.add_argument("--steps", type=int, default=None, help="override the preset's steps")
     p.add_argument("--width", type=float, default=None,
@@ -305,6 +307,8 @@ def main(argv: list[str] | None = None) -> int:
         write_seed_summary(rows, out)
         print(f"wrote {out / 'ablation.png'} and {out / 'ablation_seeds.md'}")
         return 0
+    if not args.variants and not args.reference:
+        raise SystemExit("--variants given with none and no --reference: nothing to train or score")
     for v in args.variants:
         variant_config(v, DatagenConfig())
     for folder in args.plot_with:  # before hours of training, not after

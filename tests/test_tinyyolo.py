@@ -302,6 +302,12 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     ref = json.loads((out / "ablation.json").read_text())["ref:best.pt"]
     assert ref["paper_look"] == result["no-snow"]["paper_look"] and "| ref:best.pt |" in (out / "ablation.md").read_text()
     assert (out / "ablation.png").stat().st_size > 0
+    ref_only = tmp_path / "ref_only"  # '--variants' with none: the held-out splits and the references, no training
+    assert ablation.main(["--out", str(ref_only), *args[2:12], "--workers", "1", "--variants", "--reference", result["no-snow"]["best"]]) == 0
+    assert list(json.loads((ref_only / "ablation.json").read_text())) == ["ref:best.pt"] and not (ref_only / "runs").exists()
+    assert json.loads((ref_only / "ablation.json").read_text())["ref:best.pt"]["all_on"] == ref["all_on"]  # same images
+    with pytest.raises(SystemExit, match="nothing to train or score"):
+        ablation.main(["--out", str(ref_only), "--variants"])
     assert ablation.main(args + ["--variants", "no-snow+strong"]) == 0  # same images, strong augmentation
     assert not (out / "data" / "no-snow+strong").exists()
     strong = json.loads((out / "runs" / "no-snow+strong" / "train_config.json").read_text())
