@@ -16,6 +16,7 @@ from pathlib import Path
 SHIPPED = {
     "detector": "detector.onnx",
     "detector-pt": "detector.pt",
+    "detector-mixed": "detector_mixed.onnx",
     "teacher": "teacher_oracle-bb.zip",
     "bbox": "controller_bbox.zip",
     "basic-bb": "controller_basic-bb.zip",

@@ -3,6 +3,7 @@ metrics, onboard pilots, a model card and checksums.
 
     python scripts/ship_weights.py runs/main [--controller FEATURES=MODEL.zip=EVAL.json ...]
     python scripts/ship_weights.py --update [--detector DIR=EVAL.json] [--controller ...]
+    python scripts/ship_weights.py --update --mixed-detector DIR=EVAL.json=PAPER_EVAL.json
 
 Without --controller, the run's students (runs/main/student_<f>/best_student.zip, else student.zip) are shipped with
 their evaluation rows from runs/main/eval/. With it, the given controllers (a `.zip` that
@@ -114,7 +115,13 @@ def main(argv: list[str]) -> int:
     p.add_argument("run", nargs="?", default=None, help="a finished main-job run folder (not with --update)")
     p.add_argument("--controller", action="append", default=[], help="FEATURES=MODEL.zip=EVAL.json")
     p.add_argument("--detector", default=None, help="DIR=EVAL.json: ship this detector run's files instead")
-    p.add_argument("--update", action="store_true", help="replace only what --detector/--controller name")
+    p.add_argument("--mixed-detector", default=None, metavar="DIR=EVAL.json=PAPER_EVAL.json",
+                   help="ship DIR/detector.onnx as weights/detector_mixed.onnx (a detector of the mixed look, for "
+                        "real cameras; not the shipped controllers' detector) with its evaluations on its own look's "
+                        "and on the paper look's seed-1 split (e.g. a main job's detector/eval_other_seed.json and "
+                        "eval_other_seed_paper_look.json)")
+    p.add_argument("--update", action="store_true",
+                   help="replace only what --detector/--mixed-detector/--controller name")
     args = p.parse_args(argv)
     if (args.run is None) != args.update:
         p.error("give a run folder, or --update (without one)")
@@ -128,8 +135,9 @@ def main(argv: list[str]) -> int:
         metrics = json.loads((out / "metrics.json").read_text())
         metrics["updates"] = [*metrics.get("updates", []), {
             "commit": _commit(), "detector": args.detector, "controllers": args.controller}]
-        if args.detector is None and not chosen:
-            p.error("--update needs --detector and/or --controller")
+        metrics["updates"][-1]["mixed_detector"] = args.mixed_detector
+        if args.detector is None and args.mixed_detector is None and not chosen:
+            p.error("--update needs --detector, --mixed-detector and/or --controller")
     else:
         run = Path(args.run)
         cfg = json.loads((run / "pipeline_config.json").read_text())
@@ -151,6 +159,19 @@ def main(argv: list[str]) -> int:
         shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
         metrics["detector_training"] = json.loads(files[2].read_text())
         metrics["detector"] = json.loads(files[3].read_text())
+    if args.mixed_detector is not None:
+        parts = args.mixed_detector.split("=")
+        if len(parts) != 3:
+            p.error(f"--mixed-detector takes DIR=EVAL.json=PAPER_EVAL.json, got {args.mixed_detector!r}")
+        mixed_dir, mixed_eval, paper_eval = map(Path, parts)
+        mixed_files = (mixed_dir / "detector.onnx", mixed_dir / "summary.json", mixed_eval, paper_eval)
+        missing = [str(f) for f in mixed_files if not f.is_file()]
+        if missing:
+            p.error(f"--mixed-detector files missing: {', '.join(missing)}")
+        shutil.copy(mixed_files[0], out / "detector_mixed.onnx")
+        metrics["detector_mixed"] = {"source": str(mixed_dir), "training": json.loads(mixed_files[1].read_text()),
+                                     "own_look": json.loads(mixed_eval.read_text()),
+                                     "paper_look": json.loads(paper_eval.read_text())}
     if not chosen and not args.update:
         for features in cfg["students"]:
             row = run / "eval" / f"{features}_DAgger_student_detector.json"

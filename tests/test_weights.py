@@ -34,6 +34,20 @@ def test_shipped_detector_reaches_its_recorded_metrics(tmp_path):
         m = evaluate_detector(weights.path(name), tmp_path / "fresh", "test")
         assert m["mean_iou"] >= recorded["mean_iou"] - 0.08, (name, m["mean_iou"])
         assert m["recall_50"] >= recorded["recall_50"] - 0.10, (name, m["recall_50"])
+    mixed = json.loads((weights.root() / "metrics.json").read_text())["detector_mixed"]["paper_look"]
+    m = evaluate_detector(weights.path("detector-mixed"), tmp_path / "fresh", "test")  # fresh paper-look scenes
+    assert m["mean_iou"] >= mixed["mean_iou"] - 0.08 and m["recall_50"] >= mixed["recall_50"] - 0.10, m
+
+
+def test_detect_takes_a_shipped_detector_by_name(tmp_path):
+    from gatevision.tinyyolo.detect import run
+
+    frame = tmp_path / "frame.png"
+    from PIL import Image
+
+    Image.new("RGB", (320, 240), (20, 90, 110)).save(frame)
+    res = run(str(frame), weights="detector-mixed", progress=False)
+    assert res["weights"] == str(weights.path("detector-mixed")) and res["frames"] == 1
 
 
 @pytest.mark.parametrize("features", ["bbox", "basic-bb"])

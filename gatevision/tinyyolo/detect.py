@@ -122,10 +122,12 @@ def run(source: str, weights: str | None = None, conf: float | None = None, save
     files that could not be read."""
     from gatevision.tinyyolo.runtime import GateDetector
 
-    if weights is None:
-        from gatevision import weights as shipped
+    from gatevision import weights as shipped
 
+    if weights is None:
         weights = str(shipped.path("detector"))
+    elif not Path(weights).exists() and weights in shipped.SHIPPED:  # a shipped name: detector, detector-mixed
+        weights = str(shipped.path(weights))
     det = GateDetector(weights)
     conf = det.threshold if conf is None else conf
     if not 0.0 <= conf <= 1.0:
@@ -229,7 +231,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="gatevision-detect", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--source", required=True, help="an image, a folder, a glob (quote it) or a video file")
-    p.add_argument("--weights", default=None, help="detector .onnx or .pt (default: the shipped weights/detector.onnx)")
+    p.add_argument("--weights", default=None,
+                   help="detector .onnx or .pt, or a shipped name: 'detector' (the default, weights/detector.onnx: "
+                        "the paper's look, the shipped controllers' detector) or 'detector-mixed' "
+                        "(weights/detector_mixed.onnx: the main job's mixed-look detector, the candidate for real "
+                        "pools; weights/MODEL_CARD.md)")
     p.add_argument("--conf", type=float, default=None, help="confidence threshold (default: the model's own)")
     p.add_argument("--save", default=None, help="folder for annotated images/videos, predictions.jsonl, summary.json")
     p.add_argument("--save-txt", action="store_true", help="also write YOLO labels (labels/<name>.txt)")
