@@ -12,13 +12,19 @@ another run) are shipped with the given `gatevision-nav eval` JSON (100 seeded e
 
 Writes weights/detector.onnx, detector.pt, teacher_oracle-bb.zip, controller_<features>.zip,
 pilot_<features>.onnx, metrics.json, MODEL_CARD.md, SHA256SUMS. The commit and the
-pipeline config of the run are recorded in metrics.json.
+pipeline config of the run are recorded in metrics.json. A run whose detector was trained on
+another look than the paper's (the main job's default since session 38 is `mixed`) is refused
+as a whole: the shipped controllers read the paper-look detector.onnx.
+
+--mixed-detector DIR=EVAL.json=PAPER_EVAL.json ships DIR/detector.onnx as detector_mixed.onnx
+(a mixed-look detector for real cameras, read by no shipped controller) with its evaluations on
+its own look's and the paper look's seed-1 splits; its record is kept when a run is shipped later.
 
 --detector DIR=EVAL.json ships another detector run's files (DIR/detector.onnx, DIR/best.pt,
 DIR/summary.json; e.g. a fine-tune by `gatevision-train-yolo --init-from`) with its
 `gatevision-train-yolo eval --json` on the seed-1 split. --update (no run) starts from the
 shipped weights/metrics.json instead of a main-job run: the teacher, the pipeline config and
-rows stay, only what --detector and --controller name is replaced (the controllers must read
+rows stay, only what --detector, --mixed-detector and --controller name is replaced (the controllers must read
 the detector shipped with them); MODEL_CARD.md is then left as it is, for a hand edit of the
 provenance. Checksums are rewritten either way.
 """
@@ -50,6 +56,12 @@ def _row(name: str, m: dict) -> str:
 def model_card(m: dict) -> str:
     cfg, det, dtrain = m["pipeline_config"], m["detector"], m["detector_training"]
     rows = "\n".join(_row(f"`{k}` ({v['source']})", v) for k, v in m["controllers"].items())
+    mixed = m.get("detector_mixed")
+    mixed_row = "" if mixed is None else (
+        f"| `detector_mixed.onnx` | the same network trained on the `mixed` look ({mixed['source']}), for real cameras; "
+        f"operating threshold {mixed['own_look']['threshold']:.3f} stored in the file; paper-look seed-1 split mean IoU "
+        f"{mixed['paper_look']['mean_iou']:.3f}, AP@0.5 {mixed['paper_look']['ap_50']:.3f}; no shipped controller "
+        f"reads it |\n")
     return f"""# gatevision shipped models: model card
 
 Produced by `bash run.sh` (the main job, `gatevision-pipeline --out runs/main`) and
@@ -60,7 +72,7 @@ this project's synthetic data on a 2-core CPU, no GPU, no pretrained weights.
 | file | what |
 |---|---|
 | `detector.onnx`, `detector.pt` | TinyYOLO gate detector, `cpu` preset (width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters); outputs `bbox` [C, x, y, w, h], `grid`, `basic`, `raw`; operating threshold {det['threshold']:.3f} stored in the file |
-| `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: the distillation teacher, not deployable |
+{mixed_row}| `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: the distillation teacher, not deployable |
 | `controller_<features>.zip`, `pilot_<features>.onnx` | controllers reading this detector (`bbox`: its box + IMU + depth -> velocity commands); where each comes from is in the metrics table below (source); the pilot is its ONNX export (LSTM state explicit, `gatevision.pilot.GatePilot`) |
 
 ## Training data
@@ -141,8 +153,18 @@ def main(argv: list[str]) -> int:
     else:
         run = Path(args.run)
         cfg = json.loads((run / "pipeline_config.json").read_text())
+        if cfg.get("look", "paper") != "paper":
+            p.error(f"{str(run)!r} trained its detector on the {cfg['look']!r} look, but weights/detector.onnx is the "
+                    f"paper look's, which the shipped controllers read: ship a --look paper run, or ship this run's "
+                    f"detector alone with --update --mixed-detector {run / 'detector'}="
+                    f"{run / 'detector' / 'eval_other_seed.json'}={run / 'detector' / 'eval_other_seed_paper_look.json'}")
+        old_metrics = out / "metrics.json"
+        kept_mixed = (json.loads(old_metrics.read_text()).get("detector_mixed")
+                      if old_metrics.is_file() and (out / "detector_mixed.onnx").is_file() else None)
         shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
         metrics = {"commit": _commit(), "run": str(run), "pipeline_config": cfg, "controllers": {}}
+        if kept_mixed is not None:  # detector_mixed.onnx stays shipped, and so does its record
+            metrics["detector_mixed"] = kept_mixed
     if args.detector is not None:
         det_dir, det_eval = (Path(x) for x in args.detector.split("="))
         files = (det_dir / "detector.onnx", det_dir / "best.pt", det_dir / "summary.json", det_eval)

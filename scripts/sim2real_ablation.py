@@ -332,7 +332,8 @@ def main(argv: list[str] | None = None) -> int:
     from gatevision.sim.camera import CameraConfig
 
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
-    _check_budget(results, tcfg, out)  # before any rendering
+    if args.variants:  # nothing is trained when only --reference detectors are scored
+        _check_budget(results, tcfg, out)  # before any rendering
     base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
     held_out = out / "test_all_on"
     generate(replace(variant_config("all", base), seed=test_seed, n=1), held_out, workers=args.workers,
@@ -364,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
         results[v] = row
         (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
     for weights in args.reference:
-        row = {"weights": str(weights), "all_on": _metrics(Path(weights), held_out),
+        row = {"weights": str(weights), "test_seed": test_seed, "all_on": _metrics(Path(weights), held_out),
                "paper_look": _metrics(Path(weights), paper_look)}
         if args.eval_data:
             row["real"] = _metrics(Path(weights), args.eval_data, "negative" if args.unlabelled_negative else "error")
@@ -378,9 +379,11 @@ def main(argv: list[str] | None = None) -> int:
         capped = f" (capped at step {row['steps']})" if row.get("stopped_by_time_limit") else ""
         lines.append(f"| {v}{capped} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
-    (out / "ablation.md").write_text(f"# Sim-to-real ablation ({args.preset} preset at width {tcfg.model.width:g}, "
-                                     f"{tcfg.steps} steps, {args.n} images per variant)\n\n"
-                                     f"{table}\n")
+    trained = [v for v in results if not v.startswith("ref:")]
+    header = (f"# Sim-to-real ablation ({args.preset} preset at width {tcfg.model.width:g}, {tcfg.steps} steps, "
+              f"{args.n} images per variant)" if trained else
+              f"# Sim-to-real ablation: reference detectors only (nothing trained), held-out splits of test seed {test_seed}")
+    (out / "ablation.md").write_text(f"{header}\n\n{table}\n")
     print(table)
     rows = _rows_by_variant(folders)
     plot(rows, out / "ablation.png")

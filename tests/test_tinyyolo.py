@@ -306,6 +306,7 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     assert ablation.main(["--out", str(ref_only), *args[2:12], "--workers", "1", "--variants", "--reference", result["no-snow"]["best"]]) == 0
     assert list(json.loads((ref_only / "ablation.json").read_text())) == ["ref:best.pt"] and not (ref_only / "runs").exists()
     assert json.loads((ref_only / "ablation.json").read_text())["ref:best.pt"]["all_on"] == ref["all_on"]  # same images
+    assert "reference detectors only (nothing trained)" in (ref_only / "ablation.md").read_text()
     with pytest.raises(SystemExit, match="nothing to train or score"):
         ablation.main(["--out", str(ref_only), "--variants"])
     assert ablation.main(args + ["--variants", "no-snow+strong"]) == 0  # same images, strong augmentation

@@ -34,7 +34,9 @@ def test_shipped_detector_reaches_its_recorded_metrics(tmp_path):
         m = evaluate_detector(weights.path(name), tmp_path / "fresh", "test")
         assert m["mean_iou"] >= recorded["mean_iou"] - 0.08, (name, m["mean_iou"])
         assert m["recall_50"] >= recorded["recall_50"] - 0.10, (name, m["recall_50"])
-    mixed = json.loads((weights.root() / "metrics.json").read_text())["detector_mixed"]["paper_look"]
+    mixed = json.loads((weights.root() / "metrics.json").read_text()).get("detector_mixed")
+    assert mixed is not None, "weights/detector_mixed.onnx is shipped but metrics.json has no detector_mixed record"
+    mixed = mixed["paper_look"]
     m = evaluate_detector(weights.path("detector-mixed"), tmp_path / "fresh", "test")  # fresh paper-look scenes
     assert m["mean_iou"] >= mixed["mean_iou"] - 0.08 and m["recall_50"] >= mixed["recall_50"] - 0.10, m
 
@@ -48,6 +50,8 @@ def test_detect_takes_a_shipped_detector_by_name(tmp_path):
     Image.new("RGB", (320, 240), (20, 90, 110)).save(frame)
     res = run(str(frame), weights="detector-mixed", progress=False)
     assert res["weights"] == str(weights.path("detector-mixed")) and res["frames"] == 1
+    with pytest.raises(ValueError, match="shipped controller, not a detector"):
+        run(str(frame), weights="bbox", progress=False)
 
 
 @pytest.mark.parametrize("features", ["bbox", "basic-bb"])
@@ -62,3 +66,26 @@ def test_shipped_controller_reaches_its_recorded_success(features):
     assert cfg.detector == str(weights.path("detector"))  # a shipped controller reads the shipped detector
     result = evaluate_policy(model_policy(model), cfg, episodes=12, seed=777_000, n_envs=2)["summary"]
     assert result["success_rate"] >= row["success_rate"] - 0.3, result["success_rate"]
+
+
+def _ship_script():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ship_weights", weights.root().parent / "scripts" / "ship_weights.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_ship_weights_refuses_a_run_of_another_look_and_cards_the_mixed_detector(tmp_path, capsys):
+    ship = _ship_script()
+    run = tmp_path / "main"
+    run.mkdir()
+    (run / "pipeline_config.json").write_text(json.dumps({"look": "mixed", "students": ["bbox"]}))
+    before = {n: weights.sha256(weights.root() / n) for n in ("metrics.json", "detector.onnx")}
+    with pytest.raises(SystemExit):
+        ship.main([str(run)])
+    assert "trained its detector on the 'mixed' look" in capsys.readouterr().err
+    assert before == {n: weights.sha256(weights.root() / n) for n in before}  # nothing was copied
+    card = ship.model_card(json.loads((weights.root() / "metrics.json").read_text()))
+    assert "| `detector_mixed.onnx` |" in card and "no shipped controller reads it" in card

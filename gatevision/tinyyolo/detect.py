@@ -116,6 +116,10 @@ def _check_outputs(files: list[Path], save: Path, save_txt: bool) -> None:
             raise ValueError(f"--save {str(save)!r} would overwrite the input {str(f)!r}: save into another folder")
 
 
+SHIPPED_DETECTORS = ("detector", "detector-pt", "detector-mixed")
+"""The names of ``gatevision.weights.SHIPPED`` that ``--weights`` takes."""
+
+
 def run(source: str, weights: str | None = None, conf: float | None = None, save: str | None = None,
         save_txt: bool = False, strict: bool = False, batch: int = 16, progress: bool = True) -> dict:
     """Detect the gate in every frame of ``source``; returns counts, the detections and the
@@ -127,6 +131,9 @@ def run(source: str, weights: str | None = None, conf: float | None = None, save
     if weights is None:
         weights = str(shipped.path("detector"))
     elif not Path(weights).exists() and weights in shipped.SHIPPED:  # a shipped name: detector, detector-mixed
+        if weights not in SHIPPED_DETECTORS:
+            raise ValueError(f"--weights {weights!r} is a shipped controller, not a detector; shipped detectors: "
+                             f"{', '.join(SHIPPED_DETECTORS)}")
         weights = str(shipped.path(weights))
     det = GateDetector(weights)
     conf = det.threshold if conf is None else conf
