@@ -39,7 +39,7 @@ def path(name: str) -> Path:
     p = root() / SHIPPED[name]
     if not p.is_file():
         raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout; train one with "
-                                f"'bash run.sh' and ship it with 'python scripts/ship_weights.py runs/main'")
+                                f"'bash run.sh --look paper' and ship it with 'python scripts/ship_weights.py runs/main'")
     return p
 
 
