@@ -48,6 +48,13 @@ def _commit() -> str:
         return "unknown"
 
 
+def _require(parser, files, what: str) -> None:
+    """Stop (argparse error) naming the files of ``what`` that are missing."""
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        parser.error(f"{what} files missing: {', '.join(missing)}")
+
+
 def _row(name: str, m: dict) -> str:
     return (f"| {name} | {m['success_rate']:.2f} | {m['q_S']:.2f} | {m['q_M']:.2f} | {m['q_E']:.2f} | {m['q_C']:.2f} | "
             f"{m['spl']:.2f} | {m['timeouts']} |")
@@ -146,8 +153,8 @@ def main(argv: list[str]) -> int:
     if args.update:
         metrics = json.loads((out / "metrics.json").read_text())
         metrics["updates"] = [*metrics.get("updates", []), {
-            "commit": _commit(), "detector": args.detector, "controllers": args.controller}]
-        metrics["updates"][-1]["mixed_detector"] = args.mixed_detector
+            "commit": _commit(), "detector": args.detector, "mixed_detector": args.mixed_detector,
+            "controllers": args.controller}]
         if args.detector is None and args.mixed_detector is None and not chosen:
             p.error("--update needs --detector, --mixed-detector and/or --controller")
     else:
@@ -174,9 +181,7 @@ def main(argv: list[str]) -> int:
     else:
         files = None
     if files is not None:
-        missing = [str(f) for f in files if not f.is_file()]
-        if missing:
-            p.error(f"detector files missing: {', '.join(missing)}")
+        _require(p, files, "detector")
         shutil.copy(files[0], out / "detector.onnx")
         shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
         metrics["detector_training"] = json.loads(files[2].read_text())
@@ -187,9 +192,7 @@ def main(argv: list[str]) -> int:
             p.error(f"--mixed-detector takes DIR=EVAL.json=PAPER_EVAL.json, got {args.mixed_detector!r}")
         mixed_dir, mixed_eval, paper_eval = map(Path, parts)
         mixed_files = (mixed_dir / "detector.onnx", mixed_dir / "summary.json", mixed_eval, paper_eval)
-        missing = [str(f) for f in mixed_files if not f.is_file()]
-        if missing:
-            p.error(f"--mixed-detector files missing: {', '.join(missing)}")
+        _require(p, mixed_files, "--mixed-detector")
         shutil.copy(mixed_files[0], out / "detector_mixed.onnx")
         metrics["detector_mixed"] = {"source": str(mixed_dir), "training": json.loads(mixed_files[1].read_text()),
                                      "own_look": json.loads(mixed_eval.read_text()),

@@ -514,11 +514,9 @@ def test_servo_detector_teacher_reads_the_detector_box(tmp_path, detector):
                      "--out", str(out), "--no-progress"]) == 0
     assert json.loads((out / "distill_config.json").read_text())["teacher"] == "servo-detector"
     # the label-gap analysis (scripts/dagger_label_gap.py) reads the run back, one row per round
-    import importlib.util
+    from conftest import load_script
 
-    spec = importlib.util.spec_from_file_location("gap", Path(__file__).parents[1] / "scripts" / "dagger_label_gap.py")
-    gap = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gap)
+    gap = load_script("dagger_label_gap")
     assert gap.main([str(out), detector, "--json", str(tmp_path / "gap.json")]) == 0
     rows = json.loads((tmp_path / "gap.json").read_text())
     assert len(rows) == 1 and rows[0]["decisions"] == json.loads((out / "rounds.json").read_text())[0]["frames"]

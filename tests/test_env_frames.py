@@ -1,24 +1,20 @@
 """scripts/env_frames.py: detector frames from the env, labelled from the gate's mask."""
 
-import importlib.util
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import conftest
+
 from gatevision.nav.env import GateNavEnv, NavEnvConfig
 from gatevision.tinyyolo.data import YoloDataset
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "env_frames.py"
 
 
 def load_script():
-    spec = importlib.util.spec_from_file_location("env_frames", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return conftest.load_script("env_frames")
 
 
 def test_mask_label_matches_the_projected_box_and_turning_away_is_a_negative():

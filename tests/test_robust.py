@@ -204,13 +204,9 @@ def test_suite_servo_threshold_names_the_column(detector):
 
 
 def test_suite_by_water_tabulates_a_cell_by_the_water_its_seeds_drew(tmp_path, capsys):
-    import importlib.util
-    from pathlib import Path
+    from conftest import load_script
 
-    spec = importlib.util.spec_from_file_location("by_water", Path(__file__).parents[1] / "scripts" /
-                                                  "suite_by_water.py")
-    by_water = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(by_water)
+    by_water = load_script("suite_by_water")
     seeds = list(range(300_000, 300_006))
     cell = tmp_path / "murky__servo.json"
     cell.write_text(json.dumps({"episodes": [{"seed": s, "outcome": "success" if s % 2 else "timeout"}

@@ -273,14 +273,10 @@ def test_eval_on_real_photo_layout_any_size_png_jpeg_and_declared_negatives(tmp_
 
 
 def _ablation_script():
-    """``scripts/sim2real_ablation.py`` loaded as a module (scripts are not a package)."""
-    import importlib.util
+    """``scripts/sim2real_ablation.py`` loaded as a module."""
+    from conftest import load_script
 
-    spec = importlib.util.spec_from_file_location("ablation", Path(__file__).parents[1] / "scripts" /
-                                                  "sim2real_ablation.py")
-    ablation = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ablation)
-    return ablation
+    return load_script("sim2real_ablation")
 
 
 def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
@@ -631,11 +627,9 @@ def test_select_keeps_the_checkpoint_best_by_the_chosen_metric(tmp_path, tiny_da
 
 
 def test_plot_eval_curves_draws_runs_and_refuses_a_missing_or_foreign_file(tmp_path):
-    import importlib.util
+    from conftest import load_script
 
-    spec = importlib.util.spec_from_file_location("curves", Path(__file__).parents[1] / "scripts" / "plot_eval_curves.py")
-    curves = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(curves)
+    curves = load_script("plot_eval_curves")
     run = tmp_path / "run"
     run.mkdir()
     (run / "eval.csv").write_text("step,loss,mean_iou,recall_50,precision_50,ap_50,ap_50_95,fpr_negatives,threshold\n"

@@ -68,17 +68,10 @@ def test_shipped_controller_reaches_its_recorded_success(features):
     assert result["success_rate"] >= row["success_rate"] - 0.3, result["success_rate"]
 
 
-def _ship_script():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("ship_weights", weights.root().parent / "scripts" / "ship_weights.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_ship_weights_refuses_a_run_of_another_look_and_cards_the_mixed_detector(tmp_path, capsys):
-    ship = _ship_script()
+    from conftest import load_script
+
+    ship = load_script("ship_weights")
     run = tmp_path / "main"
     run.mkdir()
     (run / "pipeline_config.json").write_text(json.dumps({"look": "mixed", "students": ["bbox"]}))

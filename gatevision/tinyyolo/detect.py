@@ -128,13 +128,10 @@ def run(source: str, weights: str | None = None, conf: float | None = None, save
 
     from gatevision import weights as shipped
 
-    if weights is None:
-        weights = str(shipped.path("detector"))
-    elif not Path(weights).exists() and weights in shipped.SHIPPED:  # a shipped name: detector, detector-mixed
-        if weights not in SHIPPED_DETECTORS:
-            raise ValueError(f"--weights {weights!r} is a shipped controller, not a detector; shipped detectors: "
-                             f"{', '.join(SHIPPED_DETECTORS)}")
-        weights = str(shipped.path(weights))
+    if weights in shipped.SHIPPED and weights not in SHIPPED_DETECTORS and not Path(weights).exists():
+        raise ValueError(f"--weights {weights!r} is a shipped controller, not a detector; shipped detectors: "
+                         f"{', '.join(SHIPPED_DETECTORS)}")
+    weights = str(shipped.path("detector")) if weights is None else shipped.resolve_model(weights)
     det = GateDetector(weights)
     conf = det.threshold if conf is None else conf
     if not 0.0 <= conf <= 1.0:
