@@ -264,6 +264,22 @@ def plot(rows: dict[str, list[dict]], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def reference_labels(references: list[str], results: dict) -> list[str]:
+    """Row names of the ``--reference`` detectors: ``ref:<file name>``, or ``ref:<path as given>`` where
+    that name is shared by two of them (``weights/detector.onnx`` and ``runs/x/detector/detector.onnx``)
+    or by a stored row of another file, so that no detector's row replaces another's. A stored row of
+    the same path is scored again (a shipped detector that changed)."""
+    names = [Path(w).name for w in references]
+    labels = []
+    for weights, name in zip(references, names):
+        stored = results.get(f"ref:{name}", {}).get("weights")
+        clash = names.count(name) > 1 or (stored is not None and Path(stored) != Path(weights))
+        labels.append(f"ref:{weights}" if clash else f"ref:{name}")
+    if len(set(labels)) != len(labels):
+        raise SystemExit(f"--reference names a detector twice: {references}")
+    return labels
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="runs/ablation")
@@ -364,12 +380,12 @@ def main(argv: list[str] | None = None) -> int:
                                    "negative" if args.unlabelled_negative else "error")
         results[v] = row
         (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
-    for weights in args.reference:
+    for weights, label in zip(args.reference, reference_labels(args.reference, results)):
         row = {"weights": str(weights), "test_seed": test_seed, "all_on": _metrics(Path(weights), held_out),
                "paper_look": _metrics(Path(weights), paper_look)}
         if args.eval_data:
             row["real"] = _metrics(Path(weights), args.eval_data, "negative" if args.unlabelled_negative else "error")
-        results[f"ref:{Path(weights).name}"] = row
+        results[label] = row
         (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
     cols = ["all_on", "paper_look"] + (["real"] if args.eval_data else [])
     lines = ["| variant | " + " | ".join(f"{c}: IoU / recall / precision / AP50 / FPR" for c in cols) + " |",

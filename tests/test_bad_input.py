@@ -89,3 +89,19 @@ def test_counts_must_be_counts(tmp_path):
     with pytest.raises(ValueError, match="ray_retries"):
         generate(DatagenConfig(n=2, test_n=0), tmp_path / "ds", ray_retries=-1, progress=False)
     assert not (tmp_path / "ds").exists()
+
+
+def test_far_mixed_detector_script_refuses_a_folder_that_is_not_a_main_job(tmp_path):
+    """scripts/far_mixed_detector.sh names the main job's missing piece and writes nothing."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "far_mixed_detector.sh"
+    (tmp_path / "main" / "dataset").mkdir(parents=True)
+    (tmp_path / "main" / "dataset" / "dataset.json").write_text("{}")
+    out = tmp_path / "out"
+    proc = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=60,
+                          env={"PATH": "/usr/bin:/bin", "MAIN": str(tmp_path / "main"), "OUT": str(out)})
+    assert proc.returncode == 1
+    assert "has no dataset/images/train" in proc.stderr and "bash run.sh" in proc.stderr
+    assert not out.exists()

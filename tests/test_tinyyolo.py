@@ -395,6 +395,21 @@ def test_sim2real_ablation_seed_summary_is_the_mean_and_sample_std():
         "paper", "all", "no-optics", "no-surface", "paper+strong", "ref:d.onnx"]
 
 
+def test_sim2real_ablation_reference_rows_never_replace_another_detector():
+    """Two references with one file name (session 39's weights/detector.onnx and a run's
+    detector/detector.onnx) got one row, the second's scores under the first's name."""
+    labels = _ablation_script().reference_labels
+    assert labels(["weights/detector.onnx", "weights/detector_mixed.onnx"], {}) == [
+        "ref:detector.onnx", "ref:detector_mixed.onnx"]
+    assert labels(["weights/detector.onnx", "runs/x/detector/detector.onnx"], {}) == [
+        "ref:weights/detector.onnx", "ref:runs/x/detector/detector.onnx"]
+    stored = {"ref:detector.onnx": {"weights": "weights/detector.onnx"}}
+    assert labels(["weights/detector.onnx"], stored) == ["ref:detector.onnx"]  # the same file, scored again
+    assert labels(["runs/x/detector.onnx"], stored) == ["ref:runs/x/detector.onnx"]  # another file keeps its own row
+    with pytest.raises(SystemExit, match="twice"):
+        labels(["a/d.onnx", "a/d.onnx"], {})
+
+
 def test_strong_augmentation_keeps_boxes_valid():
     from gatevision.tinyyolo.data import augment, build_augmentation
     from gatevision.tinyyolo.train import TrainConfig

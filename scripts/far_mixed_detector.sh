@@ -1,0 +1,83 @@
+#!/usr/bin/env bash
+# A mixed-look detector that also sees far gates (issue 9). The main job's detector is trained on
+# the mixed look at the generator's default 3-9 m; with it the servo passes 0.82 of 50 `hard`
+# starts (gates 5-15 m away) against 0.98 with the shipped 3-16 m paper-look detector (session 38).
+# A short fine-tune on 3000 far images alone (1000 steps) bought part of the range (0.88) and lost
+# near quality (paper-look AP 0.963 -> 0.926). This one fine-tunes the main job's detector for
+# STEPS steps on the main job's own 3-9 m training images *plus* FAR_N new mixed images at 3-16 m
+# (another seed), so the near gates stay in the data (replay), and selects the checkpoint on a
+# far test split. It scores the result on the main job's two seed-1 splits (mixed look, paper
+# look), on a held-out 3-16 m mixed split (seed 1), and runs the servo on 50 `hard` starts.
+#
+#   MAIN=runs/main bash scripts/far_mixed_detector.sh     (~35 min on 2 cores; resumable: rerun it)
+#   MAIN=/tmp/fresh/runs/main OUT=runs/far_mixed39 STEPS=1500 FAR_N=4000 SEED=0 bash scripts/far_mixed_detector.sh
+#
+# MAIN: a main job's folder (`bash run.sh` at the mixed default: dataset/, dataset_eval/,
+# dataset_eval_paper/, detector/best.pt). Ship the result with
+#   python scripts/ship_weights.py --update --mixed-detector \
+#     OUT/detector=OUT/det_on_mixed_seed1.json=OUT/det_on_paper_seed1.json
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=${BIN:-.venv/bin}
+MAIN=${MAIN:-runs/main}
+OUT=${OUT:-runs/far_mixed}
+FAR=${FAR:-"3 16"}
+FAR_N=${FAR_N:-4000}
+FAR_SEED=${FAR_SEED:-2}
+STEPS=${STEPS:-1500}
+SEED=${SEED:-0}
+EVAL_SEED=${EVAL_SEED:-100000}
+for item in dataset/dataset.json dataset/images/train dataset_eval dataset_eval_paper detector/best.pt; do
+  [ -e "$MAIN/$item" ] || { echo "MAIN=$MAIN has no $item: run the main job there first (bash run.sh)" >&2; exit 1; }
+done
+mkdir -p "$OUT"
+done_or() { [ -f "$1/DONE" ]; }
+
+# 1. data: FAR_N + 400 mixed images at 3-16 m (the main job's dataset config, another seed), and a
+#    held-out 3-16 m mixed split at seed 1 for scoring (the selection split is the far test split)
+done_or "$OUT/far" || { "$BIN/gatevision-datagen" --config "$MAIN/dataset/dataset.json" --distance $FAR \
+  --n "$FAR_N" --test-n 400 --seed "$FAR_SEED" --workers 2 --out "$OUT/far" --no-progress && touch "$OUT/far/DONE"; }
+done_or "$OUT/eval_far" || { "$BIN/gatevision-datagen" --config "$MAIN/dataset/dataset.json" --distance $FAR \
+  --n 1 --test-n 400 --seed 1 --workers 2 --out "$OUT/eval_far" --no-progress && touch "$OUT/eval_far/DONE"; }
+
+# 2. the training folder: the main job's 3-9 m training images and the far ones, as links (no copy);
+#    its test split is the far one (checkpoint selection)
+done_or "$OUT/combined" || {
+  rm -rf "$OUT/combined"
+  for split in train test; do mkdir -p "$OUT/combined/images/$split" "$OUT/combined/labels/$split"; done
+  link() {  # src_dataset split prefix
+    local src; src=$(realpath "$1")
+    for p in "$src/images/$2"/*; do
+      local b; b=$(basename "$p"); ln -s "$p" "$OUT/combined/images/$2/$3_$b"
+      ln -s "$src/labels/$2/${b%.*}.txt" "$OUT/combined/labels/$2/$3_${b%.*}.txt"
+    done
+  }
+  link "$MAIN/dataset" train near
+  link "$OUT/far" train far
+  link "$OUT/far" test far
+  cp "$OUT/far/dataset.json" "$OUT/combined/dataset.json"
+  touch "$OUT/combined/DONE"; }
+
+# 3. fine-tune the main job's detector (its train config, fresh Adam, STEPS steps)
+[ -f "$OUT/detector/detector.onnx" ] || {
+  "$BIN/gatevision-train-yolo" --config "$MAIN/detector/train_config.json" --init-from "$MAIN/detector/best.pt" \
+    --steps "$STEPS" --seed "$SEED" --data "$OUT/combined" --eval-data "$OUT/combined" --out "$OUT/detector" \
+    --resume --no-progress
+  "$BIN/gatevision-export-onnx" --weights "$OUT/detector/best.pt" --out "$OUT/detector/detector.onnx"; }
+DET="$OUT/detector/detector.onnx"
+
+# 4. the main job's detector and this one on the three seed-1 splits
+for det in main far; do
+  onnx="$MAIN/detector/detector.onnx"; [ $det = far ] && onnx=$DET
+  for split in mixed paper far; do
+    data="$MAIN/dataset_eval"; [ $split = paper ] && data="$MAIN/dataset_eval_paper"
+    [ $split = far ] && data="$OUT/eval_far"
+    json="$OUT/det_${det}_on_${split}_seed1.json"; [ $det = far ] && json="$OUT/det_on_${split}_seed1.json"
+    [ -f "$json" ] || "$BIN/gatevision-train-yolo" eval --weights "$onnx" --data "$data" --split test --json "$json"
+  done
+done
+
+# 5. the servo on the hard start with this detector (50 seeded episodes)
+done_or "$OUT/servo_hard" || { "$BIN/gatevision-nav" eval --policy servo --features bbox --detector "$DET" \
+  --start hard --episodes 50 --seed "$EVAL_SEED" --out "$OUT/servo_hard" && touch "$OUT/servo_hard/DONE"; }
+echo "far mixed detector study done: $OUT"
