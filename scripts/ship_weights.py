@@ -65,7 +65,8 @@ def model_card(m: dict) -> str:
     rows = "\n".join(_row(f"`{k}` ({v['source']})", v) for k, v in m["controllers"].items())
     mixed = m.get("detector_mixed")
     mixed_row = "" if mixed is None else (
-        f"| `detector_mixed.onnx` | the same network trained on the `mixed` look ({mixed['source']}), for real cameras; "
+        f"| `detector_mixed.onnx` | the same network trained on the `mixed` look ({mixed['source']}"
+        f"{'; fine-tuned from ' + mixed['init_from'] if mixed.get('init_from') else ''}), for real cameras; "
         f"operating threshold {mixed['own_look']['threshold']:.3f} stored in the file; paper-look seed-1 split mean IoU "
         f"{mixed['paper_look']['mean_iou']:.3f}, AP@0.5 {mixed['paper_look']['ap_50']:.3f}; no shipped controller "
         f"reads it |\n")
@@ -164,7 +165,10 @@ def main(argv: list[str]) -> int:
             p.error(f"{str(run)!r} trained its detector on the {cfg['look']!r} look, but weights/detector.onnx is the "
                     f"paper look's, which the shipped controllers read: ship a --look paper run, or ship this run's "
                     f"detector alone with --update --mixed-detector {run / 'detector'}="
-                    f"{run / 'detector' / 'eval_other_seed.json'}={run / 'detector' / 'eval_other_seed_paper_look.json'}")
+                    f"{run / 'detector' / 'eval_other_seed.json'}={run / 'detector' / 'eval_other_seed_paper_look.json'} "
+                    f"(that replaces weights/detector_mixed.onnx; the shipped one, since session 39, is a main-job "
+                    f"detector fine-tuned on 3-16 m gates by scripts/far_mixed_detector.sh: compare on weights/MODEL_CARD.md's "
+                    f"splits first)")
         old_metrics = out / "metrics.json"
         kept_mixed = (json.loads(old_metrics.read_text()).get("detector_mixed")
                       if old_metrics.is_file() and (out / "detector_mixed.onnx").is_file() else None)
@@ -197,6 +201,9 @@ def main(argv: list[str]) -> int:
         metrics["detector_mixed"] = {"source": str(mixed_dir), "training": json.loads(mixed_files[1].read_text()),
                                      "own_look": json.loads(mixed_eval.read_text()),
                                      "paper_look": json.loads(paper_eval.read_text())}
+        train_cfg = mixed_dir / "train_config.json"  # a fine-tune names its start (the card says so)
+        if train_cfg.is_file() and json.loads(train_cfg.read_text()).get("init_from"):
+            metrics["detector_mixed"]["init_from"] = json.loads(train_cfg.read_text())["init_from"]
     if not chosen and not args.update:
         for features in cfg["students"]:
             row = run / "eval" / f"{features}_DAgger_student_detector.json"

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -265,18 +266,30 @@ def plot(rows: dict[str, list[dict]], path: Path) -> None:
 
 
 def reference_labels(references: list[str], results: dict) -> list[str]:
-    """Row names of the ``--reference`` detectors: ``ref:<file name>``, or ``ref:<path as given>`` where
-    that name is shared by two of them (``weights/detector.onnx`` and ``runs/x/detector/detector.onnx``)
-    or by a stored row of another file, so that no detector's row replaces another's. A stored row of
-    the same path is scored again (a shipped detector that changed)."""
-    names = [Path(w).name for w in references]
-    labels = []
-    for weights, name in zip(references, names):
-        stored = results.get(f"ref:{name}", {}).get("weights")
-        clash = names.count(name) > 1 or (stored is not None and Path(stored) != Path(weights))
-        labels.append(f"ref:{weights}" if clash else f"ref:{name}")
-    if len(set(labels)) != len(labels):
+    """Row names of the ``--reference`` detectors, one per file (compared as resolved paths): a file
+    with a stored row keeps that row's name (scored again: a shipped detector may have changed);
+    else ``ref:<file name>``, or ``ref:<path>`` where that name is shared by two of the files or
+    taken by a stored row of another file (or of a file not recorded), so that no detector's row
+    replaces another's (``weights/detector.onnx`` and ``runs/x/detector/detector.onnx``)."""
+    resolved = [Path(w).resolve() for w in references]
+    if len(set(resolved)) != len(resolved):
         raise SystemExit(f"--reference names a detector twice: {references}")
+    stored = {Path(row["weights"]).resolve(): label for label, row in results.items()
+              if label.startswith("ref:") and "weights" in row}
+    names = [r.name for r in resolved]
+    labels = []
+    for r, name in zip(resolved, names):
+        if r in stored:
+            labels.append(stored[r])
+            continue
+        label = f"ref:{name}"
+        if names.count(name) > 1 or label in results or label in labels:
+            rel = os.path.relpath(r)
+            label = f"ref:{r if rel.startswith('..') else rel}"
+            if label in results or label in labels:  # a bare name given: the absolute path
+                label = f"ref:{r}"
+        labels.append(label)
+    assert len(set(labels)) == len(labels), labels
     return labels
 
 
@@ -308,8 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-data", default=None, help="a real YOLO-layout folder (test split) to evaluate on")
     p.add_argument("--unlabelled-negative", action="store_true")
     p.add_argument("--reference", nargs="*", default=[], metavar="WEIGHTS",
-                   help="trained detectors (.onnx/.pt) also scored on the same splits, as rows 'ref:<file>' "
-                        "(e.g. weights/detector.onnx; not trained here)")
+                   help="trained detectors (.onnx/.pt) also scored on the same splits, as rows 'ref:<file name>' "
+                        "('ref:<path>' where two files share a name; e.g. weights/detector.onnx; not trained here)")
     p.add_argument("--plot-with", nargs="*", default=[], metavar="DIR",
                    help="other output folders of this script (other seeds, same --test-seed) drawn in ablation.png")
     p.add_argument("--plot-only", action="store_true",
@@ -348,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     from gatevision.sim.camera import CameraConfig
 
     results = json.loads((out / "ablation.json").read_text()) if (out / "ablation.json").exists() else {}
+    labels = reference_labels(args.reference, results)  # before any training, not after
     if args.variants:  # nothing is trained when only --reference detectors are scored
         _check_budget(results, tcfg, out)  # before any rendering
     base = DatagenConfig(n=args.n, test_n=args.test_n, seed=args.seed, camera=CameraConfig(width=size, height=size))
@@ -380,7 +394,7 @@ def main(argv: list[str] | None = None) -> int:
                                    "negative" if args.unlabelled_negative else "error")
         results[v] = row
         (out / "ablation.json").write_text(json.dumps(results, indent=2) + "\n")
-    for weights, label in zip(args.reference, reference_labels(args.reference, results)):
+    for weights, label in zip(args.reference, labels):
         row = {"weights": str(weights), "test_seed": test_seed, "all_on": _metrics(Path(weights), held_out),
                "paper_look": _metrics(Path(weights), paper_look)}
         if args.eval_data:

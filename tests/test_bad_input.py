@@ -91,17 +91,53 @@ def test_counts_must_be_counts(tmp_path):
     assert not (tmp_path / "ds").exists()
 
 
-def test_far_mixed_detector_script_refuses_a_folder_that_is_not_a_main_job(tmp_path):
-    """scripts/far_mixed_detector.sh names the main job's missing piece and writes nothing."""
+STUB_DATAGEN = """#!/bin/bash
+while [ $# -gt 0 ]; do [ "$1" = --out ] && out=$2; shift; done
+for split in train test; do mkdir -p $out/images/$split $out/labels/$split
+  echo x > $out/images/$split/000000.jpg; : > $out/labels/$split/000000.txt; done
+echo '{}' > $out/dataset.json
+exit ${STUB_RC:-0}
+"""
+
+
+def test_far_mixed_detector_script_stops_at_a_failure_and_refuses_bad_folders(tmp_path):
+    """scripts/far_mixed_detector.sh, with stub CLIs (no CPU): a folder that is not a finished main job
+    is refused before anything is written; a failed command stops the script with its exit code and
+    leaves its step unmarked (a rerun does it again, not the next step on half its data); a rerun
+    with other settings into the same folder is refused."""
+    import os
+    import stat
     import subprocess
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "far_mixed_detector.sh"
-    (tmp_path / "main" / "dataset").mkdir(parents=True)
-    (tmp_path / "main" / "dataset" / "dataset.json").write_text("{}")
-    out = tmp_path / "out"
-    proc = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=60,
-                          env={"PATH": "/usr/bin:/bin", "MAIN": str(tmp_path / "main"), "OUT": str(out)})
-    assert proc.returncode == 1
-    assert "has no dataset/images/train" in proc.stderr and "bash run.sh" in proc.stderr
+    main, out, bin_ = tmp_path / "main", tmp_path / "out", tmp_path / "bin"
+    (main / "dataset").mkdir(parents=True)
+    (main / "dataset" / "dataset.json").write_text("{}")
+
+    def run(**env):
+        return subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=60,
+                              env={"PATH": "/usr/bin:/bin", "MAIN": str(main), "OUT": str(out), "BIN": str(bin_), **env})
+
+    proc = run()
+    assert proc.returncode == 1 and "has no dataset/manifest.jsonl" in proc.stderr and "bash run.sh" in proc.stderr
     assert not out.exists()
+    for item in ("dataset/manifest.jsonl", "dataset_eval/manifest.jsonl", "dataset_eval_paper/manifest.jsonl",
+                 "detector/summary.json", "detector/train_config.json", "detector/best.pt", "detector/detector.onnx",
+                 "dataset/images/train/000000.jpg", "dataset/labels/train/000000.txt"):
+        (main / item).parent.mkdir(parents=True, exist_ok=True)
+        (main / item).write_text("x")
+    bin_.mkdir()
+    for name, text in (("gatevision-datagen", STUB_DATAGEN), ("gatevision-train-yolo", "#!/bin/bash\nexit 5\n")):
+        (bin_ / name).write_text(text)
+        (bin_ / name).chmod((bin_ / name).stat().st_mode | stat.S_IEXEC)
+    proc = run(STUB_RC="2")  # the far data's datagen fails after writing some images
+    assert proc.returncode == 2, proc.stderr
+    assert (out / "far" / "images").is_dir() and not (out / "far" / "DONE").exists() and not (out / "combined").exists()
+    proc = run()  # the data now completes; the training fails
+    assert proc.returncode == 5, proc.stderr
+    assert (out / "far" / "DONE").exists() and (out / "combined" / "DONE").exists()
+    assert sorted(os.listdir(out / "combined" / "images" / "train")) == ["far_000000.jpg", "near_000000.jpg"]
+    assert not (out / "detector" / "DONE").exists() and "study done" not in proc.stdout
+    proc = run(STEPS="7")
+    assert proc.returncode == 1 and "pick another OUT" in proc.stderr

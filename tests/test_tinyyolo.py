@@ -310,6 +310,12 @@ def test_sim2real_ablation_script_runs_and_resumes(tmp_path):
     strong = json.loads((out / "runs" / "no-snow+strong" / "train_config.json").read_text())
     assert strong["augment_strength"] == "strong"
     assert json.loads((out / "ablation.json").read_text())["no-snow+strong"]["augment_strength"] == "strong"
+    both = [result["no-snow"]["best"], str(out / "runs" / "no-snow+strong" / "best.pt")]  # two files named best.pt
+    assert ablation.main(["--out", str(ref_only), *args[2:12], "--workers", "1", "--variants", "--reference", *both]) == 0
+    refs = {k: v for k, v in json.loads((ref_only / "ablation.json").read_text()).items()}
+    assert len(refs) == 2 and refs["ref:best.pt"]["weights"] == both[0]  # the stored row's file keeps its name
+    (other_label,) = set(refs) - {"ref:best.pt"}
+    assert refs[other_label]["weights"] == both[1] and other_label.endswith("no-snow+strong/best.pt")
     capped = args + ["--variants", "no-vignetting", "--max-minutes", "1e-5"]  # the cap stops it after one step
     assert ablation.main(capped) == 0
     row = json.loads((out / "ablation.json").read_text())["no-vignetting"]
@@ -395,19 +401,24 @@ def test_sim2real_ablation_seed_summary_is_the_mean_and_sample_std():
         "paper", "all", "no-optics", "no-surface", "paper+strong", "ref:d.onnx"]
 
 
-def test_sim2real_ablation_reference_rows_never_replace_another_detector():
+def test_sim2real_ablation_reference_rows_never_replace_another_detector(tmp_path, monkeypatch):
     """Two references with one file name (session 39's weights/detector.onnx and a run's
     detector/detector.onnx) got one row, the second's scores under the first's name."""
+    monkeypatch.chdir(tmp_path)
     labels = _ablation_script().reference_labels
     assert labels(["weights/detector.onnx", "weights/detector_mixed.onnx"], {}) == [
         "ref:detector.onnx", "ref:detector_mixed.onnx"]
-    assert labels(["weights/detector.onnx", "runs/x/detector/detector.onnx"], {}) == [
-        "ref:weights/detector.onnx", "ref:runs/x/detector/detector.onnx"]
+    assert labels(["weights/detector.onnx", "runs/x/detector.onnx"], {}) == [
+        "ref:weights/detector.onnx", "ref:runs/x/detector.onnx"]
     stored = {"ref:detector.onnx": {"weights": "weights/detector.onnx"}}
-    assert labels(["weights/detector.onnx"], stored) == ["ref:detector.onnx"]  # the same file, scored again
-    assert labels(["runs/x/detector.onnx"], stored) == ["ref:runs/x/detector.onnx"]  # another file keeps its own row
-    with pytest.raises(SystemExit, match="twice"):
-        labels(["a/d.onnx", "a/d.onnx"], {})
+    for same in ("weights/detector.onnx", "./weights/detector.onnx", str(tmp_path / "weights/detector.onnx")):
+        assert labels([same], stored) == ["ref:detector.onnx"]  # the same file keeps its row, scored again
+    assert labels(["runs/x/detector.onnx"], stored) == ["ref:runs/x/detector.onnx"]  # another file: its own row
+    assert labels(["detector.onnx"], stored) != ["ref:detector.onnx"]  # a bare name is another file too
+    assert labels(["runs/x/detector.onnx"], {"ref:detector.onnx": {}}) == ["ref:runs/x/detector.onnx"]  # unrecorded
+    for twice in (["a/d.onnx", "a/d.onnx"], ["a/d.onnx", "./a/d.onnx"], ["a/d.onnx", str(tmp_path / "a/d.onnx")]):
+        with pytest.raises(SystemExit, match="twice"):
+            labels(twice, {})
 
 
 def test_strong_augmentation_keeps_boxes_valid():

@@ -238,8 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--weights", default=None,
                    help="detector .onnx or .pt, or a shipped name: 'detector' (the default, weights/detector.onnx: "
                         "the paper's look, the shipped controllers' detector) or 'detector-mixed' "
-                        "(weights/detector_mixed.onnx: the main job's mixed-look detector, the candidate for real "
-                        "pools; weights/MODEL_CARD.md)")
+                        "(weights/detector_mixed.onnx: a main-job mixed-look detector fine-tuned on 3-16 m gates, "
+                        "the candidate for real pools; weights/MODEL_CARD.md)")
     p.add_argument("--conf", type=float, default=None, help="confidence threshold (default: the model's own)")
     p.add_argument("--save", default=None, help="folder for annotated images/videos, predictions.jsonl, summary.json")
     p.add_argument("--save-txt", action="store_true", help="also write YOLO labels (labels/<name>.txt)")

@@ -10,5 +10,7 @@ gatevision-datagen --n 1 --test-n 400 --seed 1 --distance 3 16 --workers 2 --out
 for w in weights/detector.onnx weights/detector_mixed.onnx runs/far_mixed/detector/detector.onnx runs/far_mixed39/detector/detector.onnx; do
   gatevision-train-yolo eval --weights $w --data runs/eval_far_paper_seed1 --split test --json far_paper_split/$(echo $w | tr / _).json
 done
+# (far_paper_split/weights_detector_mixed.onnx.json was renamed s38_detector_mixed.onnx.json: that file was then
+#  session 38's detector_mixed.onnx, replaced by the ship below)
 python scripts/ship_weights.py --update --mixed-detector \
   runs/far_mixed39/detector=runs/far_mixed39/det_on_mixed_seed1.json=runs/far_mixed39/det_on_paper_seed1.json
