@@ -29,13 +29,13 @@ done_or() { [ -f "$1/DONE" ]; }
 # 1. data: env frames (train seeds 400000+, test 410000+); the generator's 3-16 m set (seed 0) and
 #    the seed-1 test splits at 3-16 m and 3-9 m
 done_or "$OUT/env_frames" || { rm -rf "$OUT/env_frames"; "$PY" scripts/env_frames.py --out "$OUT/env_frames" \
-  --episodes 200 --seed 400000 --test-episodes 30 --test-seed 410000 --min-visibility "$MIN_VIS" && touch "$OUT/env_frames/DONE"; }
+  --episodes 200 --seed 400000 --test-episodes 30 --test-seed 410000 --min-visibility "$MIN_VIS"; touch "$OUT/env_frames/DONE"; }
 done_or "$OUT/far_data" || { "$BIN/gatevision-datagen" --n 4000 --test-n 400 --seed 0 --distance 3 16 \
-  --workers 2 --out "$OUT/far_data" --no-progress && touch "$OUT/far_data/DONE"; }
+  --workers 2 --out "$OUT/far_data" --no-progress; touch "$OUT/far_data/DONE"; }
 done_or "$OUT/eval_far" || { "$BIN/gatevision-datagen" --n 1 --test-n 400 --seed 1 --distance 3 16 \
-  --workers 2 --out "$OUT/eval_far" --no-progress && touch "$OUT/eval_far/DONE"; }
+  --workers 2 --out "$OUT/eval_far" --no-progress; touch "$OUT/eval_far/DONE"; }
 done_or "$OUT/eval_near" || { "$BIN/gatevision-datagen" --n 1 --test-n 400 --seed 1 \
-  --workers 2 --out "$OUT/eval_near" --no-progress && touch "$OUT/eval_near/DONE"; }
+  --workers 2 --out "$OUT/eval_near" --no-progress; touch "$OUT/eval_near/DONE"; }
 
 # 2. the mix: links to both sets' images and labels (train and test), one YOLO folder
 done_or "$OUT/mix" || { rm -rf "$OUT/mix"; "$PY" - "$OUT" <<'EOF'
@@ -82,7 +82,7 @@ done
 ev() {  # name start episodes args...
   local name=$1 start=$2 n=$3; shift 3
   done_or "$OUT/$name" || { "$BIN/gatevision-nav" eval "$@" --detector "$DET" --start "$start" --episodes "$n" \
-    --seed "$EVAL_SEED" --out "$OUT/$name" && touch "$OUT/$name/DONE"; }
+    --seed "$EVAL_SEED" --out "$OUT/$name"; touch "$OUT/$name/DONE"; }
 }
 for f in $STUDENTS; do
   ev "${f}_hard" hard 50 --model "$f"

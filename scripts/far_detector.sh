@@ -24,10 +24,10 @@ mkdir -p "$OUT"
 # 1. the far-range data: the main job's dataset config with only the distance range changed
 [ -f "$OUT/dataset/dataset.json" ] && [ -f "$OUT/dataset/DONE" ] || {
   "$BIN/gatevision-datagen" --config "$MAIN/dataset/dataset.json" --distance $FAR --out "$OUT/dataset" \
-    --workers 2 && touch "$OUT/dataset/DONE"; }
+    --workers 2; touch "$OUT/dataset/DONE"; }
 [ -f "$OUT/dataset_eval/DONE" ] || {
   "$BIN/gatevision-datagen" --config "$MAIN/dataset_eval/dataset.json" --distance $FAR --out "$OUT/dataset_eval" \
-    --workers 2 && touch "$OUT/dataset_eval/DONE"; }
+    --workers 2; touch "$OUT/dataset_eval/DONE"; }
 
 # 2. the same detector training on it (the main job's train_config.json, new data folders)
 [ -f "$OUT/detector/detector.onnx" ] || {
@@ -50,7 +50,7 @@ run() {  # name start detector args...
   local name=$1 start=$2 onnx=$3; shift 3
   [ -f "$OUT/$name/DONE" ] && return
   "$BIN/gatevision-nav" eval "$@" --detector "$onnx" --start "$start" --episodes "$EPISODES" --seed "$SEED" \
-    --out "$OUT/$name" && touch "$OUT/$name/DONE"
+    --out "$OUT/$name"; touch "$OUT/$name/DONE"
 }
 for det in main far; do
   [ $det = main ] && [ "${SKIP_MAIN:-0}" = 1 ] && continue

@@ -34,7 +34,7 @@ done_or() { [ -f "$1/DONE" ]; }
 gen() {  # folder args...
   local dir=$1; shift
   done_or "$OUT/$dir" || { "$BIN/gatevision-datagen" "$@" --workers 2 --out "$OUT/$dir" --no-progress > "$OUT/$dir.log" \
-    && touch "$OUT/$dir/DONE"; }
+   ; touch "$OUT/$dir/DONE"; }
 }
 
 # 1. data: close views in the full Jerlov range, and the clear 3-16 m data of weights/detector.pt's

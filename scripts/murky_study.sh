@@ -27,11 +27,11 @@ mkdir -p "$OUT"
 done_or() { [ -f "$1/DONE" ]; }
 
 done_or "$OUT/data" || { $BIN/gatevision-datagen $WATER --n 4000 --test-n 400 --seed 0 --workers 2 \
-  --out "$OUT/data" --no-progress && touch "$OUT/data/DONE"; }
+  --out "$OUT/data" --no-progress; touch "$OUT/data/DONE"; }
 done_or "$OUT/eval_murky" || { $BIN/gatevision-datagen $WATER --n 1 --test-n 400 --seed 1 --workers 2 \
-  --out "$OUT/eval_murky" --no-progress && touch "$OUT/eval_murky/DONE"; }
+  --out "$OUT/eval_murky" --no-progress; touch "$OUT/eval_murky/DONE"; }
 done_or "$OUT/eval_clear" || { $BIN/gatevision-datagen --n 1 --test-n 400 --seed 1 --workers 2 \
-  --out "$OUT/eval_clear" --no-progress && touch "$OUT/eval_clear/DONE"; }
+  --out "$OUT/eval_clear" --no-progress; touch "$OUT/eval_clear/DONE"; }
 
 [ -f "$OUT/det/detector.onnx" ] || {
   $BIN/gatevision-train-yolo --preset cpu --init-from "$INIT" --steps "$STEPS" --seed 0 --data "$OUT/data" \

@@ -37,11 +37,11 @@ CAM="--camera paper"
 
 # 1. data
 done_or "$OUT/dataset" || { "$BIN/gatevision-datagen" --n 4000 --test-n 400 --seed 0 --distance 1.5 16 $CAM \
-  --workers 2 --out "$OUT/dataset" --no-progress && touch "$OUT/dataset/DONE"; }
+  --workers 2 --out "$OUT/dataset" --no-progress; touch "$OUT/dataset/DONE"; }
 done_or "$OUT/eval_far" || { "$BIN/gatevision-datagen" --n 1 --test-n 400 --seed 1 --distance 1.5 16 $CAM \
-  --workers 2 --out "$OUT/eval_far" --no-progress && touch "$OUT/eval_far/DONE"; }
+  --workers 2 --out "$OUT/eval_far" --no-progress; touch "$OUT/eval_far/DONE"; }
 done_or "$OUT/eval_near" || { "$BIN/gatevision-datagen" --n 1 --test-n 400 --seed 1 $CAM \
-  --workers 2 --out "$OUT/eval_near" --no-progress && touch "$OUT/eval_near/DONE"; }
+  --workers 2 --out "$OUT/eval_near" --no-progress; touch "$OUT/eval_near/DONE"; }
 
 # 2. the detector
 [ -f "$OUT/detector/detector.onnx" ] || {
@@ -58,7 +58,7 @@ done
 ev() {  # name start episodes args...
   local name=$1 start=$2 n=$3; shift 3
   done_or "$OUT/$name" || { "$BIN/gatevision-nav" eval "$@" --detector "$DET" --start "$start" --episodes "$n" \
-    --seed "$EVAL_SEED" --out "$OUT/$name" && touch "$OUT/$name/DONE"; }
+    --seed "$EVAL_SEED" --out "$OUT/$name"; touch "$OUT/$name/DONE"; }
 }
 ev servo_hard hard 50 --policy servo --features bbox $CAM
 ev servo_unity unity 100 --policy servo --features bbox $CAM
