@@ -202,8 +202,9 @@ def main(argv: list[str]) -> int:
                                      "own_look": json.loads(mixed_eval.read_text()),
                                      "paper_look": json.loads(paper_eval.read_text())}
         train_cfg = mixed_dir / "train_config.json"  # a fine-tune names its start (the card says so)
-        if train_cfg.is_file() and json.loads(train_cfg.read_text()).get("init_from"):
-            metrics["detector_mixed"]["init_from"] = json.loads(train_cfg.read_text())["init_from"]
+        init_from = json.loads(train_cfg.read_text()).get("init_from") if train_cfg.is_file() else None
+        if init_from:
+            metrics["detector_mixed"]["init_from"] = init_from
     if not chosen and not args.update:
         for features in cfg["students"]:
             row = run / "eval" / f"{features}_DAgger_student_detector.json"

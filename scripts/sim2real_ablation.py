@@ -277,18 +277,14 @@ def reference_labels(references: list[str], results: dict) -> list[str]:
     stored = {Path(row["weights"]).resolve(): label for label, row in results.items()
               if label.startswith("ref:") and "weights" in row}
     names = [r.name for r in resolved]
-    labels = []
+    labels: list[str] = []
     for r, name in zip(resolved, names):
         if r in stored:
             labels.append(stored[r])
             continue
-        label = f"ref:{name}"
-        if names.count(name) > 1 or label in results or label in labels:
-            rel = os.path.relpath(r)
-            label = f"ref:{r if rel.startswith('..') else rel}"
-            if label in results or label in labels:  # a bare name given: the absolute path
-                label = f"ref:{r}"
-        labels.append(label)
+        rel = os.path.relpath(r)  # the first free of: the name, the relative path, the absolute path
+        candidates = ([f"ref:{name}"] if names.count(name) == 1 else []) + ([] if rel.startswith("..") else [f"ref:{rel}"])
+        labels.append(next((c for c in candidates if c not in results and c not in labels), f"ref:{r}"))
     assert len(set(labels)) == len(labels), labels
     return labels
 
