@@ -2,8 +2,9 @@
 
 1. dataset: Algorithm 1, the paper's 4000 + 400 images, plus a 400-image test split drawn
    with another seed (the detector is judged on scenes it never saw, threshold fixed before);
-2. detector: TinyYOLO, ``cpu`` preset on a step budget, evaluated on the other-seed split,
-   exported to ONNX (parity with torch checked);
+2. detector: TinyYOLO, ``cpu`` preset on a step budget; then (``detector_far_steps``) fine-tuned
+   on those images plus as many at 3-16 m (replay), so it also finds far gates; evaluated on the
+   other-seed splits, exported to ONNX (parity with torch checked);
 3. teacher: RecurrentPPO on ``oracle-bb`` (the privileged box, with the measured model of
    the detector's errors; no rendering, fast), ``cpu`` preset on a step budget;
 4. students: DAgger distillation of the teacher into ``bbox`` and ``basic-bb`` (the design
@@ -67,7 +68,23 @@ class PipelineConfig:
     detector_steps: int = 3000
     """Detector training steps (the ``cpu`` preset's budget)."""
     detector_minutes: float = 45.0
-    """Safety cap on the detector training's wall time."""
+    """Safety cap on the detector training's wall time (each of the two runs)."""
+    detector_far_steps: int = 1500
+    """Steps of the far fine-tune (0: none, the main job before session 40). The detector of
+    ``detector_steps`` (in ``detector_base/``) is fine-tuned, fresh Adam, on the training images
+    plus ``detector_far_n`` more of the same look at ``detector_far_distance`` (seed ``seed + 2``),
+    choosing its checkpoint on a far test split; the result is ``detector/``, which the students
+    and the evaluation read. Why: the generator's 3-9 m (the Unity project's range) leaves far
+    gates unseen, and the `hard` start puts the gate 5-15 m away. ``scripts/far_mixed_detector.sh``
+    measured the recipe (docs/RESULTS.md, "Session 39"): on the sim-to-real ablation's randomized
+    split AP@0.5 0.574 +- 0.030 over 2 training seeds against the 3-9 m detector's 0.45 +- 0.02,
+    paper-look seed-1 AP 0.965 / 0.969 (0.963), servo on 50 `hard` starts 0.86 +- 0.03 (0.82);
+    the same images trained from scratch for 3000 steps gave 0.497, so it needs both."""
+    detector_far_n: int | None = None
+    """Far training images of the fine-tune (None: ``train_n``); its test split has ``test_n``."""
+    detector_far_distance: tuple[float, float] = (3.0, 16.0)
+    """Camera distance range of the far images, m (3-16: the shipped far detector's range; the
+    `hard` start's gates are 5-15 m away)."""
     teacher_steps: int = 300_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
     passed 1.00 from 400k of its 700k steps; 400k until session 26, when the main job had to
@@ -175,6 +192,18 @@ class PipelineConfig:
         if self.distill_stop_success is not None and not 0.0 < self.distill_stop_success <= 1.0:
             raise ValueError(f"PipelineConfig.distill_stop_success must be in (0, 1] (or None), "
                              f"got {self.distill_stop_success}")
+        if self.detector_far_steps < 0:
+            raise ValueError(f"PipelineConfig.detector_far_steps must be >= 0 (0: no far fine-tune), "
+                             f"got {self.detector_far_steps}")
+        if self.detector_far_n is not None and self.detector_far_n < 1:
+            raise ValueError(f"PipelineConfig.detector_far_n must be >= 1 (or None: train_n), got {self.detector_far_n}")
+        low, high = self.detector_far_distance
+        if not 0 < low <= high:
+            raise ValueError(f"PipelineConfig.detector_far_distance must be (low, high) in m with 0 < low <= high, "
+                             f"got {self.detector_far_distance}")
+        if self.detector_far_steps and self.far_seed == self.eval_seed:
+            raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 2, the far fine-tune's data seed: "
+                             f"pick another eval_seed (or detector_far_steps 0)")
         if self.seed == self.eval_seed:  # datagen draws image (split, index) from [seed, split, index]
             raise ValueError(f"PipelineConfig.seed and eval_seed must differ (both {self.seed}): the held-out "
                              f"split would be the run's own test split, which chose the detector's threshold")
@@ -189,24 +218,35 @@ class PipelineConfig:
             raise ValueError(f"PipelineConfig.teacher_detector_episodes must be >= 1 (or None: eval_episodes), "
                              f"got {self.teacher_detector_episodes}")
 
+    @property
+    def far_seed(self) -> int:
+        """Seed of the far fine-tune's images (``seed + 2``: not the training or held-out seed)."""
+        return self.seed + 2
+
+    @property
+    def far_n(self) -> int:
+        return self.train_n if self.detector_far_n is None else self.detector_far_n
+
 
 STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "dataset": ("train_n", "test_n", "seed", "eval_seed", "camera", "look"),
-    "detector": ("detector_steps",),
+    "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
+    "detector": ("detector_steps", "detector_far_steps"),
     "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
     "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
                  "distill_epochs", "distill_stop_success", "distill_stop_min_own_rounds", "distill_loss_weighting", "seed", "start",
                  "episode_steps", "camera", "workers"),
 }
 """The ``PipelineConfig`` fields each stage's output depends on, besides the stages it reads
-(detector <- dataset; students <- detector, and the teacher when they imitate it). The time
+(detector <- dataset and, with a far fine-tune, far data; students <- detector, and the teacher when they imitate it). The time
 caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
 rows carry their own key (``eval_key``)."""
 
 
-CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0}
+CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
-``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule)."""
+``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
+session 40's far fine-tune)."""
 
 
 def check_resume(cfg: PipelineConfig, out: Path) -> None:
@@ -230,13 +270,16 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
     changed = {f.name for f in fields(cfg) if then.get(f.name) != now.get(f.name)}
     if not changed:
         return
-    reads = {"dataset": (), "detector": ("dataset",), "teacher": (),
+    far = bool(old.detector_far_steps or cfg.detector_far_steps)
+    reads = {"dataset": (), "far data": (), "detector": ("dataset", "far data") if far else ("dataset",), "teacher": (),
              "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
 
     def depends(stage: str) -> set[str]:
         return set(STAGE_FIELDS[stage]).union(*(depends(up) for up in reads[stage]))
 
-    folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"], "detector": ["detector"],
+    folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
+               "far data": ["dataset_far", "dataset_eval_far", "dataset_combined"] if far else [],
+               "detector": ["detector", "detector_base"],
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
     conflicts = []
     for stage, names in folders.items():
@@ -291,27 +334,92 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
     generate(held_out, eval_dir, workers=cfg.workers, progress=progress)
     if cfg.look != "paper":
         generate(with_look(held_out, "paper"), out / "dataset_eval_paper", workers=cfg.workers, progress=progress)
+    if cfg.detector_far_steps:
+        far = replace(base, n=cfg.far_n, seed=cfg.far_seed, distance=cfg.detector_far_distance)
+        generate(far, out / "dataset_far", workers=cfg.workers, progress=progress)
+        generate(replace(far, n=1, seed=cfg.eval_seed), out / "dataset_eval_far", workers=cfg.workers,
+                 progress=progress)
+        combine_datasets(out / "dataset_combined", train=[("near", data_dir), ("far", out / "dataset_far")],
+                         test=[("far", out / "dataset_far")])
     write_preview(data_dir, out / "dataset_preview.png")
     return summary
+
+
+def combine_datasets(dest: Path, train: list[tuple[str, Path]], test: list[tuple[str, Path]]) -> dict:
+    """One YOLO folder of relative links to the images and labels of other gatevision datasets
+    (no copy; the run folder can move): ``train`` and ``test`` list (prefix, dataset) pairs, each
+    image linked as ``<prefix>_<name>``. The sources must share a camera (``dataset.json``'s
+    ``camera`` is the detector's check). Rebuilt whole each time (a folder of links is cheap) and
+    written as a new folder swapped in, so a killed run never leaves half of it."""
+    from gatevision.tinyyolo.data import YoloDataset, dataset_camera
+
+    cameras = {dataset_camera(src) for _, src in train + test}
+    if len(cameras) != 1:
+        raise ValueError(f"{dest}: the datasets to combine come through different cameras ({sorted(map(str, cameras))})")
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    counts = {}
+    for split, sources in (("train", train), ("test", test)):
+        (tmp / "images" / split).mkdir(parents=True)
+        (tmp / "labels" / split).mkdir(parents=True)
+        counts[split] = 0
+        for prefix, src in sources:
+            ds = YoloDataset.load(src, split)  # every image has its label file, or this names the missing one
+            for image in ds.images:
+                label = image.parent.parent.parent / "labels" / split / f"{image.stem}.txt"
+                for link, target in ((tmp / "images" / split / f"{prefix}_{image.name}", image),
+                                     (tmp / "labels" / split / f"{prefix}_{image.stem}.txt", label)):
+                    os.symlink(os.path.relpath(target.resolve(), (dest / link.parent.relative_to(tmp)).resolve()), link)
+                counts[split] += 1
+    info = {"camera": cameras.pop(), "counts": counts,
+            "sources": {split: [[p, os.path.relpath(Path(s).resolve(), dest.resolve())] for p, s in srcs]
+                        for split, srcs in (("train", train), ("test", test))}}
+    (tmp / "dataset.json").write_text(json.dumps(info, indent=2) + "\n")
+    shutil.rmtree(dest, ignore_errors=True)
+    tmp.rename(dest)
+    return info
+
+
+def _train_detector(det_cfg, data: Path, det_dir: Path, progress: bool) -> dict:
+    from gatevision.tinyyolo.train import train
+
+    if not (det_dir / "summary.json").exists():
+        train(det_cfg, data, det_dir, resume=(det_dir / "last.pt").exists(), progress=progress)
+    return _read_json(det_dir / "summary.json")
 
 
 def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict, dict, dict]:
     from gatevision.tinyyolo.evaluate import evaluate_detector
     from gatevision.tinyyolo.export import export_checkpoint
-    from gatevision.tinyyolo.train import PRESETS, train
+    from gatevision.tinyyolo.train import PRESETS
 
     det_dir = out / "detector"
-    if not (det_dir / "summary.json").exists():
-        det_cfg = replace(PRESETS["cpu"], steps=cfg.detector_steps, max_minutes=cfg.detector_minutes, seed=cfg.seed)
-        train(det_cfg, out / "dataset", det_dir, resume=(det_dir / "last.pt").exists(), progress=progress)
-    det_summary = _read_json(det_dir / "summary.json")
+    det_cfg = replace(PRESETS["cpu"], steps=cfg.detector_steps, max_minutes=cfg.detector_minutes, seed=cfg.seed)
+    splits = {"other_seed": out / "dataset_eval"}
+    if cfg.look != "paper":  # the look the controllers see in the env
+        splits["paper_look"] = out / "dataset_eval_paper"
+    base = None
+    if cfg.detector_far_steps:
+        base_dir = out / "detector_base"
+        base_summary = _train_detector(det_cfg, out / "dataset", base_dir, progress)
+        export_checkpoint(base_dir / "best.pt", base_dir / "detector.onnx")
+        splits["far"] = out / "dataset_eval_far"
+        base = {"summary": base_summary, **{name: evaluate_detector(base_dir / "detector.onnx", folder, "test")
+                                            for name, folder in splits.items()}}
+        (base_dir / "eval.json").write_text(json.dumps(base, indent=2) + "\n")
+        det_cfg = replace(det_cfg, steps=cfg.detector_far_steps, init_from=str(base_dir / "best.pt"))
+        det_summary = _train_detector(det_cfg, out / "dataset_combined", det_dir, progress)
+    else:
+        det_summary = _train_detector(det_cfg, out / "dataset", det_dir, progress)
     onnx_path = det_dir / "detector.onnx"
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
-    det_eval = evaluate_detector(onnx_path, out / "dataset_eval", "test")
-    (det_dir / "eval_other_seed.json").write_text(json.dumps(det_eval, indent=2) + "\n")
-    if cfg.look != "paper":  # the look the controllers see in the env
-        det_eval = {**det_eval, "paper_look": evaluate_detector(onnx_path, out / "dataset_eval_paper", "test")}
-        (det_dir / "eval_other_seed_paper_look.json").write_text(json.dumps(det_eval["paper_look"], indent=2) + "\n")
+    scores = {name: evaluate_detector(onnx_path, folder, "test") for name, folder in splits.items()}
+    for name, metrics in scores.items():
+        suffix = "" if name == "other_seed" else f"_{name}"  # eval_other_seed.json, ..._paper_look.json, ..._far.json
+        (det_dir / f"eval_other_seed{suffix}.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    det_eval = {**scores["other_seed"], **{k: v for k, v in scores.items() if k != "other_seed"}}
+    if base is not None:
+        det_eval["base"] = base
     return det_summary, det_eval, export
 
 

@@ -12,6 +12,35 @@ def _table(rows: list[dict]) -> str:
     return format_table(rows)
 
 
+def _cells(m: dict) -> str:
+    return (f"{m['mean_iou']:.3f} / {m['recall_50']:.3f} / {m['ap_50']:.3f} / {m['fpr_negatives']:.1%} "
+            f"(thr {m['threshold']:.2f})")
+
+
+def _far_lines(cfg, det_summary: dict, det_eval: dict) -> list[str]:
+    """Section 2's lines on the far fine-tune (``PipelineConfig.detector_far_steps``): the first
+    detector and the fine-tuned one side by side on every held-out split."""
+    base = det_eval.get("base")
+    if base is None:
+        return []
+    from gatevision.datagen import DatagenConfig
+
+    low, high = cfg.detector_far_distance
+    near = "-".join(f"{d:g}" for d in DatagenConfig().distance)
+    names = {"other_seed": f"dataset look `{cfg.look}`, {near} m", "paper_look": f"paper look, {near} m (the env's look)",
+             "far": f"dataset look `{cfg.look}`, {low:g}-{high:g} m"}
+    mine = {"other_seed": det_eval, **{k: det_eval[k] for k in names if k != "other_seed" and k in det_eval}}
+    rows = [f"| {names[k]} | {_cells(base[k])} | {_cells(m)} |" for k, m in mine.items() if k in base]
+    b = base["summary"]
+    return [f"**Far fine-tune** (issue 9): the steps above fine-tuned the best checkpoint (step {b['best_step']}) of "
+            f"a first {b['steps']}-step run on the {near} m training images (`detector_base/`, {b['minutes']:.1f} min), "
+            f"on those images plus {cfg.far_n} more at {low:g}-{high:g} m (seed {cfg.far_seed}; `dataset_combined/`), "
+            f"its checkpoint and threshold chosen on a {low:g}-{high:g} m test split. Both on the seed-{cfg.eval_seed} "
+            "splits (mean IoU / recall@0.5 / AP@0.5 / false positives on negatives, each at its own threshold):", "",
+            "| split | first detector (`detector_base/`) | fine-tuned (`detector/`, used below) |", "|---|---|---|",
+            *rows, ""]
+
+
 def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_summary: dict, det_eval: dict,
                           export: dict, teacher: dict, students: dict, results: dict, figures: list[Path]) -> Path:
     from gatevision.features.adapter import BoxNoise
@@ -19,6 +48,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
 
     rel = lambda p: Path(p).relative_to(out).as_posix()  # noqa: E731
     best = det_summary["best_metrics"]
+    far_lines = _far_lines(cfg, det_summary, det_eval)
     student_lines = []
     for features, s in students.items():
         last = s.get("last_round") or {}
@@ -44,6 +74,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"`cpu` preset (width 0.25, 256 input, 8x8 grid): {det_summary['steps']} steps in "
         f"{det_summary['minutes']:.1f} min; best checkpoint at step {det_summary['best_step']} "
         f"(test mean IoU {best['mean_iou']:.3f}), operating threshold {best['threshold']:.2f} chosen on that split.", "",
+        *far_lines,
         f"On the **independent seed-{cfg.eval_seed} test split** (threshold fixed beforehand), ONNX Runtime:", "",
         "```", format_metrics(det_eval), "```", "",
         *([f"Dataset look `{cfg.look}`; on the same seed's split in the paper's look (what the controllers see in "

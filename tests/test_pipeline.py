@@ -3,9 +3,12 @@ figures, a rerun reuses the finished stages, a rerun with other settings is refu
 would change a stage that is there, and evaluation rows follow their episodes."""
 
 import json
+import os
 from dataclasses import asdict, replace
 
 import pytest
+
+from pathlib import Path
 
 from gatevision.pipeline import PipelineConfig, check_resume, run
 
@@ -13,7 +16,8 @@ from gatevision.pipeline import PipelineConfig, check_resume, run
 def test_pipeline_tiny(tmp_path):
     cfg = PipelineConfig(train_n=8, test_n=4, workers=1, detector_steps=2, teacher_steps=64, selection_episodes=2,
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
-                         look="transfer")  # the transfer look's extra paper-look split is covered too
+                         look="transfer", detector_far_steps=2, detector_far_n=6)  # the transfer look's extra
+    # paper-look split is covered too, and the far fine-tune
     out = tmp_path / "main"
     report = run(cfg, out, progress=False)
     text = report.read_text()
@@ -30,6 +34,22 @@ def test_pipeline_tiny(tmp_path):
     assert json.loads((out / "dataset" / "dataset.json").read_text())["config"]["gate_family"] == "robosub"
     assert "randomization" not in json.loads((out / "dataset_eval_paper" / "dataset.json").read_text())["config"]
     assert (out / "detector" / "eval_other_seed_paper_look.json").is_file() and "Dataset look `transfer`" in text
+    # the far fine-tune: the first detector's best.pt fine-tuned on its images plus the far ones, chosen on far ones
+    combined = out / "dataset_combined"
+    assert len(list((combined / "images" / "train").iterdir())) == 8 + 6
+    assert len(list((combined / "labels" / "test").iterdir())) == 4
+    link = next((combined / "images" / "train").glob("far_*"))
+    assert link.is_symlink() and not Path(os.readlink(link)).is_absolute() and link.resolve().is_file()
+    far_cfg = json.loads((out / "dataset_far" / "dataset.json").read_text())["config"]
+    assert far_cfg["distance"] == [3.0, 16.0] and far_cfg["seed"] == 2 and far_cfg["n"] == 6
+    trained = json.loads((out / "detector" / "train_config.json").read_text())
+    assert trained["init_from"] == str(out / "detector_base" / "best.pt") and trained["steps"] == 2
+    assert trained["data"] == str(out / "dataset_combined")
+    assert json.loads((out / "detector_base" / "train_config.json").read_text())["data"] == str(out / "dataset")
+    base_eval = json.loads((out / "detector_base" / "eval.json").read_text())
+    assert set(base_eval) == {"summary", "other_seed", "paper_look", "far"}
+    assert (out / "detector" / "eval_other_seed_far.json").is_file()
+    assert "**Far fine-tune**" in text and "| dataset look `transfer`, 3-16 m |" in text
     distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
     assert distilled["loss_weighting"] == cfg.distill_loss_weighting and distilled["rounds"] == 1
     before = (out / "teacher" / "best.zip").stat().st_mtime_ns
@@ -37,6 +57,8 @@ def test_pipeline_tiny(tmp_path):
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
     with pytest.raises(ValueError, match=r"teacher \(teacher_steps 64 -> 32\).*student_bbox.*student_basic-bb"):
         run(replace(cfg, teacher_steps=32, distill_teacher="ppo"), out, progress=False)
+    with pytest.raises(ValueError, match=r"dataset_far.*\(detector_far_n 6 -> 5\).*detector_base.*student_bbox"):
+        run(replace(cfg, detector_far_n=5), out, progress=False)
     with pytest.raises(ValueError, match=r"student_bbox, .*student_basic-bb \(distill_epochs 1 -> 2\)"):
         run(replace(cfg, distill_epochs=2), out, progress=False)
     assert json.loads((out / "pipeline_config.json").read_text())["distill_epochs"] == 1  # the refused run wrote nothing
@@ -106,6 +128,37 @@ def test_the_students_stage_passes_the_stop_rule_on(tmp_path, monkeypatch):
     cfg = PipelineConfig(students=("bbox",), distill_stop_success=0.9, distill_stop_min_own_rounds=2)
     pipeline.stage_students(cfg, tmp_path, tmp_path / "detector.onnx", progress=False)
     assert [(d.features, d.stop_success, d.stop_min_own_rounds) for d in seen] == [("bbox", 0.9, 2)]
+
+
+def test_a_run_saved_before_the_far_fine_tune_keeps_its_detector(tmp_path):
+    """A run folder saved before ``detector_far_steps`` has a detector without the fine-tune:
+    resuming it with the new default is refused for the detector and what reads it, naming the
+    flag that keeps it; a folder without a detector yet may take the fine-tune."""
+    cfg = PipelineConfig()
+    assert cfg.detector_far_steps == 1500 and cfg.far_n == cfg.train_n and cfg.far_seed == 2
+    saved = asdict(cfg)
+    for name in ("detector_far_steps", "detector_far_n", "detector_far_distance"):
+        del saved[name]
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    (tmp_path / "dataset").mkdir()
+    check_resume(cfg, tmp_path)  # the dataset does not depend on the fine-tune
+    (tmp_path / "detector").mkdir()
+    with pytest.raises(ValueError, match=r"detector \(detector_far_steps 0 -> 1500 \(saved before the field existed: "
+                                         r"pass --detector-far-steps 0"):
+        check_resume(cfg, tmp_path)
+    check_resume(replace(cfg, detector_far_steps=0, detector_far_n=7), tmp_path)  # no fine-tune: its data is moot
+
+
+def test_pipeline_config_refuses_bad_far_settings():
+    with pytest.raises(ValueError, match="detector_far_steps must be >= 0"):
+        PipelineConfig(detector_far_steps=-1)
+    with pytest.raises(ValueError, match="detector_far_n must be >= 1"):
+        PipelineConfig(detector_far_n=0)
+    with pytest.raises(ValueError, match=r"detector_far_distance must be \(low, high\)"):
+        PipelineConfig(detector_far_distance=(16.0, 3.0))
+    with pytest.raises(ValueError, match="eval_seed 3 is seed \+ 2, the far fine-tune's data seed"):
+        PipelineConfig(seed=1, eval_seed=3)
+    assert PipelineConfig(seed=1, eval_seed=3, detector_far_steps=0).eval_seed == 3
 
 
 def test_pipeline_config_refuses_an_unknown_loss_weighting():
