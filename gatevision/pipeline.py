@@ -231,6 +231,7 @@ class PipelineConfig:
 STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "dataset": ("train_n", "test_n", "seed", "eval_seed", "camera", "look"),
     "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
+    "detector base": ("detector_steps",),
     "detector": ("detector_steps", "detector_far_steps"),
     "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
     "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
@@ -238,9 +239,11 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
                  "episode_steps", "camera", "workers"),
 }
 """The ``PipelineConfig`` fields each stage's output depends on, besides the stages it reads
-(detector <- dataset and, with a far fine-tune, far data; students <- detector, and the teacher when they imitate it). The time
+(detector <- dataset and, with a far fine-tune, the far data and the base detector of
+``detector_steps`` it starts from; students <- detector, and the teacher when they imitate it). The time
 caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
-rows carry their own key (``eval_key``)."""
+rows carry their own key (``eval_key``). ``detector_far_n`` is compared as the number it
+stands for (``PipelineConfig.far_n``: None means ``train_n``)."""
 
 
 CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0}
@@ -260,33 +263,37 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         return
     try:
         data = json.loads(saved.read_text())
-        old = load_config(data)
         legacy = {k: v for k, v in CHANGED_DEFAULTS.items() if isinstance(data, dict) and k not in data}
-        old = replace(old, **legacy)
+        old = load_config({**data, **legacy} if legacy else data)  # the old behaviour before the checks
     except (ValueError, TypeError) as exc:  # JSONDecodeError is a ValueError
         raise ValueError(f"{saved}: the saved run config cannot be read ({exc}); "
                          f"use another --out or remove {saved}") from exc
-    then, now = (json.loads(json.dumps(asdict(c))) for c in (old, cfg))  # as saved: tuples -> lists
+
+    def as_saved(c: PipelineConfig) -> dict:  # tuples -> lists; the far images' count as the number it means
+        return {**json.loads(json.dumps(asdict(c))), "detector_far_n": c.far_n}
+
+    then, now = as_saved(old), as_saved(cfg)
     changed = {f.name for f in fields(cfg) if then.get(f.name) != now.get(f.name)}
     if not changed:
         return
     far = bool(old.detector_far_steps or cfg.detector_far_steps)
-    reads = {"dataset": (), "far data": (), "detector": ("dataset", "far data") if far else ("dataset",), "teacher": (),
+    reads = {"dataset": (), "far data": (), "detector base": ("dataset",),
+             "detector": ("dataset", "far data", "detector base") if far else ("dataset",), "teacher": (),
              "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
 
     def depends(stage: str) -> set[str]:
         return set(STAGE_FIELDS[stage]).union(*(depends(up) for up in reads[stage]))
 
     folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
-               "far data": ["dataset_far", "dataset_eval_far", "dataset_combined"] if far else [],
-               "detector": ["detector", "detector_base"],
+               "far data": ["dataset_far", "dataset_eval_far"] if far else [],  # dataset_combined: rebuilt each run
+               "detector base": ["detector_base"] if far else [], "detector": ["detector"],
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
     conflicts = []
     for stage, names in folders.items():
         present = [n for n in names if (out / n).exists()]
         moved = sorted(changed & depends(stage))
         if present and moved:
-            settings = ", ".join(f"{name} {getattr(old, name)!r} -> {getattr(cfg, name)!r}"
+            settings = ", ".join(f"{name} {then[name]!r} -> {now[name]!r}"
                                  + (f" (saved before the field existed: pass --{name.replace('_', '-')} "
                                     f"{getattr(old, name)!r} to keep it)" if name in legacy else "")
                                  for name in moved)
@@ -347,17 +354,24 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
 
 def combine_datasets(dest: Path, train: list[tuple[str, Path]], test: list[tuple[str, Path]]) -> dict:
     """One YOLO folder of relative links to the images and labels of other gatevision datasets
-    (no copy; the run folder can move): ``train`` and ``test`` list (prefix, dataset) pairs, each
-    image linked as ``<prefix>_<name>``. The sources must share a camera (``dataset.json``'s
-    ``camera`` is the detector's check). Rebuilt whole each time (a folder of links is cheap) and
-    written as a new folder swapped in, so a killed run never leaves half of it."""
-    from gatevision.tinyyolo.data import YoloDataset, dataset_camera
+    (no copy; the run folder can move as long as the sources move with it): ``train`` and
+    ``test`` list (prefix, dataset) pairs, each image linked as ``<prefix>_<name>``. The sources
+    must be gatevision datasets of one camera (``dataset.json``'s ``camera`` is the detector's
+    check). Built in a new folder and swapped in (a folder of links is cheap to rebuild)."""
+    from gatevision.tinyyolo.data import YoloDataset, dataset_camera, label_dir_of
 
-    cameras = {dataset_camera(src) for _, src in train + test}
-    if len(cameras) != 1:
-        raise ValueError(f"{dest}: the datasets to combine come through different cameras ({sorted(map(str, cameras))})")
+    cameras = {}
+    for _, src in train + test:
+        cameras[str(src)] = dataset_camera(src)
+        if cameras[str(src)] is None:
+            raise ValueError(f"{src} has no gatevision dataset.json: only generated datasets are combined here")
+    if len(set(cameras.values())) != 1:
+        raise ValueError(f"{dest}: the datasets to combine come through different cameras ({cameras})")
+    if dest.is_symlink() or (dest.exists() and not dest.is_dir()):
+        raise ValueError(f"{dest} is a link or a file, not a folder this run made: remove it yourself")
     tmp = dest.with_name(dest.name + ".tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
+    if tmp.exists():  # left by a killed run
+        shutil.rmtree(tmp)
     counts = {}
     for split, sources in (("train", train), ("test", test)):
         (tmp / "images" / split).mkdir(parents=True)
@@ -366,17 +380,25 @@ def combine_datasets(dest: Path, train: list[tuple[str, Path]], test: list[tuple
         for prefix, src in sources:
             ds = YoloDataset.load(src, split)  # every image has its label file, or this names the missing one
             for image in ds.images:
-                label = image.parent.parent.parent / "labels" / split / f"{image.stem}.txt"
+                label = label_dir_of(image.parent) / f"{image.stem}.txt"
                 for link, target in ((tmp / "images" / split / f"{prefix}_{image.name}", image),
                                      (tmp / "labels" / split / f"{prefix}_{image.stem}.txt", label)):
-                    os.symlink(os.path.relpath(target.resolve(), (dest / link.parent.relative_to(tmp)).resolve()), link)
+                    final_dir = dest / link.parent.relative_to(tmp)
+                    os.symlink(os.path.relpath(os.path.abspath(target), os.path.abspath(final_dir)), link)
                 counts[split] += 1
-    info = {"camera": cameras.pop(), "counts": counts,
-            "sources": {split: [[p, os.path.relpath(Path(s).resolve(), dest.resolve())] for p, s in srcs]
+    info = {"camera": next(iter(cameras.values())), "counts": counts,
+            "sources": {split: [[p, os.path.relpath(os.path.abspath(s), os.path.abspath(dest))] for p, s in srcs]
                         for split, srcs in (("train", train), ("test", test))}}
     (tmp / "dataset.json").write_text(json.dumps(info, indent=2) + "\n")
-    shutil.rmtree(dest, ignore_errors=True)
-    tmp.rename(dest)
+    if dest.exists():
+        old = dest.with_name(dest.name + ".old")
+        if old.exists():
+            shutil.rmtree(old)
+        dest.rename(old)  # dest is whole (old or new) at every moment but between these two renames
+        tmp.rename(dest)
+        shutil.rmtree(old)
+    else:
+        tmp.rename(dest)
     return info
 
 
@@ -386,6 +408,32 @@ def _train_detector(det_cfg, data: Path, det_dir: Path, progress: bool) -> dict:
     if not (det_dir / "summary.json").exists():
         train(det_cfg, data, det_dir, resume=(det_dir / "last.pt").exists(), progress=progress)
     return _read_json(det_dir / "summary.json")
+
+
+def _base_scores(base_dir: Path, splits: dict[str, Path]) -> dict | None:
+    """The base detector of a far fine-tune on the held-out splits, for the report (cached in
+    ``eval.json`` with the checkpoint's digest); None when its folder is gone."""
+    from gatevision.nav.robust import file_digest
+    from gatevision.tinyyolo.evaluate import evaluate_detector
+    from gatevision.tinyyolo.export import export_checkpoint
+
+    if not (base_dir / "best.pt").exists() or not (base_dir / "summary.json").exists():
+        print(f"{base_dir} is gone: the report leaves out the table of the detector before the far fine-tune",
+              flush=True)
+        return None
+    digest, cache = file_digest(base_dir / "best.pt"), base_dir / "eval.json"
+    if cache.exists():
+        try:
+            cached = json.loads(cache.read_text())
+            if cached.get("best_pt") == digest and set(splits) <= set(cached):
+                return cached
+        except ValueError:  # cut short by a killed run: scored again
+            pass
+    export_checkpoint(base_dir / "best.pt", base_dir / "detector.onnx")
+    scores = {"best_pt": digest, "summary": _read_json(base_dir / "summary.json"),
+              **{name: evaluate_detector(base_dir / "detector.onnx", folder, "test") for name, folder in splits.items()}}
+    atomic_write(cache, (json.dumps(scores, indent=2) + "\n").encode())
+    return scores
 
 
 def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict, dict, dict]:
@@ -401,12 +449,10 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     base = None
     if cfg.detector_far_steps:
         base_dir = out / "detector_base"
-        base_summary = _train_detector(det_cfg, out / "dataset", base_dir, progress)
-        export_checkpoint(base_dir / "best.pt", base_dir / "detector.onnx")
         splits["far"] = out / "dataset_eval_far"
-        base = {"summary": base_summary, **{name: evaluate_detector(base_dir / "detector.onnx", folder, "test")
-                                            for name, folder in splits.items()}}
-        (base_dir / "eval.json").write_text(json.dumps(base, indent=2) + "\n")
+        if not (det_dir / "summary.json").exists():  # a finished fine-tune needs no base (its table may go)
+            _train_detector(det_cfg, out / "dataset", base_dir, progress)
+        base = _base_scores(base_dir, splits)
         det_cfg = replace(det_cfg, steps=cfg.detector_far_steps, init_from=str(base_dir / "best.pt"))
         det_summary = _train_detector(det_cfg, out / "dataset_combined", det_dir, progress)
     else:

@@ -10,6 +10,8 @@
 #   MAIN=runs/main OUT=runs/far bash scripts/far_detector.sh
 #   SKIP_MAIN=1 ...   skips the main detector's hard-start evals (docs/RESULTS.md's start-preset table
 #                     has them: same seeds, same detector)
+# Since session 40 the main job's detector/ is fine-tuned on far gates; its 3-9 m detector is
+# detector_base/, which this script then uses as "main" (train config and rows).
 # ~45 minutes on 2 cores (datagen 4400 images, 3000 detector steps, 5 x 50 episodes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,6 +22,7 @@ FAR=${FAR:-"3 16"}
 EPISODES=${EPISODES:-50}
 SEED=${SEED:-100000}
 mkdir -p "$OUT"
+DETM="$MAIN/detector"; [ -d "$MAIN/detector_base" ] && DETM="$MAIN/detector_base"  # the 3-9 m detector
 
 # 1. the far-range data: the main job's dataset config with only the distance range changed
 [ -f "$OUT/dataset/dataset.json" ] && [ -f "$OUT/dataset/DONE" ] || {
@@ -31,13 +34,13 @@ mkdir -p "$OUT"
 
 # 2. the same detector training on it (the main job's train_config.json, new data folders)
 [ -f "$OUT/detector/detector.onnx" ] || {
-  "$BIN/gatevision-train-yolo" --config "$MAIN/detector/train_config.json" --data "$OUT/dataset" \
+  "$BIN/gatevision-train-yolo" --config "$DETM/train_config.json" --data "$OUT/dataset" \
     --eval-data "$OUT/dataset" --out "$OUT/detector" --resume
   "$BIN/gatevision-export-onnx" --weights "$OUT/detector/best.pt" --out "$OUT/detector/detector.onnx"; }
 
 # 3. both detectors on both seed-1 test splits
 for det in main far; do
-  onnx="$MAIN/detector/detector.onnx"; [ $det = far ] && onnx="$OUT/detector/detector.onnx"
+  onnx="$DETM/detector.onnx"; [ $det = far ] && onnx="$OUT/detector/detector.onnx"
   for split in near far; do
     data="$MAIN/dataset_eval"; [ $split = far ] && data="$OUT/dataset_eval"
     [ -f "$OUT/det_${det}_on_${split}.json" ] || "$BIN/gatevision-train-yolo" eval --weights "$onnx" --data "$data" \
@@ -54,7 +57,7 @@ run() {  # name start detector args...
 }
 for det in main far; do
   [ $det = main ] && [ "${SKIP_MAIN:-0}" = 1 ] && continue
-  onnx="$MAIN/detector/detector.onnx"; [ $det = far ] && onnx="$OUT/detector/detector.onnx"
+  onnx="$DETM/detector.onnx"; [ $det = far ] && onnx="$OUT/detector/detector.onnx"
   run "servo_hard_$det" hard "$onnx" --policy servo --features bbox
   run "bbox_hard_$det" hard "$onnx" --model weights/controller_bbox.zip
 done

@@ -13,7 +13,9 @@
 #   MAIN=/tmp/fresh/runs/main OUT=runs/far_mixed39 STEPS=1500 FAR_N=4000 SEED=0 bash scripts/far_mixed_detector.sh
 #
 # MAIN: a finished main job's folder (`bash run.sh` at the mixed default: dataset/, dataset_eval/,
-# dataset_eval_paper/, detector/). MAIN and OUT are relative to the current folder. A rerun into the
+# dataset_eval_paper/, detector/). Since session 40 the main job does this fine-tune itself
+# (PipelineConfig.detector_far_steps) and keeps its 3-9 m detector in detector_base/: then that one
+# is the detector fine-tuned and compared here (this script stays the way to vary the recipe). MAIN and OUT are relative to the current folder. A rerun into the
 # same OUT with other FAR/FAR_N/FAR_SEED/STEPS/SEED is refused (OUT/params.txt). Each step is marked
 # done only once its command has succeeded; a failed command stops the script. Ship the result with
 #   python scripts/ship_weights.py --update --mixed-detector \
@@ -31,9 +33,10 @@ STEPS=${STEPS:-1500}
 SEED=${SEED:-0}
 MAX_MINUTES=${MAX_MINUTES:-60}
 EVAL_SEED=${EVAL_SEED:-100000}
+DETM=detector; [ -d "$MAIN/detector_base" ] && DETM=detector_base  # the main job's 3-9 m detector
 for item in dataset/dataset.json dataset/manifest.jsonl dataset/images/train dataset_eval/manifest.jsonl \
-    dataset_eval_paper/manifest.jsonl detector/summary.json detector/train_config.json detector/best.pt \
-    detector/detector.onnx; do
+    dataset_eval_paper/manifest.jsonl $DETM/summary.json $DETM/train_config.json $DETM/best.pt \
+    $DETM/detector.onnx; do
   [ -e "$MAIN/$item" ] || { echo "MAIN=$MAIN has no $item: run the main job there first (bash run.sh) and let its detector stage finish" >&2; exit 1; }
 done
 params="far=$FAR far_n=$FAR_N far_seed=$FAR_SEED steps=$STEPS seed=$SEED main=$MAIN"
@@ -84,7 +87,7 @@ fi
 #    by the time cap is not exported (rerun to train on)
 DET="$OUT/detector/detector.onnx"
 if ! done_or "$OUT/detector"; then
-  "$BIN/gatevision-train-yolo" --config "$MAIN/detector/train_config.json" --init-from "$MAIN/detector/best.pt" \
+  "$BIN/gatevision-train-yolo" --config "$MAIN/$DETM/train_config.json" --init-from "$MAIN/$DETM/best.pt" \
     --steps "$STEPS" --seed "$SEED" --max-minutes "$MAX_MINUTES" --data "$OUT/combined" --eval-data "$OUT/combined" \
     --out "$OUT/detector" --resume --no-progress
   "$BIN/python" -c "import json, sys; s = json.load(open(sys.argv[1])); sys.exit(3 if s['stopped_by_time_limit'] else 0)" \
@@ -96,7 +99,7 @@ fi
 
 # 4. the main job's detector and this one on the three seed-1 splits (redone when the detector is newer)
 for det in main far; do
-  onnx="$MAIN/detector/detector.onnx"; [ $det = far ] && onnx=$DET
+  onnx="$MAIN/$DETM/detector.onnx"; [ $det = far ] && onnx=$DET
   for split in mixed paper far; do
     data="$MAIN/dataset_eval"; [ $split = paper ] && data="$MAIN/dataset_eval_paper"
     [ $split = far ] && data="$OUT/eval_far"

@@ -60,6 +60,16 @@ def _row(name: str, m: dict) -> str:
             f"{m['spl']:.2f} | {m['timeouts']} |")
 
 
+def _far_training(cfg: dict) -> str:
+    """The main job's far fine-tune (``PipelineConfig.detector_far_steps``), as the card's words."""
+    if not cfg.get("detector_far_steps"):
+        return ""
+    low, high = cfg.get("detector_far_distance", (3.0, 16.0))
+    far_n = cfg.get("detector_far_n") or cfg["train_n"]
+    return (f"{cfg['detector_steps']} steps on the training images, then fine-tuned (replay) on them plus {far_n} "
+            f"images at {low:g}-{high:g} m (seed {cfg['seed'] + 2}; checkpoint and threshold chosen on a far test split): ")
+
+
 def model_card(m: dict) -> str:
     cfg, det, dtrain = m["pipeline_config"], m["detector"], m["detector_training"]
     rows = "\n".join(_row(f"`{k}` ({v['source']})", v) for k, v in m["controllers"].items())
@@ -89,7 +99,7 @@ seed {cfg['seed']}, 416x416, RoboSub 2018 gate, TRANSDEC-like pool, Jerlov water
 negatives. Controllers: the `{cfg['start']}` start preset of `gatevision/GateNav-v0`.
 
 ## Training
-- detector: `cpu` preset, {dtrain['steps']} steps, {dtrain['minutes']:.1f} min, best checkpoint at step {dtrain['best_step']};
+- detector: `cpu` preset, {_far_training(cfg)}{dtrain['steps']} steps, {dtrain['minutes']:.1f} min, best checkpoint at step {dtrain['best_step']};
 - teacher: `oracle-bb`, {cfg['teacher_steps']} PPO steps (`cpu` preset, reward `complex`);
 - students: DAgger, {cfg['distill_rounds']} rounds x {cfg['distill_episodes']} episodes, beta 1 -> 0, {cfg['distill_epochs']} epochs per round.
 
@@ -167,8 +177,8 @@ def main(argv: list[str]) -> int:
                     f"detector alone with --update --mixed-detector {run / 'detector'}="
                     f"{run / 'detector' / 'eval_other_seed.json'}={run / 'detector' / 'eval_other_seed_paper_look.json'} "
                     f"(that replaces weights/detector_mixed.onnx; the shipped one, since session 39, is a main-job "
-                    f"detector fine-tuned on 3-16 m gates by scripts/far_mixed_detector.sh: compare on weights/MODEL_CARD.md's "
-                    f"splits first)")
+                    f"detector fine-tuned on 3-16 m gates, the recipe the main job runs itself since session 40: "
+                    f"compare on weights/MODEL_CARD.md's splits first)")
         old_metrics = out / "metrics.json"
         kept_mixed = (json.loads(old_metrics.read_text()).get("detector_mixed")
                       if old_metrics.is_file() and (out / "detector_mixed.onnx").is_file() else None)

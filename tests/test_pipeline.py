@@ -47,7 +47,7 @@ def test_pipeline_tiny(tmp_path):
     assert trained["data"] == str(out / "dataset_combined")
     assert json.loads((out / "detector_base" / "train_config.json").read_text())["data"] == str(out / "dataset")
     base_eval = json.loads((out / "detector_base" / "eval.json").read_text())
-    assert set(base_eval) == {"summary", "other_seed", "paper_look", "far"}
+    assert set(base_eval) == {"best_pt", "summary", "other_seed", "paper_look", "far"}
     assert (out / "detector" / "eval_other_seed_far.json").is_file()
     assert "**Far fine-tune**" in text and "| dataset look `transfer`, 3-16 m |" in text
     distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
@@ -57,8 +57,10 @@ def test_pipeline_tiny(tmp_path):
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
     with pytest.raises(ValueError, match=r"teacher \(teacher_steps 64 -> 32\).*student_bbox.*student_basic-bb"):
         run(replace(cfg, teacher_steps=32, distill_teacher="ppo"), out, progress=False)
-    with pytest.raises(ValueError, match=r"dataset_far.*\(detector_far_n 6 -> 5\).*detector_base.*student_bbox"):
+    with pytest.raises(ValueError, match=r"dataset_far.*\(detector_far_n 6 -> 5\).*detector \(.*student_bbox") as err:
         run(replace(cfg, detector_far_n=5), out, progress=False)
+    assert "detector_base" not in str(err.value)  # the base does not read the far images
+    base_mtime = (out / "detector_base" / "best.pt").stat().st_mtime_ns
     with pytest.raises(ValueError, match=r"student_bbox, .*student_basic-bb \(distill_epochs 1 -> 2\)"):
         run(replace(cfg, distill_epochs=2), out, progress=False)
     assert json.loads((out / "pipeline_config.json").read_text())["distill_epochs"] == 1  # the refused run wrote nothing
@@ -71,6 +73,7 @@ def test_pipeline_tiny(tmp_path):
     # only the rows are run again; the teacher's detector-box row keeps its first 2 episodes (reused)
     text = run(replace(cfg, eval_episodes=3, teacher_detector_episodes=2), out, progress=False).read_text()
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
+    assert (out / "detector_base" / "best.pt").stat().st_mtime_ns == base_mtime
     assert json.loads(row.read_text())["summary"]["episodes"] == 3 and "3 seeded episodes per row" in text
     assert json.loads(teacher_row.read_text())["summary"]["episodes"] == 2
     assert teacher_row.stat().st_mtime_ns == teacher_mtime
@@ -147,6 +150,42 @@ def test_a_run_saved_before_the_far_fine_tune_keeps_its_detector(tmp_path):
                                          r"pass --detector-far-steps 0"):
         check_resume(cfg, tmp_path)
     check_resume(replace(cfg, detector_far_steps=0, detector_far_n=7), tmp_path)  # no fine-tune: its data is moot
+    (tmp_path / "detector").rename(tmp_path / "detector_base")  # the old detector as the base of a fine-tune
+    check_resume(cfg, tmp_path)
+    check_resume(replace(cfg, detector_far_n=cfg.train_n), tmp_path)  # None means train_n: the same images
+    with pytest.raises(ValueError, match=r"detector_base \(detector_steps 3000 -> 10\)"):
+        check_resume(replace(cfg, detector_steps=10), tmp_path)
+    saved["eval_seed"], saved["seed"] = 2, 0  # legal before the fine-tune (its images take seed + 2)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError, match=r"dataset \(eval_seed 2 -> 1\)"):  # read back, not "cannot be read"
+        check_resume(cfg, tmp_path)
+
+
+def test_combine_datasets_takes_generated_datasets_of_one_camera(tmp_path):
+    from gatevision.pipeline import combine_datasets
+
+    def dataset(name, camera):
+        for split in ("train", "test"):
+            (tmp_path / name / "images" / split).mkdir(parents=True)
+            (tmp_path / name / "labels" / split).mkdir(parents=True)
+            (tmp_path / name / "images" / split / "0.png").write_bytes(b"png")
+            (tmp_path / name / "labels" / split / "0.txt").write_text("0 0.5 0.5 0.2 0.2\n")
+        if camera:
+            (tmp_path / name / "dataset.json").write_text(json.dumps({"camera": camera}))
+        return tmp_path / name
+
+    a, b = dataset("a", "square"), dataset("b", "square")
+    info = combine_datasets(tmp_path / "c", train=[("near", a), ("far", b)], test=[("far", b)])
+    assert info["counts"] == {"train": 2, "test": 1} and info["camera"] == "square"
+    assert (tmp_path / "c" / "labels" / "train" / "far_0.txt").read_text().startswith("0 0.5")
+    (tmp_path / "moved").mkdir()
+    for name in "abc":
+        (tmp_path / name).rename(tmp_path / "moved" / name)
+    assert (tmp_path / "moved" / "c" / "images" / "train" / "near_0.png").read_bytes() == b"png"  # relative links
+    with pytest.raises(ValueError, match="different cameras"):
+        combine_datasets(tmp_path / "d", train=[("a", tmp_path / "moved" / "a"), ("p", dataset("p", "paper"))], test=[])
+    with pytest.raises(ValueError, match="has no gatevision dataset.json"):
+        combine_datasets(tmp_path / "d", train=[("r", dataset("real", None))], test=[])
 
 
 def test_pipeline_config_refuses_bad_far_settings():

@@ -82,3 +82,14 @@ def test_ship_weights_refuses_a_run_of_another_look_and_cards_the_mixed_detector
     assert before == {n: weights.sha256(weights.root() / n) for n in before}  # nothing was copied
     card = ship.model_card(json.loads((weights.root() / "metrics.json").read_text()))
     assert "| `detector_mixed.onnx` |" in card and "no shipped controller reads it" in card
+
+
+def test_the_model_card_names_the_main_jobs_far_fine_tune():
+    from conftest import load_script
+
+    ship = load_script("ship_weights")
+    cfg = {"detector_far_steps": 1500, "detector_far_n": None, "detector_far_distance": [3.0, 16.0], "train_n": 4000,
+           "detector_steps": 3000, "seed": 0}
+    assert ship._far_training(cfg).startswith("3000 steps on the training images, then fine-tuned (replay) on them "
+                                              "plus 4000 images at 3-16 m (seed 2;")
+    assert ship._far_training({**cfg, "detector_far_steps": 0}) == "" and ship._far_training({"train_n": 4}) == ""

@@ -86,6 +86,16 @@ def dataset_camera(root: str | Path) -> str | None:
         raise DatasetError(f"{str(marker)!r} is unreadable: {exc}") from exc
 
 
+def label_dir_of(image_dir: Path) -> Path:
+    """The label folder of an image folder: YOLO's rule, the last ``images`` part of the path
+    replaced by ``labels`` (``images/train`` -> ``labels/train``, ``train/images`` -> ``train/labels``)."""
+    parts = Path(image_dir).parts
+    if "images" not in parts:
+        raise DatasetError(f"{str(image_dir)!r}: YOLO layout keeps images under an 'images' folder")
+    k = len(parts) - 1 - parts[::-1].index("images")
+    return Path(*parts[:k], "labels", *parts[k + 1:])
+
+
 def _split_dir(root: Path, split: str) -> Path:
     yaml_path = root / "data.yaml"
     if yaml_path.is_file():
@@ -132,11 +142,7 @@ class YoloDataset:
         images = sorted(p for p in image_dir.iterdir() if p.suffix.lower() in IMAGE_EXTS)
         if not images:
             raise DatasetError(f"no images in {str(image_dir)!r}")
-        parts = image_dir.parts
-        if "images" not in parts:
-            raise DatasetError(f"{str(image_dir)!r}: YOLO layout keeps images under an 'images' folder")
-        k = len(parts) - 1 - parts[::-1].index("images")
-        label_dir = Path(*parts[:k], "labels", *parts[k + 1:])
+        label_dir = label_dir_of(image_dir)
         boxes = [parse_label(label_dir / f"{p.stem}.txt")
                  if missing_labels == "error" or (label_dir / f"{p.stem}.txt").is_file()
                  else np.zeros((0, 4), np.float32) for p in images]
