@@ -51,8 +51,9 @@ def _read_json(path: Path) -> dict:
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The CPU preset of the whole pipeline (64.4 minutes on a 2-core machine, timed from a
-    fresh clone at 6452a3a, setup included; 38.2 at a402e30 on session 20's faster one; docs/RESULTS.md)."""
+    """The CPU preset of the whole pipeline (99.9 minutes on a 2-core machine, timed from a
+    fresh clone at f08dde6 with the far fine-tune, setup included; 70.9 at fa800cd without it,
+    on another 2-core machine; 38.2 at a402e30 on session 20's faster one; docs/RESULTS.md)."""
 
     train_n: int = 4000
     """Training images (the paper's 4000)."""
