@@ -411,11 +411,17 @@ def _train_detector(det_cfg, data: Path, det_dir: Path, progress: bool) -> dict:
     return _read_json(det_dir / "summary.json")
 
 
+def _score(onnx: Path, splits: dict[str, Path]) -> dict[str, dict]:
+    """A detector (ONNX Runtime, its stored threshold) on the test split of each named folder."""
+    from gatevision.tinyyolo.evaluate import evaluate_detector
+
+    return {name: evaluate_detector(onnx, folder, "test") for name, folder in splits.items()}
+
+
 def _base_scores(base_dir: Path, splits: dict[str, Path]) -> dict | None:
     """The base detector of a far fine-tune on the held-out splits, for the report (cached in
     ``eval.json`` with the checkpoint's digest); None when its folder is gone."""
     from gatevision.nav.robust import file_digest
-    from gatevision.tinyyolo.evaluate import evaluate_detector
     from gatevision.tinyyolo.export import export_checkpoint
 
     if not (base_dir / "best.pt").exists() or not (base_dir / "summary.json").exists():
@@ -432,13 +438,12 @@ def _base_scores(base_dir: Path, splits: dict[str, Path]) -> dict | None:
             pass
     export_checkpoint(base_dir / "best.pt", base_dir / "detector.onnx")
     scores = {"best_pt": digest, "summary": _read_json(base_dir / "summary.json"),
-              **{name: evaluate_detector(base_dir / "detector.onnx", folder, "test") for name, folder in splits.items()}}
+              **_score(base_dir / "detector.onnx", splits)}
     atomic_write(cache, (json.dumps(scores, indent=2) + "\n").encode())
     return scores
 
 
 def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict, dict, dict]:
-    from gatevision.tinyyolo.evaluate import evaluate_detector
     from gatevision.tinyyolo.export import export_checkpoint
     from gatevision.tinyyolo.train import PRESETS
 
@@ -460,7 +465,7 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
         det_summary = _train_detector(det_cfg, out / "dataset", det_dir, progress)
     onnx_path = det_dir / "detector.onnx"
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
-    scores = {name: evaluate_detector(onnx_path, folder, "test") for name, folder in splits.items()}
+    scores = _score(onnx_path, splits)
     for name, metrics in scores.items():
         suffix = "" if name == "other_seed" else f"_{name}"  # eval_other_seed.json, ..._paper_look.json, ..._far.json
         (det_dir / f"eval_other_seed{suffix}.json").write_text(json.dumps(metrics, indent=2) + "\n")

@@ -17,7 +17,7 @@ def _cells(m: dict) -> str:
             f"(thr {m['threshold']:.2f})")
 
 
-def _far_lines(cfg, det_summary: dict, det_eval: dict) -> list[str]:
+def _far_lines(cfg, det_eval: dict) -> list[str]:
     """Section 2's lines on the far fine-tune (``PipelineConfig.detector_far_steps``): the first
     detector and the fine-tuned one side by side on every held-out split."""
     base = det_eval.get("base")
@@ -48,7 +48,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
 
     rel = lambda p: Path(p).relative_to(out).as_posix()  # noqa: E731
     best = det_summary["best_metrics"]
-    far_lines = _far_lines(cfg, det_summary, det_eval)
+    far_lines = _far_lines(cfg, det_eval)
     student_lines = []
     for features, s in students.items():
         last = s.get("last_round") or {}
