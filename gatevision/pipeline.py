@@ -98,11 +98,16 @@ class PipelineConfig:
     """Seeded episodes per periodic evaluation of the teacher (model selection)."""
     students: tuple[str, ...] = ("bbox", "basic-bb")
     """Configurations distilled from the teacher."""
-    distill_teacher: str = "servo"
+    distill_teacher: str = "servo-gated"
     """Whose actions the students imitate: 'servo' (the visual servo on the oracle box), 'ppo'
     (the oracle-bb teacher of stage 3, issue 8's own route), 'servo-detector' (the servo on the
     real detector's box) or 'servo-gated' (the oracle box while the detector shows the gate;
-    ``nav.servo.SERVO_TEACHERS``). Chosen by measurement, on the same dataset, detector and
+    ``nav.servo.SERVO_TEACHERS``). 'servo-gated' since session 41, with the shipped `bbox`
+    controller's recipe (``distill_teacher_search``, ``distill_randomize``, ``distill_tbptt``):
+    the servo on the oracle box alone steers towards gates the student cannot see yet, which the
+    `hard` start's 5-15 m gates make common (the session-16 recipe: `hard` 0.92 / 0.94 / 0.88 over
+    3 training seeds, weights/MODEL_CARD.md). Before session 41 'servo', chosen by measurement,
+    on `unity` starts only, on the same dataset, detector and
     teacher for both routes (docs/RESULTS.md, "Session 21"): students of bbox / basic-bb, 100 episodes,
     servo route 0.98 / 0.99, 0.99 / 0.99, 0.94 / 0.99; PPO route 0.98 / 1.00, 0.97 / 1.00,
     0.95 / 0.93 (sessions 20 seeds 0 and 2, session 21 seed 0 on another machine): level on
@@ -114,8 +119,9 @@ class PipelineConfig:
     """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
     distill_batch: int = 4
     """Episodes per distillation minibatch."""
-    distill_rounds: int = 6
-    """DAgger rounds per student."""
+    distill_rounds: int = 8
+    """DAgger rounds per student (8 since session 41, the shipped `bbox` recipe's; 6 before, on
+    `unity` starts only, where the stop rule ended the runs after 3-4)."""
     distill_episodes: int = 40
     """Episodes rolled out per DAgger round."""
     distill_epochs: int = 16
@@ -132,14 +138,37 @@ class PipelineConfig:
     from round 2, which the first-student rule (0, the main job before session 25) kept on two of
     the three (docs/RESULTS.md, "Session 25: the students' stop rule"); the students stage took 14.8 min
     against 10.6 on session 24's machine."""
-    distill_minutes: float = 40.0
-    """Safety cap per student (the 16-epoch basic-bb student's 6 rounds: ~23 min alone, estimated
-    from its rounds' times; a cap that binds would make reruns differ)."""
+    distill_minutes: float = 60.0
+    """Safety cap per student (a cap that binds would make reruns differ: 60 since session 41, when
+    the start mix's longer episodes came in; the session-16 `basic-bb` of that recipe took 27.8 min
+    for 8 rounds)."""
     distill_loss_weighting: str = "chunk"
-    """``DistillConfig.loss_weighting``: every 32-decision chunk ('chunk') or every recorded
-    episode ('episode') weighs the same in the imitation loss."""
+    """``DistillConfig.loss_weighting``: every ``distill_tbptt``-decision chunk ('chunk') or every
+    recorded episode ('episode') weighs the same in the imitation loss."""
+    distill_teacher_search: str = "sweep"
+    """``DistillConfig.teacher_search`` of the servo teachers: how the teacher looks for a gate it
+    cannot see ('spin' on the spot, 'sweep': turn, then drive along the best cue's heading;
+    ``nav.servo.SEARCHES``). 'sweep' since session 41 (before: 'spin'): a spinning teacher never
+    finds the `hard` start's far gates (docs/RESULTS.md, "Session 9")."""
+    distill_randomize: tuple[str, ...] = ("hard-start", "detector-faults")
+    """``DistillConfig.randomize``: conditions each distillation episode may draw (one or none;
+    ``nav.robust.RANDOMIZABLE`` and 'detector-faults'). Since session 41 (before: none) the
+    shipped `bbox` recipe's: about half the episodes start from `hard` (5-15 m, gate out of view),
+    and the student reads the suite's detector faults in some while the teacher reads the clean
+    box. 'detector-faults' is left out for students that read no box (``features.registry``)."""
+    distill_tbptt: int = 96
+    """``DistillConfig.tbptt``: decisions per truncated-BPTT chunk (96 since session 41, the
+    shipped recipe's: the sweep's memory spans ~40 decisions; before: 32)."""
     eval_episodes: int = 100
     """Seeded episodes per evaluated controller (the same seeds for every row)."""
+    eval_starts: tuple[str, ...] = ("hard",)
+    """Start presets (``sim.scene.START_PRESETS``) besides ``start`` on which every controller that
+    reads the real detector's box (the students, with and without the escape reflex, and the servo)
+    is evaluated too, ``eval_start_episodes`` each (issue 11: "report every controller on each"
+    start; the report's table by start). () : none. `paper-text` is left out by default to keep
+    the main job's time (~4 min a row on 2 cores)."""
+    eval_start_episodes: int = 50
+    """Seeded episodes per row on each of ``eval_starts`` (the same seeds as the main rows)."""
     teacher_detector_episodes: int | None = 50
     """Episodes of the row 'oracle-bb teacher, detector box', at most ``eval_episodes``: the first
     ones of the same seeds (None: ``eval_episodes``). That row is no student's teacher with the servo default, and its
@@ -175,6 +204,10 @@ class PipelineConfig:
         from gatevision.nav.env import canonical_start
 
         object.__setattr__(self, "start", canonical_start(self.start))
+        object.__setattr__(self, "eval_starts", tuple(canonical_start(s) for s in self.eval_starts))
+        object.__setattr__(self, "distill_randomize", tuple(self.distill_randomize))
+        if len(set(self.eval_starts)) != len(self.eval_starts):
+            raise ValueError(f"PipelineConfig.eval_starts names a start twice: {self.eval_starts}")
         camera_aspect(self.camera)
         from gatevision.datagen.config import LOOKS
 
@@ -190,6 +223,17 @@ class PipelineConfig:
         if self.distill_loss_weighting not in LOSS_WEIGHTINGS:
             raise ValueError(f"distill_loss_weighting must be {' or '.join(map(repr, LOSS_WEIGHTINGS))}, "
                              f"got {self.distill_loss_weighting!r}")
+        from gatevision.nav.distill import env_randomize
+        from gatevision.nav.robust import randomization
+        from gatevision.nav.servo import SEARCHES
+
+        if self.distill_teacher_search not in SEARCHES:
+            raise ValueError(f"PipelineConfig.distill_teacher_search must be one of {', '.join(SEARCHES)}, "
+                             f"got {self.distill_teacher_search!r}")
+        if self.distill_teacher == "ppo" and self.distill_teacher_search != "spin":
+            raise ValueError(f"distill_teacher_search {self.distill_teacher_search!r} is for the servo teachers; the "
+                             "'ppo' teacher searches as it learned to: pass --distill-teacher-search spin with it")
+        randomization(env_randomize(self.distill_randomize))  # unknown names fail here
         if self.distill_stop_success is not None and not 0.0 < self.distill_stop_success <= 1.0:
             raise ValueError(f"PipelineConfig.distill_stop_success must be in (0, 1] (or None), "
                              f"got {self.distill_stop_success}")
@@ -209,7 +253,8 @@ class PipelineConfig:
             raise ValueError(f"PipelineConfig.seed and eval_seed must differ (both {self.seed}): the held-out "
                              f"split would be the run's own test split, which chose the detector's threshold")
         for name in ("train_n", "test_n", "workers", "detector_steps", "teacher_steps", "selection_episodes",
-                     "distill_rounds", "distill_episodes", "distill_epochs", "eval_episodes"):
+                     "distill_rounds", "distill_episodes", "distill_epochs", "distill_tbptt", "eval_episodes",
+                     "eval_start_episodes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"PipelineConfig.{name} must be >= 1, got {getattr(self, name)}")
         if not isinstance(self.distill_stop_min_own_rounds, int) or self.distill_stop_min_own_rounds < 0:
@@ -237,7 +282,7 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
     "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
                  "distill_epochs", "distill_stop_success", "distill_stop_min_own_rounds", "distill_loss_weighting", "seed", "start",
-                 "episode_steps", "camera", "workers"),
+                 "episode_steps", "camera", "workers", "distill_teacher_search", "distill_randomize", "distill_tbptt"),
 }
 """The ``PipelineConfig`` fields each stage's output depends on, besides the stages it reads
 (detector <- dataset and, with a far fine-tune, the far data and the base detector of
@@ -247,10 +292,12 @@ rows carry their own key (``eval_key``). ``detector_far_n`` is compared as the n
 stands for (``PipelineConfig.far_n``: None means ``train_n``)."""
 
 
-CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0}
+CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0,
+                                       "distill_teacher_search": "spin", "distill_randomize": (),
+                                       "distill_tbptt": 32}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
-session 40's far fine-tune)."""
+session 40's far fine-tune, session 41's start mix)."""
 
 
 def check_resume(cfg: PipelineConfig, out: Path) -> None:
@@ -497,7 +544,8 @@ def stage_teacher(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
 
 
 def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: bool) -> dict[str, dict]:
-    from gatevision.nav.distill import DistillConfig, distill
+    from gatevision.features.registry import get_feature
+    from gatevision.nav.distill import FAULTS, DistillConfig, distill
 
     results = {}
     for features in cfg.students:
@@ -507,7 +555,9 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
         if done is None or cut or (done["rounds_done"] < cfg.distill_rounds and not done.get("stopped_by_success")):
             # none yet, stopped early by the cap (a round cut mid-training is trained again), or fewer rounds
             teacher = str(out / "teacher" / "best.zip") if cfg.distill_teacher == "ppo" else cfg.distill_teacher
+            randomize = tuple(n for n in cfg.distill_randomize if n != FAULTS or get_feature(features).reads_box)
             dcfg = DistillConfig(features=features, teacher=teacher, detector=str(detector),
+                                 teacher_search=cfg.distill_teacher_search, randomize=randomize, tbptt=cfg.distill_tbptt,
                                  rounds=cfg.distill_rounds, episodes_per_round=cfg.distill_episodes,
                                  beta_rounds=cfg.distill_beta_rounds, batch_episodes=cfg.distill_batch,
                                  epochs=cfg.distill_epochs, minutes=cfg.distill_minutes, n_envs=cfg.workers,
@@ -549,11 +599,8 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector, None)
     runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg, teacher_file)
     runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg, None)
-    results, figures = {}, []
-    for name, (make, run_cfg, model_file) in runs.items():
-        tag = name.replace(" + ", " with ").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
+    def evaluated(name: str, make, run_cfg, model_file, episodes: int, tag: str) -> dict:
         cache = out / "eval" / f"{tag}.json"
-        episodes = row_episodes(cfg, name)
         key = eval_key(run_cfg, model_file, detector, episodes)
         if "+ escape" in name:  # as the suite's escaping cells: the reflex's settings and version
             key["reflex"] = json.loads(json.dumps(escape_key()))
@@ -563,10 +610,16 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             print(f"{cache}: unreadable evaluation cache, evaluating {name} again", flush=True)
             result = None
         if result is None or result.get("key") != key:  # none yet, or of another model/detector/episodes
-            print(f"evaluating {name} on {episodes} episodes", flush=True)
+            print(f"evaluating {name} on {episodes} episodes ({run_cfg.env.start} start)", flush=True)
             result = evaluate_policy(make(), run_cfg, episodes=episodes, seed=EVAL_SEED, n_envs=cfg.workers)
             result["key"] = key
             atomic_write(cache, (json.dumps(result) + "\n").encode())  # whole or not at all
+        return result
+
+    results, figures = {}, []
+    for name, (make, run_cfg, model_file) in runs.items():
+        tag = row_tag(name)
+        result = evaluated(name, make, run_cfg, model_file, row_episodes(cfg, name), tag)
         results[name] = {"name": name, **result["summary"]}
         if "detector" in name and "+ escape" not in name:  # the reflex rows: in the outcome bars
             fig = out / "eval" / f"paths_{tag}.png"
@@ -574,7 +627,35 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             figures.append(fig)
     fewer = "".join(f" ({name}: {r['episodes']})" for name, r in results.items() if r["episodes"] != cfg.eval_episodes)
     nav_plots.outcome_bars(results, out / "eval" / "outcomes.png", title=f"{cfg.eval_episodes} episodes each{fewer}")
-    return results, figures
+    by_start = {cfg.start: {name: results[name] for name in runs if name in start_rows(cfg)}}
+    for start in (s for s in cfg.eval_starts if s != cfg.start):
+        rows = {}
+        for name in start_rows(cfg):
+            make, run_cfg, model_file = runs[name]
+            result = evaluated(name, make, run_cfg.with_env(start=start), model_file, cfg.eval_start_episodes,
+                               f"{row_tag(name)}__{start}")
+            rows[name] = {"name": name, **result["summary"]}
+        by_start[start] = rows
+        nav_plots.outcome_bars(rows, out / "eval" / f"outcomes_{start}.png",
+                               title=f"`{start}` start, {cfg.eval_start_episodes} episodes each")
+    return results, figures, by_start
+
+
+def row_tag(name: str) -> str:
+    """An evaluation row's file name stem (``eval/<tag>.json``)."""
+    return name.replace(" + ", " with ").replace(" ", "_").replace(",", "").replace("(", "").replace(")", "")
+
+
+def start_rows(cfg: PipelineConfig) -> list[str]:
+    """The evaluation rows run on each of ``eval_starts``: every controller that reads the real
+    detector's box (the students, with the escape reflex too when ``eval_escape``, and the servo;
+    the PPO teacher's detector-box row is no controller of the main job's)."""
+    from gatevision.features.registry import get_feature
+
+    rows = [f"{f} (DAgger student), detector" for f in cfg.students]
+    if cfg.eval_escape:
+        rows += [f"{f} (DAgger student) + escape, detector" for f in cfg.students if get_feature(f).reads_box]
+    return rows + ["servo, detector box"]
 
 
 def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
@@ -597,12 +678,13 @@ def run(cfg: PipelineConfig, out: Path, progress: bool = True) -> Path:
     detector = out / "detector" / "detector.onnx"
     teacher = timed("3/5 teacher", stage_teacher, cfg, out, progress)
     students = timed("4/5 students", stage_students, cfg, out, detector, progress)
-    results, figures = timed("5/5 evaluation", stage_evaluation, cfg, out, detector)
+    results, figures, by_start = timed("5/5 evaluation", stage_evaluation, cfg, out, detector)
     for name in ("curves.png", "iou_hist.png", "examples.png"):
         if (out / "detector" / name).exists():
             shutil.copy(out / "detector" / name, out / f"detector_{name}")
     return write_pipeline_report(cfg, out, times=times, dataset=summary, det_summary=det_summary, det_eval=det_eval,
-                                 export=export, teacher=teacher, students=students, results=results, figures=figures)
+                                 export=export, teacher=teacher, students=students, results=results, figures=figures,
+                                 by_start=by_start)
 
 
 @dataclass(frozen=True)

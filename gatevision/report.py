@@ -41,8 +41,36 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
             *rows, ""]
 
 
+def _start_lines(by_start: dict, out: Path, rel) -> list[str]:
+    """Section 5's table of the detector-box controllers on each start preset
+    (``PipelineConfig.eval_starts``): success with its 95% Wilson interval, SPL, timeouts."""
+    from gatevision.nav.robust import wilson
+
+    if len(by_start) < 2:
+        return []
+    starts = list(by_start)
+    names = list(by_start[starts[0]])
+
+    def cell(r: dict) -> str:
+        n = r["episodes"]
+        lo, hi = wilson(round(r["success_rate"] * n), n)
+        return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] / {r['spl']:.2f}, {r['timeouts']} t/o"
+
+    head = " | ".join(f"`{s}` ({by_start[s][names[0]]['episodes']} episodes)" for s in starts)
+    return ["### Every detector-box controller on each start preset", "",
+            "The same controllers and detector; the seeds from the same first seed on every start. Cells: success "
+            "rate [95% Wilson interval] / SPL, timeouts. `unity`: the paper's code (5.9 m in front, the gate in view "
+            "or turned 90 deg); `paper-text`: the same place with the gate out of view, as the paper's text says; "
+            "`hard`: 5-15 m out, up to 5 m aside, the gate out of view (`gatevision.sim.scene.START_PRESETS`).", "",
+            f"| controller | {head} |", "|---" * (len(starts) + 1) + "|",
+            *[f"| {name} | " + " | ".join(cell(by_start[s][name]) for s in starts) + " |" for name in names], "",
+            *[f"![outcomes on `{s}`]({rel(out_png)})\n" for s in starts[1:]
+              if (out_png := out / "eval" / f"outcomes_{s}.png").exists()]]
+
+
 def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_summary: dict, det_eval: dict,
-                          export: dict, teacher: dict, students: dict, results: dict, figures: list[Path]) -> Path:
+                          export: dict, teacher: dict, students: dict, results: dict, figures: list[Path],
+                          by_start: dict | None = None) -> Path:
     from gatevision.features.adapter import BoxNoise
     from gatevision.tinyyolo.metrics import format_metrics
 
@@ -91,9 +119,14 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         "## 4. Students (DAgger with the real detector in the loop)", "",
         f"Each student rolls out {cfg.distill_episodes} episodes per round for up to {cfg.distill_rounds} rounds (teacher "
         f"mixing beta from 1 to 0), records the camera frames at the detector's input size and the teacher's action "
-        f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT). "
+        f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT over "
+        f"{cfg.distill_tbptt}-decision chunks). Starts: `{cfg.start}`"
+        + (f", each episode drawing one of {', '.join(f'`{n}`' for n in cfg.distill_randomize)} or none (`hard-start`: "
+           "the `hard` start; `detector-faults`: the student reads missed and false boxes, the teacher the clean one)"
+           if cfg.distill_randomize else "") + ". "
         "Teacher: " + ("the `oracle-bb` PPO teacher of section 3 on the oracle box" if cfg.distill_teacher == "ppo"
-                        else f"`{cfg.distill_teacher}` (the visual servo, `nav.servo.SERVO_TEACHERS`)") + ".", "",
+                        else f"`{cfg.distill_teacher}` (the visual servo, `nav.servo.SERVO_TEACHERS`), searching by "
+                             f"`{cfg.distill_teacher_search}`") + ".", "",
         *student_lines, "",
         "## 5. Evaluation", "",
         f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start"
@@ -109,6 +142,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         _table(list(results.values())), "",
         f"![outcomes]({rel(out / 'eval' / 'outcomes.png')})", "",
         *[f"![paths]({rel(f)})\n" for f in figures],
+        *_start_lines(by_start or {}, out, rel),
     ]
     report = out / "report.md"
     report.write_text("\n".join(lines) + "\n")
