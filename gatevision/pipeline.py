@@ -7,10 +7,13 @@
    other-seed splits, exported to ONNX (parity with torch checked);
 3. teacher: RecurrentPPO on ``oracle-bb`` (the privileged box, with the measured model of
    the detector's errors; no rendering, fast), ``cpu`` preset on a step budget;
-4. students: DAgger distillation of the teacher into ``bbox`` and ``basic-bb`` (the design
-   card's configuration) on their own rollouts with the real detector in the loop;
+4. students: DAgger distillation into ``bbox`` and ``basic-bb`` (the design card's
+   configuration) on their own rollouts with the real detector in the loop; since session 41 by
+   the shipped `bbox` controller's recipe (the gated, sweeping servo as teacher, a `unity` +
+   `hard` start mix with detector faults, 96-decision BPTT chunks);
 5. evaluation: the students, the teacher and the visual-servo baseline on the same seeded
-   episodes with the real detector's box (and the teacher and servo on the oracle box);
+   episodes with the real detector's box (and the teacher and servo on the oracle box), and
+   every detector-box controller on each of ``eval_starts`` (`hard` by default);
 6. report.md with the figures and the tables.
 
 Stages run on step budgets (the time limits are only safety caps), so reruns agree. Each
@@ -342,15 +345,22 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         moved = sorted(changed & depends(stage))
         if present and moved:
             settings = ", ".join(f"{name} {then[name]!r} -> {now[name]!r}"
-                                 + (f" (saved before the field existed: pass --{name.replace('_', '-')} "
-                                    f"{getattr(old, name)!r} to keep it)" if name in legacy else "")
+                                 + (f" (saved before the field existed: pass {_flag(name, getattr(old, name))} "
+                                    "to keep it)" if name in legacy else "")
                                  for name in moved)
             conflicts.append(f"{', '.join(str(out / n) for n in present)} ({settings})")
     if conflicts:
         raise ValueError(f"{out} holds stages made with other settings than this run's: {'; '.join(conflicts)}. "
                          f"Rerun with the saved ones (--config {saved}"
-                         + "".join(f" --{k.replace('_', '-')} {v!r}" for k, v in legacy.items())
+                         + "".join(f" {_flag(k, v)}" for k, v in legacy.items())
                          + "), use another --out, or remove those folders yourself")
+
+
+def _flag(name: str, value) -> str:
+    """``gatevision-pipeline``'s flag that sets the field ``name`` to ``value`` (a tuple as its items,
+    none for the empty one)."""
+    flag = f"--{name.replace('_', '-')}"
+    return " ".join([flag, *map(str, value)]) if isinstance(value, (tuple, list)) else f"{flag} {value!r}"
 
 
 def eval_key(run_cfg, model_file: Path | None, detector: Path, episodes: int) -> dict:

@@ -56,7 +56,8 @@ def _start_lines(by_start: dict, out: Path, rel) -> list[str]:
         lo, hi = wilson(round(r["success_rate"] * n), n)
         return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] / {r['spl']:.2f}, {r['timeouts']} t/o"
 
-    head = " | ".join(f"`{s}` ({by_start[s][names[0]]['episodes']} episodes)" for s in starts)
+    counts = {s: by_start[s][names[0]]["episodes"] for s in starts}
+    head = " | ".join(f"`{s}` ({n} episode{'s' if n != 1 else ''})" for s, n in counts.items())
     return ["### Every detector-box controller on each start preset", "",
             "The same controllers and detector; the seeds from the same first seed on every start. Cells: success "
             "rate [95% Wilson interval] / SPL, timeouts. `unity`: the paper's code (5.9 m in front, the gate in view "

@@ -10,20 +10,28 @@ import pytest
 
 from pathlib import Path
 
-from gatevision.pipeline import PipelineConfig, check_resume, run
+from gatevision.pipeline import PipelineConfig, check_resume, row_tag, run, start_rows
 
 
 def test_pipeline_tiny(tmp_path):
     cfg = PipelineConfig(train_n=8, test_n=4, workers=1, detector_steps=2, teacher_steps=64, selection_episodes=2,
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
-                         look="transfer", detector_far_steps=2, detector_far_n=6)  # the transfer look's extra
-    # paper-look split is covered too, and the far fine-tune
+                         look="transfer", detector_far_steps=2, detector_far_n=6,  # the transfer look's extra
+                         eval_start_episodes=1)  # paper-look split is covered too, the far fine-tune, the hard rows
     out = tmp_path / "main"
     report = run(cfg, out, progress=False)
     text = report.read_text()
     for heading in ("## 2. TinyYOLO detector", "## 3. Teacher", "## 4. Students", "## 5. Evaluation"):
         assert heading in text
-    assert "Teacher: `servo` (the visual servo" in text  # the students' teacher is named
+    assert "Teacher: `servo-gated` (the visual servo" in text and "searching by `sweep`" in text  # named
+    # every detector-box controller on the hard start too, one episode each, in its own table and bars
+    assert "### Every detector-box controller on each start preset" in text
+    assert "| controller | `unity` (2 episodes) | `hard` (1 episode) |" in text
+    for row in ("bbox (DAgger student), detector", "bbox (DAgger student) + escape, detector", "servo, detector box"):
+        hard = json.loads((out / "eval" / f"{row_tag(row)}__hard.json").read_text())
+        assert hard["key"]["env"]["start"] == "hard" and hard["summary"]["episodes"] == 1
+    assert not (out / "eval" / "oracle-bb_teacher_oracle_box__hard.json").exists()
+    assert (out / "eval" / "outcomes_hard.png").is_file() and "![outcomes on `hard`](eval/outcomes_hard.png)" in text
     for row in ("bbox (DAgger student), detector", "basic-bb (DAgger student), detector", "servo, detector box",
                 "oracle-bb teacher, oracle box", "bbox (DAgger student) + escape, detector"):
         assert f"| {row} |" in text
@@ -52,11 +60,13 @@ def test_pipeline_tiny(tmp_path):
     assert "**Far fine-tune**" in text and "| dataset look `transfer`, 3-16 m |" in text
     distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
     assert distilled["loss_weighting"] == cfg.distill_loss_weighting and distilled["rounds"] == 1
+    assert (distilled["teacher"], distilled["teacher_search"], distilled["tbptt"]) == ("servo-gated", "sweep", 96)
+    assert distilled["randomize"] == ["hard-start", "detector-faults"]
     before = (out / "teacher" / "best.zip").stat().st_mtime_ns
     run(cfg, out, progress=False)  # resumable: nothing is trained again
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
     with pytest.raises(ValueError, match=r"teacher \(teacher_steps 64 -> 32\).*student_bbox.*student_basic-bb"):
-        run(replace(cfg, teacher_steps=32, distill_teacher="ppo"), out, progress=False)
+        run(replace(cfg, teacher_steps=32, distill_teacher="ppo", distill_teacher_search="spin"), out, progress=False)
     with pytest.raises(ValueError, match=r"dataset_far.*\(detector_far_n 6 -> 5\).*detector \(.*student_bbox") as err:
         run(replace(cfg, detector_far_n=5), out, progress=False)
     assert "detector_base" not in str(err.value)  # the base does not read the far images
@@ -227,3 +237,87 @@ def test_pipeline_config_refuses_a_negative_teacher_row():
     assert (row_episodes(cfg, TEACHER_DETECTOR_ROW), row_episodes(cfg, "servo, detector box")) == (50, 100)
     assert row_episodes(PipelineConfig(eval_episodes=20), TEACHER_DETECTOR_ROW) == 20  # at most eval_episodes
     assert row_episodes(PipelineConfig(teacher_detector_episodes=None), TEACHER_DETECTOR_ROW) == 100
+
+
+def test_a_run_saved_before_the_start_mix_keeps_its_students(tmp_path):
+    """A run folder saved before session 41's fields was distilled with the spinning teacher, on its
+    own start only, over 32-decision chunks: resuming its students with the new defaults is refused,
+    the advice names the flags (the empty tuple as a bare flag), and passing them is accepted."""
+    cfg = PipelineConfig()
+    saved = asdict(cfg)
+    for name in ("distill_teacher_search", "distill_randomize", "distill_tbptt"):
+        del saved[name]
+    (tmp_path / "student_bbox").mkdir()
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError, match=r"distill_randomize \[\] -> \['hard-start', 'detector-faults'\] \(saved "
+                                         r"before the field existed: pass --distill-randomize to keep it\)") as err:
+        check_resume(cfg, tmp_path)
+    assert "--distill-teacher-search 'spin' --distill-randomize --distill-tbptt 32)" in str(err.value)
+    kept = replace(cfg, distill_teacher_search="spin", distill_randomize=(), distill_tbptt=32)
+    check_resume(kept, tmp_path)
+    check_resume(replace(kept, eval_starts=("paper-text", "hard"), eval_start_episodes=7), tmp_path)  # rows only
+
+
+def test_the_students_stage_passes_the_start_mix_on(tmp_path, monkeypatch):
+    """Each student's DistillConfig gets the pipeline's search, randomization and chunk length;
+    'detector-faults' only where the student reads a box (a 'basic' student would be refused)."""
+    from gatevision import pipeline
+    from gatevision.nav import distill as distill_module
+
+    seen = []
+
+    def fake_distill(dcfg, run_dir, resume, progress):
+        seen.append(dcfg)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "summary.json").write_text(json.dumps({"rounds_done": 8, "stopped_by_success": False}))
+
+    monkeypatch.setattr(distill_module, "distill", fake_distill)
+    cfg = PipelineConfig(students=("bbox", "basic"), distill_tbptt=64)
+    pipeline.stage_students(cfg, tmp_path, tmp_path / "detector.onnx", progress=False)
+    assert [(d.features, d.teacher, d.teacher_search, d.randomize, d.tbptt) for d in seen] == [
+        ("bbox", "servo-gated", "sweep", ("hard-start", "detector-faults"), 64),
+        ("basic", "servo-gated", "sweep", ("hard-start",), 64)]
+
+
+def test_pipeline_config_refuses_bad_start_mix_settings():
+    with pytest.raises(ValueError, match="distill_teacher_search must be one of spin, sweep, star, got 'zigzag'"):
+        PipelineConfig(distill_teacher_search="zigzag")
+    with pytest.raises(ValueError, match="pass --distill-teacher-search spin"):
+        PipelineConfig(distill_teacher="ppo")
+    assert PipelineConfig(distill_teacher="ppo", distill_teacher_search="spin").distill_teacher == "ppo"
+    with pytest.raises(ValueError, match=r"unknown condition\(s\) \['murk'\]"):
+        PipelineConfig(distill_randomize=("murk",))
+    with pytest.raises(ValueError, match="unknown start preset 'hrd'.*Did you mean hard"):
+        PipelineConfig(eval_starts=("hrd",))
+    with pytest.raises(ValueError, match="names a start twice"):
+        PipelineConfig(eval_starts=("hard", "hard"))
+    with pytest.raises(ValueError, match="eval_start_episodes must be >= 1"):
+        PipelineConfig(eval_start_episodes=0)
+    with pytest.raises(ValueError, match="distill_tbptt must be >= 1"):
+        PipelineConfig(distill_tbptt=0)
+    assert PipelineConfig(eval_starts=("paper",)).eval_starts == ("unity",)  # the legacy name, mapped
+
+
+def test_start_rows_are_the_detector_box_controllers():
+    assert start_rows(PipelineConfig(students=("bbox", "basic"))) == [
+        "bbox (DAgger student), detector", "basic (DAgger student), detector",
+        "bbox (DAgger student) + escape, detector", "servo, detector box"]  # no reflex on a student without a box
+    assert start_rows(PipelineConfig(students=("bbox",), eval_escape=False)) == [
+        "bbox (DAgger student), detector", "servo, detector box"]
+
+
+def test_the_report_tables_each_start_with_its_wilson_interval(tmp_path):
+    """17 of 20 successes: Wilson 95% interval [0.640, 0.948] (p = 0.85, z = 1.96: centre
+    (0.85 + 0.09604) / 1.19208 = 0.7937, half-width 1.96 * sqrt(0.006375 + 0.0024010) / 1.19208 = 0.1540)."""
+    from gatevision.report import _start_lines
+
+    row = lambda rate, n, t: {"success_rate": rate, "episodes": n, "spl": 0.5, "timeouts": t}  # noqa: E731
+    (tmp_path / "eval").mkdir()
+    (tmp_path / "eval" / "outcomes_hard.png").write_bytes(b"png")
+    lines = _start_lines({"unity": {"servo, detector box": row(1.0, 100, 0)},
+                          "hard": {"servo, detector box": row(0.85, 20, 3)}}, tmp_path,
+                         lambda p: p.relative_to(tmp_path).as_posix())
+    assert "| servo, detector box | 1.00 [0.96, 1.00] / 0.50, 0 t/o | 0.85 [0.64, 0.95] / 0.50, 3 t/o |" in lines
+    assert "| controller | `unity` (100 episodes) | `hard` (20 episodes) |" in lines
+    assert "![outcomes on `hard`](eval/outcomes_hard.png)\n" in lines
+    assert _start_lines({"unity": {"servo, detector box": row(1.0, 100, 0)}}, tmp_path, str) == []  # one start: none
