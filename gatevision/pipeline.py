@@ -151,14 +151,17 @@ class PipelineConfig:
     distill_teacher_search: str = "sweep"
     """``DistillConfig.teacher_search`` of the servo teachers: how the teacher looks for a gate it
     cannot see ('spin' on the spot, 'sweep': turn, then drive along the best cue's heading;
-    ``nav.servo.SEARCHES``). 'sweep' since session 41 (before: 'spin'): a spinning teacher never
-    finds the `hard` start's far gates (docs/RESULTS.md, "Session 9")."""
+    ``nav.servo.SEARCHES``). 'sweep' since session 41 (before: 'spin'): the spinning servo finds
+    fewer of the `hard` start's far gates (0.82 against the sweep's 0.92 on 50 `hard` starts,
+    docs/RESULTS.md, "Session 9")."""
     distill_randomize: tuple[str, ...] = ("hard-start", "detector-faults")
-    """``DistillConfig.randomize``: conditions each distillation episode may draw (one or none;
-    ``nav.robust.RANDOMIZABLE`` and 'detector-faults'). Since session 41 (before: none) the
-    shipped `bbox` recipe's: about half the episodes start from `hard` (5-15 m, gate out of view),
-    and the student reads the suite's detector faults in some while the teacher reads the clean
-    box. 'detector-faults' is left out for students that read no box (``features.registry``)."""
+    """``DistillConfig.randomize``: conditions of the distillation episodes
+    (``nav.robust.RANDOMIZABLE`` and 'detector-faults'): each episode draws one of the env's
+    conditions or none, and, apart from that, 'detector-faults' or not. Since session 41 (before:
+    none) the shipped `bbox` recipe's: about half the episodes start from `hard` (5-15 m, gate out
+    of view), and in about a third the student reads the suite's detector faults while the teacher
+    reads the clean box. 'detector-faults' is left out for students that read no box
+    (``features.registry``)."""
     distill_tbptt: int = 96
     """``DistillConfig.tbptt``: decisions per truncated-BPTT chunk (96 since session 41, the
     shipped recipe's: the sweep's memory spans ~40 decisions; before: 32)."""
@@ -579,7 +582,7 @@ def stage_students(cfg: PipelineConfig, out: Path, detector: Path, progress: boo
     return results
 
 
-def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[dict, list[Path]]:
+def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[dict, list[Path], dict[str, dict]]:
     from gatevision.nav import plots as nav_plots
     from gatevision.nav.evaluate import escape_policy, evaluate_policy, model_policy, servo_policy
     from gatevision.nav.distill import chosen_student
@@ -643,7 +646,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
         for name in start_rows(cfg):
             make, run_cfg, model_file = runs[name]
             result = evaluated(name, make, run_cfg.with_env(start=start), model_file, cfg.eval_start_episodes,
-                               f"{row_tag(name)}__{start}")
+                               f"{row_tag(name)}__{start}")  # the key holds the env, its start too
             rows[name] = {"name": name, **result["summary"]}
         by_start[start] = rows
         nav_plots.outcome_bars(rows, out / "eval" / f"outcomes_{start}.png",
@@ -708,9 +711,20 @@ class PipelineCommand:
 
 
 def load_config(data: dict) -> PipelineConfig:
-    """A saved ``pipeline_config.json`` (or YAML) back into a PipelineConfig."""
+    """A saved ``pipeline_config.json`` (or YAML) back into a PipelineConfig. A file without the
+    fields of ``CHANGED_DEFAULTS`` takes today's defaults for them, with a note on stderr naming
+    the flags that give the behaviour of before (a file saved by an older run); a 'ppo' teacher
+    without a search gets 'spin', the only search it takes."""
     from gatevision.cliconf import config_from_dict
 
+    if isinstance(data, dict):
+        if data.get("distill_teacher") == "ppo" and "distill_teacher_search" not in data:
+            data = {**data, "distill_teacher_search": "spin"}
+        missing = {k: v for k, v in CHANGED_DEFAULTS.items() if k not in data}
+        if missing:
+            print(f"note: the loaded config has no {', '.join(missing)}: today's defaults apply; a config saved by "
+                  f"a run before those fields was made with {' '.join(_flag(k, v) for k, v in missing.items())}",
+                  file=sys.stderr)
     return config_from_dict(PipelineConfig, data)
 
 

@@ -41,6 +41,23 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
             *rows, ""]
 
 
+def _mix_text(randomize) -> str:
+    """Section 4's words on ``PipelineConfig.distill_randomize``: the env's conditions are one draw
+    (one of them or none, evenly), the detector faults another (``nav.distill.FaultPlan``)."""
+    from gatevision.nav.distill import FAULTS, env_randomize
+
+    env = env_randomize(randomize)
+    parts = []
+    if env:
+        parts.append(f"each episode draws one of {', '.join(f'`{n}`' for n in env)} or none (about 1 in {len(env) + 1} "
+                     "each" + ("; `hard-start`: the `hard` start" if "hard-start" in env else "") + ")")
+    if FAULTS in randomize:
+        parts.append(f"apart from that, about 1 in {len(randomize) + 1} read the suite's detector faults "
+                     "(`detector-faults`: the student reads missed and false boxes, the teacher the clean one; not for "
+                     "students that read no box)")
+    return "".join(f"; {p}" for p in parts)
+
+
 def _start_lines(by_start: dict, out: Path, rel) -> list[str]:
     """Section 5's table of the detector-box controllers on each start preset
     (``PipelineConfig.eval_starts``): success with its 95% Wilson interval, SPL, timeouts."""
@@ -62,7 +79,8 @@ def _start_lines(by_start: dict, out: Path, rel) -> list[str]:
             "The same controllers and detector; the seeds from the same first seed on every start. Cells: success "
             "rate [95% Wilson interval] / SPL, timeouts. `unity`: the paper's code (5.9 m in front, the gate in view "
             "or turned 90 deg); `paper-text`: the same place with the gate out of view, as the paper's text says; "
-            "`hard`: 5-15 m out, up to 5 m aside, the gate out of view (`gatevision.sim.scene.START_PRESETS`).", "",
+            "`hard`: 5-15 m out, up to 5 m aside, the gate out of view; `far`: 5-15 m out, heading at the gate "
+            "(`gatevision.sim.scene.START_PRESETS`).", "",
             f"| controller | {head} |", "|---" * (len(starts) + 1) + "|",
             *[f"| {name} | " + " | ".join(cell(by_start[s][name]) for s in starts) + " |" for name in names], "",
             *[f"![outcomes on `{s}`]({rel(out_png)})\n" for s in starts[1:]
@@ -121,10 +139,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"Each student rolls out {cfg.distill_episodes} episodes per round for up to {cfg.distill_rounds} rounds (teacher "
         f"mixing beta from 1 to 0), records the camera frames at the detector's input size and the teacher's action "
         f"in every visited state, and regresses its LSTM policy onto the teacher's actions (truncated BPTT over "
-        f"{cfg.distill_tbptt}-decision chunks). Starts: `{cfg.start}`"
-        + (f", each episode drawing one of {', '.join(f'`{n}`' for n in cfg.distill_randomize)} or none (`hard-start`: "
-           "the `hard` start; `detector-faults`: the student reads missed and false boxes, the teacher the clean one)"
-           if cfg.distill_randomize else "") + ". "
+        f"{cfg.distill_tbptt}-decision chunks). Starts: `{cfg.start}`" + _mix_text(cfg.distill_randomize) + ". "
         "Teacher: " + ("the `oracle-bb` PPO teacher of section 3 on the oracle box" if cfg.distill_teacher == "ppo"
                         else f"`{cfg.distill_teacher}` (the visual servo, `nav.servo.SERVO_TEACHERS`), searching by "
                              f"`{cfg.distill_teacher_search}`") + ".", "",

@@ -60,6 +60,20 @@ def _row(name: str, m: dict) -> str:
             f"{m['spl']:.2f} | {m['timeouts']} |")
 
 
+def _distill_recipe(cfg: dict) -> str:
+    """The model card's words on the main job's distillation recipe (a config saved before
+    session 41 lacks the fields: the values of then, ``pipeline.CHANGED_DEFAULTS``)."""
+    teacher = cfg.get("distill_teacher", "servo")
+    search = "" if teacher == "ppo" else f", searching by `{cfg.get('distill_teacher_search', 'spin')}`"
+    return (f"teacher `{teacher}`{search}, truncated BPTT over {cfg.get('distill_tbptt', 32)} decisions"
+            + "".join(f", `--randomize {' '.join(r)}`" for r in [cfg.get("distill_randomize") or []] if r))
+
+
+def _distill_starts(cfg: dict) -> str:
+    randomize = cfg.get("distill_randomize") or []
+    return f"the `{cfg['start']}` start" + (" mixed with the `hard` start" if "hard-start" in randomize else "")
+
+
 def _far_training(cfg: dict) -> str:
     """The main job's far fine-tune (``PipelineConfig.detector_far_steps``), as the card's words."""
     if not cfg.get("detector_far_steps"):
@@ -90,7 +104,7 @@ this project's synthetic data on a 2-core CPU, no GPU, no pretrained weights.
 | file | what |
 |---|---|
 | `detector.onnx`, `detector.pt` | TinyYOLO gate detector, `cpu` preset (width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters); outputs `bbox` [C, x, y, w, h], `grid`, `basic`, `raw`; operating threshold {det['threshold']:.3f} stored in the file |
-{mixed_row}| `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: the distillation teacher, not deployable |
+{mixed_row}| `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: {"the distillation teacher" if cfg.get('distill_teacher') == 'ppo' else "the main job's PPO teacher (the students imitate the servo)"}, not deployable |
 | `controller_<features>.zip`, `pilot_<features>.onnx` | controllers reading this detector (`bbox`: its box + IMU + depth -> velocity commands); where each comes from is in the metrics table below (source); the pilot is its ONNX export (LSTM state explicit, `gatevision.pilot.GatePilot`) |
 
 ## Training data
@@ -101,7 +115,7 @@ negatives. Controllers: the `{cfg['start']}` start preset of `gatevision/GateNav
 ## Training
 - detector: `cpu` preset, {_far_training(cfg)}{dtrain['steps']} steps, {dtrain['minutes']:.1f} min, best checkpoint at step {dtrain['best_step']};
 - teacher: `oracle-bb`, {cfg['teacher_steps']} PPO steps (`cpu` preset, reward `complex`);
-- students: DAgger, {cfg['distill_rounds']} rounds x {cfg['distill_episodes']} episodes, beta 1 -> 0, {cfg['distill_epochs']} epochs per round.
+- students: DAgger, {cfg['distill_rounds']} rounds x {cfg['distill_episodes']} episodes, beta 1 -> 0, {cfg['distill_epochs']} epochs per round, {_distill_recipe(cfg)}.
 
 ## Metrics (independent of training)
 Detector on a 400-image split generated with seed {cfg['eval_seed']} (never seen in training; threshold fixed before):
@@ -125,7 +139,7 @@ Reproduce a row: `gatevision-nav eval --model weights/controller_bbox.zip --epis
   the same recipe found about half the gates and fired on 16% of non-gate photos (measured
   outside the project); expect the same until the sim-to-real work lands.
 - One gate design (RoboSub 2018), one pool model, square 62-degree camera, clear to
-  moderately turbid water; the controllers were trained and measured on the `{cfg['start']}` start.
+  moderately turbid water; the controllers were trained on {_distill_starts(cfg)} and measured on the `{cfg['start']}` start.
 - The controllers command velocities through the simulator's first-order vehicle model
   (1.25 m/s, 1 rad/s at full command); a real vehicle needs the same scaling.
 

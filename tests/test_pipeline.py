@@ -321,3 +321,25 @@ def test_the_report_tables_each_start_with_its_wilson_interval(tmp_path):
     assert "| controller | `unity` (100 episodes) | `hard` (20 episodes) |" in lines
     assert "![outcomes on `hard`](eval/outcomes_hard.png)\n" in lines
     assert _start_lines({"unity": {"servo, detector box": row(1.0, 100, 0)}}, tmp_path, str) == []  # one start: none
+
+
+def test_a_legacy_ppo_config_loads_with_its_search_and_a_note(tmp_path, capsys):
+    """`--config` on a file saved before session 41 by the PPO route: the 'ppo' teacher gets 'spin'
+    (the only search it takes), and the note names the flags of the fields the file lacks."""
+    from gatevision import cliconf
+    from gatevision.pipeline import PipelineCommand, load_config
+
+    saved = asdict(PipelineConfig(distill_teacher="ppo", distill_teacher_search="spin"))
+    for name in ("distill_teacher_search", "distill_randomize", "distill_tbptt"):
+        del saved[name]
+    path = tmp_path / "pipeline_config.json"
+    path.write_text(json.dumps(saved))
+    cfg, _ = cliconf.parse(PipelineConfig, PipelineCommand, ["--config", str(path), "--distill-randomize",
+                                                             "--distill-tbptt", "32"], prog="p", description="", load=load_config)
+    assert (cfg.distill_teacher, cfg.distill_teacher_search, cfg.distill_randomize, cfg.distill_tbptt) == (
+        "ppo", "spin", (), 32)
+    assert ("note: the loaded config has no distill_randomize, distill_tbptt: today's defaults apply; a config saved "
+            "by a run before those fields was made with --distill-randomize --distill-tbptt 32"
+            ) in capsys.readouterr().err  # the search is no question for a 'ppo' teacher
+    assert load_config(asdict(PipelineConfig())) == PipelineConfig()  # a full config: no note
+    assert "note:" not in capsys.readouterr().err

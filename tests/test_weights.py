@@ -93,3 +93,18 @@ def test_the_model_card_names_the_main_jobs_far_fine_tune():
     assert ship._far_training(cfg).startswith("3000 steps on the training images, then fine-tuned (replay) on them "
                                               "plus 4000 images at 3-16 m (seed 2;")
     assert ship._far_training({**cfg, "detector_far_steps": 0}) == "" and ship._far_training({"train_n": 4}) == ""
+
+
+def test_the_model_card_names_the_main_jobs_distillation_recipe():
+    """Session 41's recipe, and a config saved before its fields (the values of then)."""
+    from conftest import load_script
+
+    ship = load_script("ship_weights")
+    cfg = {"distill_teacher": "servo-gated", "distill_teacher_search": "sweep", "distill_tbptt": 96,
+           "distill_randomize": ["hard-start", "detector-faults"], "start": "unity"}
+    assert ship._distill_recipe(cfg) == ("teacher `servo-gated`, searching by `sweep`, truncated BPTT over 96 "
+                                         "decisions, `--randomize hard-start detector-faults`")
+    assert ship._distill_starts(cfg) == "the `unity` start mixed with the `hard` start"
+    assert ship._distill_recipe({}) == "teacher `servo`, searching by `spin`, truncated BPTT over 32 decisions"
+    assert ship._distill_recipe({"distill_teacher": "ppo"}) == "teacher `ppo`, truncated BPTT over 32 decisions"
+    assert ship._distill_starts({"start": "unity"}) == "the `unity` start"
