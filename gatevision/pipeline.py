@@ -141,10 +141,10 @@ class PipelineConfig:
     from round 2, which the first-student rule (0, the main job before session 25) kept on two of
     the three (docs/RESULTS.md, "Session 25: the students' stop rule"); the students stage took 14.8 min
     against 10.6 on session 24's machine."""
-    distill_minutes: float = 60.0
-    """Safety cap per student (a cap that binds would make reruns differ: 60 since session 41, when
-    the start mix's longer episodes came in; the session-16 `basic-bb` of that recipe took 27.8 min
-    for 8 rounds)."""
+    distill_minutes: float = 90.0
+    """Safety cap per student (a cap that binds would make reruns differ: 90 since session 41, when
+    the start mix's longer episodes came in: the main job's `basic-bb` student then took ~60 min
+    for its 8 rounds on 2 cores, `bbox` 22.6; 40 before)."""
     distill_loss_weighting: str = "chunk"
     """``DistillConfig.loss_weighting``: every ``distill_tbptt``-decision chunk ('chunk') or every
     recorded episode ('episode') weighs the same in the imitation loss."""

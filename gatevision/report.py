@@ -48,7 +48,9 @@ def _mix_text(randomize) -> str:
 
     env = env_randomize(randomize)
     parts = []
-    if env:
+    if len(env) == 1:
+        parts.append(f"about 1 in 2 episodes under `{env[0]}`" + (" (the `hard` start)" if env[0] == "hard-start" else ""))
+    elif env:
         parts.append(f"each episode draws one of {', '.join(f'`{n}`' for n in env)} or none (about 1 in {len(env) + 1} "
                      "each" + ("; `hard-start`: the `hard` start" if "hard-start" in env else "") + ")")
     if FAULTS in randomize:

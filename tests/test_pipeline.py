@@ -343,3 +343,16 @@ def test_a_legacy_ppo_config_loads_with_its_search_and_a_note(tmp_path, capsys):
             ) in capsys.readouterr().err  # the search is no question for a 'ppo' teacher
     assert load_config(asdict(PipelineConfig())) == PipelineConfig()  # a full config: no note
     assert "note:" not in capsys.readouterr().err
+
+
+def test_the_report_words_the_start_mix_by_its_draws():
+    """The env's conditions are one draw (one of n or none: 1 in n + 1 each), the detector faults
+    another (1 in len(randomize) + 1, ``FaultPlan``)."""
+    from gatevision.report import _mix_text
+
+    assert _mix_text(()) == ""
+    both = _mix_text(("hard-start", "detector-faults"))
+    assert both.startswith("; about 1 in 2 episodes under `hard-start` (the `hard` start); apart from that, about 1 "
+                           "in 3 read the suite's detector faults")
+    assert _mix_text(("hard-start", "murky")) == ("; each episode draws one of `hard-start`, `murky` or none (about 1 "
+                                                   "in 3 each; `hard-start`: the `hard` start)")

@@ -1,0 +1,26 @@
+"""Copy the figures of a session-41 main-job run folder here: the report, its config, every
+evaluation row's summary and per-episode outcomes, the students' rounds and summaries, the
+outcome bars. ``python benchmarks/results/main_job_s41/collect.py runs/main_s41``."""
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+run, here = Path(sys.argv[1]), Path(__file__).parent
+rows = {}
+for f in sorted((run / "eval").glob("*.json")):
+    r = json.loads(f.read_text())
+    rows[f.name] = {"summary": r["summary"], "key": r["key"],
+                    "outcomes": [(e["seed"], e["outcome"]) for e in r["episodes"]]}
+(here / "eval_rows.json").write_text(json.dumps(rows, indent=1) + "\n")
+for name in ("report.md", "pipeline_config.json"):
+    shutil.copy(run / name, here / name)
+for png in ("outcomes.png", "outcomes_hard.png", "outcomes_paper-text.png"):
+    if (run / "eval" / png).exists():
+        shutil.copy(run / "eval" / png, here / png)
+for student in sorted(run.glob("student_*")):
+    (here / student.name).mkdir(exist_ok=True)
+    for name in ("rounds.json", "summary.json", "distill_config.json"):
+        shutil.copy(student / name, here / student.name / name)
+print(f"{len(rows)} rows -> {here}")
