@@ -171,8 +171,8 @@ class PipelineConfig:
     """Start presets (``sim.scene.START_PRESETS``) besides ``start`` on which every controller that
     reads the real detector's box (the students, with and without the escape reflex, and the servo)
     is evaluated too, ``eval_start_episodes`` each (issue 11: "report every controller on each"
-    start; the report's table by start). () : none. `paper-text` is left out by default to keep
-    the main job's time (~4 min a row on 2 cores)."""
+    start; the report's table by start). (): none. `paper-text` is left out by default to keep
+    the main job's time (session 41: the 5 `hard` rows took ~15 min on 2 cores)."""
     eval_start_episodes: int = 50
     """Seeded episodes per row on each of ``eval_starts`` (the same seeds as the main rows)."""
     teacher_detector_episodes: int | None = 50
@@ -650,7 +650,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             rows[name] = {"name": name, **result["summary"]}
         by_start[start] = rows
         nav_plots.outcome_bars(rows, out / "eval" / f"outcomes_{start}.png",
-                               title=f"`{start}` start, {cfg.eval_start_episodes} episodes each")
+                               title=f"{start} start, {cfg.eval_start_episodes} episodes each")
     return results, figures, by_start
 
 
