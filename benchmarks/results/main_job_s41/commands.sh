@@ -20,3 +20,7 @@ md5sum "$OUT/detector/detector.onnx" weights/detector_mixed.onnx
 # the saved config is session 40's; today's defaults differ only in the students' and rows' fields,
 # which no stage already in the folder reads, so the resume check lets them through
 .venv/bin/gatevision-pipeline --out "$OUT" --no-progress
+# then the `paper-text` column (the unity place with the gate out of view): only its 5 rows are run,
+# everything else is reused (6.5 min); the saved pipeline_config.json here is this second call's
+.venv/bin/gatevision-pipeline --out "$OUT" --eval-starts hard paper-text --no-progress
+python benchmarks/results/main_job_s41/collect.py "$OUT"
