@@ -640,10 +640,11 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             figures.append(fig)
     fewer = "".join(f" ({name}: {r['episodes']})" for name, r in results.items() if r["episodes"] != cfg.eval_episodes)
     nav_plots.outcome_bars(results, out / "eval" / "outcomes.png", title=f"{cfg.eval_episodes} episodes each{fewer}")
-    by_start = {cfg.start: {name: results[name] for name in runs if name in start_rows(cfg)}}
+    names = start_rows(cfg)  # names of ``runs``' rows
+    by_start = {cfg.start: {name: results[name] for name in names}}
     for start in (s for s in cfg.eval_starts if s != cfg.start):
         rows = {}
-        for name in start_rows(cfg):
+        for name in names:
             make, run_cfg, model_file = runs[name]
             result = evaluated(name, make, run_cfg.with_env(start=start), model_file, cfg.eval_start_episodes,
                                f"{row_tag(name)}__{start}")  # the key holds the env, its start too

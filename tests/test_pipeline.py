@@ -125,8 +125,9 @@ def test_a_run_saved_before_the_stop_rule_keeps_its_students_rule(tmp_path):
         PipelineConfig(distill_stop_min_own_rounds=-1)
 
 
-def test_the_students_stage_passes_the_stop_rule_on(tmp_path, monkeypatch):
-    """stage_students builds each student's DistillConfig with the pipeline's stop settings."""
+def distill_configs(cfg: PipelineConfig, tmp_path, monkeypatch) -> list:
+    """The DistillConfig that ``stage_students`` builds for each of ``cfg``'s students (the
+    distillation itself replaced by a stub that writes a finished summary)."""
     from gatevision import pipeline
     from gatevision.nav import distill as distill_module
 
@@ -138,8 +139,14 @@ def test_the_students_stage_passes_the_stop_rule_on(tmp_path, monkeypatch):
         (run_dir / "summary.json").write_text(json.dumps({"rounds_done": 1, "stopped_by_success": True}))
 
     monkeypatch.setattr(distill_module, "distill", fake_distill)
-    cfg = PipelineConfig(students=("bbox",), distill_stop_success=0.9, distill_stop_min_own_rounds=2)
     pipeline.stage_students(cfg, tmp_path, tmp_path / "detector.onnx", progress=False)
+    return seen
+
+
+def test_the_students_stage_passes_the_stop_rule_on(tmp_path, monkeypatch):
+    """stage_students builds each student's DistillConfig with the pipeline's stop settings."""
+    cfg = PipelineConfig(students=("bbox",), distill_stop_success=0.9, distill_stop_min_own_rounds=2)
+    seen = distill_configs(cfg, tmp_path, monkeypatch)
     assert [(d.features, d.stop_success, d.stop_min_own_rounds) for d in seen] == [("bbox", 0.9, 2)]
 
 
@@ -261,19 +268,7 @@ def test_a_run_saved_before_the_start_mix_keeps_its_students(tmp_path):
 def test_the_students_stage_passes_the_start_mix_on(tmp_path, monkeypatch):
     """Each student's DistillConfig gets the pipeline's search, randomization and chunk length;
     'detector-faults' only where the student reads a box (a 'basic' student would be refused)."""
-    from gatevision import pipeline
-    from gatevision.nav import distill as distill_module
-
-    seen = []
-
-    def fake_distill(dcfg, run_dir, resume, progress):
-        seen.append(dcfg)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "summary.json").write_text(json.dumps({"rounds_done": 8, "stopped_by_success": False}))
-
-    monkeypatch.setattr(distill_module, "distill", fake_distill)
-    cfg = PipelineConfig(students=("bbox", "basic"), distill_tbptt=64)
-    pipeline.stage_students(cfg, tmp_path, tmp_path / "detector.onnx", progress=False)
+    seen = distill_configs(PipelineConfig(students=("bbox", "basic"), distill_tbptt=64), tmp_path, monkeypatch)
     assert [(d.features, d.teacher, d.teacher_search, d.randomize, d.tbptt) for d in seen] == [
         ("bbox", "servo-gated", "sweep", ("hard-start", "detector-faults"), 64),
         ("basic", "servo-gated", "sweep", ("hard-start",), 64)]
