@@ -84,6 +84,17 @@ class PipelineConfig:
     split AP@0.5 0.574 +- 0.030 over 2 training seeds against the 3-9 m detector's 0.45 +- 0.02,
     paper-look seed-1 AP 0.965 / 0.969 (0.963), servo on 50 `hard` starts 0.86 +- 0.03 (0.82);
     the same images trained from scratch for 3000 steps gave 0.497, so it needs both."""
+    detector_polish_steps: int = 500
+    """Steps of a last fine-tune at ``detector_polish_lr`` (0: none, the main job before session 42),
+    from the best checkpoint of the run before it (``detector_far/`` with a far fine-tune, else
+    ``detector_base/``), fresh Adam, on the same training images, its checkpoint chosen on the same
+    test split (every 250 steps); the result is ``detector/``. Why: the ``cpu`` preset trains at
+    10x the paper's learning rate for speed, and its boxes stay loose. On session 41's main-job
+    detector (docs/RESULTS.md, "Session 42: a last fine-tune at the paper's learning rate") mean IoU on
+    the paper-look seed-1 split rose from 0.776 to 0.804 / SEED1 (training seeds 0 / 1), past issue 9's 0.80, and
+    on every other split, in ~4.5 minutes."""
+    detector_polish_lr: float = 1e-4
+    """Adam learning rate of that last fine-tune (Table 1's 1e-4; the ``cpu`` preset's own is 1e-3)."""
     detector_far_n: int | None = None
     """Far training images of the fine-tune (None: ``train_n``); its test split has ``test_n``."""
     detector_far_distance: tuple[float, float] = (3.0, 16.0)
@@ -246,6 +257,11 @@ class PipelineConfig:
         if self.detector_far_steps < 0:
             raise ValueError(f"PipelineConfig.detector_far_steps must be >= 0 (0: no far fine-tune), "
                              f"got {self.detector_far_steps}")
+        if not isinstance(self.detector_polish_steps, int) or self.detector_polish_steps < 0:
+            raise ValueError(f"PipelineConfig.detector_polish_steps must be an integer >= 0 (0: no last fine-tune), "
+                             f"got {self.detector_polish_steps!r}")
+        if not self.detector_polish_lr > 0:  # NaN fails too
+            raise ValueError(f"PipelineConfig.detector_polish_lr must be a learning rate > 0, got {self.detector_polish_lr!r}")
         if self.detector_far_n is not None and self.detector_far_n < 1:
             raise ValueError(f"PipelineConfig.detector_far_n must be >= 1 (or None: train_n), got {self.detector_far_n}")
         low, high = self.detector_far_distance
@@ -284,7 +300,8 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "dataset": ("train_n", "test_n", "seed", "eval_seed", "camera", "look"),
     "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
     "detector base": ("detector_steps",),
-    "detector": ("detector_steps", "detector_far_steps"),
+    "detector far": ("detector_steps", "detector_far_steps"),
+    "detector": ("detector_steps", "detector_far_steps", "detector_polish_steps", "detector_polish_lr"),
     "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
     "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
                  "distill_epochs", "distill_stop_success", "distill_stop_min_own_rounds", "distill_loss_weighting", "seed", "start",
@@ -300,10 +317,10 @@ stands for (``PipelineConfig.far_n``: None means ``train_n``)."""
 
 CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0,
                                        "distill_teacher_search": "spin", "distill_randomize": (),
-                                       "distill_tbptt": 32}
+                                       "distill_tbptt": 32, "detector_polish_steps": 0}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
-session 40's far fine-tune, session 41's start mix)."""
+session 40's far fine-tune, session 41's start mix, session 42's last fine-tune)."""
 
 
 def check_resume(cfg: PipelineConfig, out: Path) -> None:
@@ -331,8 +348,11 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
     if not changed:
         return
     far = bool(old.detector_far_steps or cfg.detector_far_steps)
+    polish = bool(old.detector_polish_steps or cfg.detector_polish_steps)
+    before = (("far data", "detector base", "detector far") if far and polish else ("far data", "detector base")
+              if far else ("detector base",) if polish else ())
     reads = {"dataset": (), "far data": (), "detector base": ("dataset",),
-             "detector": ("dataset", "far data", "detector base") if far else ("dataset",), "teacher": (),
+             "detector far": ("dataset", "far data", "detector base"), "detector": ("dataset", *before), "teacher": (),
              "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
 
     def depends(stage: str) -> set[str]:
@@ -340,7 +360,8 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
 
     folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
                "far data": ["dataset_far", "dataset_eval_far"] if far else [],  # dataset_combined: rebuilt each run
-               "detector base": ["detector_base"] if far else [], "detector": ["detector"],
+               "detector base": ["detector_base"] if far or polish else [],
+               "detector far": ["detector_far"] if far and polish else [], "detector": ["detector"],
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
     conflicts = []
     for stage, names in folders.items():
@@ -479,14 +500,15 @@ def _score(onnx: Path, splits: dict[str, Path]) -> dict[str, dict]:
 
 
 def _base_scores(base_dir: Path, splits: dict[str, Path]) -> dict | None:
-    """The base detector of a far fine-tune on the held-out splits, for the report (cached in
-    ``eval.json`` with the checkpoint's digest); None when its folder is gone."""
+    """A detector run before the last one (``detector_base/``, ``detector_far/``) on the held-out
+    splits, for the report (cached in ``eval.json`` with the checkpoint's digest); None when its
+    folder is gone."""
     from gatevision.nav.robust import file_digest
     from gatevision.tinyyolo.export import export_checkpoint
 
     if not (base_dir / "best.pt").exists() or not (base_dir / "summary.json").exists():
-        print(f"{base_dir} is gone: the report leaves out the table of the detector before the far fine-tune",
-              flush=True)
+        print(f"{base_dir} is gone: the report leaves out its scores (the detector before the fine-tune that "
+              "followed it)", flush=True)
         return None
     digest, cache = file_digest(base_dir / "best.pt"), base_dir / "eval.json"
     if cache.exists():
@@ -504,6 +526,12 @@ def _base_scores(base_dir: Path, splits: dict[str, Path]) -> dict | None:
 
 
 def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict, dict, dict]:
+    """Train the detector in up to three runs, each from the best checkpoint of the one before:
+    ``detector_base/`` (``detector_steps`` on ``dataset/``), ``detector_far/`` (the far fine-tune,
+    ``detector_far_steps`` on ``dataset_combined/``) and the last fine-tune at
+    ``detector_polish_lr`` (``detector_polish_steps``, same images); the last run present is
+    ``detector/``, which the students and the evaluation read. A finished ``detector/`` needs none
+    of the runs before it (their tables in the report may go)."""
     from gatevision.tinyyolo.export import export_checkpoint
     from gatevision.tinyyolo.train import PRESETS
 
@@ -512,17 +540,28 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     splits = {"other_seed": out / "dataset_eval"}
     if cfg.look != "paper":  # the look the controllers see in the env
         splits["paper_look"] = out / "dataset_eval_paper"
-    base = None
     if cfg.detector_far_steps:
-        base_dir = out / "detector_base"
         splits["far"] = out / "dataset_eval_far"
-        if not (det_dir / "summary.json").exists():  # a finished fine-tune needs no base (its table may go)
-            _train_detector(det_cfg, out / "dataset", base_dir, progress)
-        base = _base_scores(base_dir, splits)
-        det_cfg = replace(det_cfg, steps=cfg.detector_far_steps, init_from=str(base_dir / "best.pt"))
-        det_summary = _train_detector(det_cfg, out / "dataset_combined", det_dir, progress)
-    else:
-        det_summary = _train_detector(det_cfg, out / "dataset", det_dir, progress)
+    data = out / ("dataset_combined" if cfg.detector_far_steps else "dataset")
+    runs = [("detector_base", out / "dataset", det_cfg)]
+    if cfg.detector_far_steps:
+        runs.append(("detector_far", data, replace(det_cfg, steps=cfg.detector_far_steps)))
+    if cfg.detector_polish_steps:
+        runs.append(("detector_polish", data, replace(det_cfg, steps=cfg.detector_polish_steps, lr=cfg.detector_polish_lr,
+                                                      checkpoint_every=min(250, cfg.detector_polish_steps))))
+    before: dict[str, dict | None] = {}
+    finished = (det_dir / "summary.json").exists()
+    for i, (name, run_data, run_cfg) in enumerate(runs):
+        last = i == len(runs) - 1
+        run_dir = det_dir if last else out / name
+        if i:
+            run_cfg = replace(run_cfg, init_from=str(out / runs[i - 1][0] / "best.pt"))
+        if last:
+            det_summary = _train_detector(run_cfg, run_data, run_dir, progress)
+        else:
+            if not finished:
+                _train_detector(run_cfg, run_data, run_dir, progress)
+            before[name] = _base_scores(run_dir, splits)
     onnx_path = det_dir / "detector.onnx"
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
     scores = _score(onnx_path, splits)
@@ -530,8 +569,10 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
         suffix = "" if name == "other_seed" else f"_{name}"  # eval_other_seed.json, ..._paper_look.json, ..._far.json
         (det_dir / f"eval_other_seed{suffix}.json").write_text(json.dumps(metrics, indent=2) + "\n")
     det_eval = {**scores["other_seed"], **{k: v for k, v in scores.items() if k != "other_seed"}}
-    if base is not None:
-        det_eval["base"] = base
+    if cfg.detector_far_steps and before.get("detector_base") is not None:
+        det_eval["base"] = before["detector_base"]  # the report's table of the far fine-tune
+    if cfg.detector_polish_steps and before.get(runs[-2][0]) is not None:
+        det_eval["before_polish"] = before[runs[-2][0]]  # ... and of the last one
     return det_summary, det_eval, export
 
 

@@ -17,6 +17,19 @@ def _cells(m: dict) -> str:
             f"(thr {m['threshold']:.2f})")
 
 
+def _split_names(cfg) -> dict[str, str]:
+    from gatevision.datagen import DatagenConfig
+
+    low, high = cfg.detector_far_distance
+    near = "-".join(f"{d:g}" for d in DatagenConfig().distance)
+    return {"other_seed": f"dataset look `{cfg.look}`, {near} m", "paper_look": f"paper look, {near} m (the env's look)",
+            "far": f"dataset look `{cfg.look}`, {low:g}-{high:g} m"}
+
+
+def _side_by_side(before: dict, after: dict, names: dict[str, str]) -> list[str]:
+    return [f"| {names[k]} | {_cells(before[k])} | {_cells(after[k])} |" for k in names if k in before and k in after]
+
+
 def _far_lines(cfg, det_eval: dict) -> list[str]:
     """Section 2's lines on the far fine-tune (``PipelineConfig.detector_far_steps``): the first
     detector and the fine-tuned one side by side on every held-out split."""
@@ -27,18 +40,34 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
 
     low, high = cfg.detector_far_distance
     near = "-".join(f"{d:g}" for d in DatagenConfig().distance)
-    names = {"other_seed": f"dataset look `{cfg.look}`, {near} m", "paper_look": f"paper look, {near} m (the env's look)",
-             "far": f"dataset look `{cfg.look}`, {low:g}-{high:g} m"}
-    mine = {"other_seed": det_eval, **{k: det_eval[k] for k in names if k != "other_seed" and k in det_eval}}
-    rows = [f"| {names[k]} | {_cells(base[k])} | {_cells(m)} |" for k, m in mine.items() if k in base]
+    names = _split_names(cfg)
+    polished = "before_polish" in det_eval
+    after = det_eval["before_polish"] if polished else {"other_seed": det_eval, **det_eval}
     b = base["summary"]
-    return [f"**Far fine-tune** (issue 9): the steps above fine-tuned the best checkpoint (step {b['best_step']}) of "
-            f"a first {b['steps']}-step run on the {near} m training images (`detector_base/`, {b['minutes']:.1f} min), "
-            f"on those images plus {cfg.far_n} more at {low:g}-{high:g} m (seed {cfg.far_seed}; `dataset_combined/`), "
-            f"its checkpoint and threshold chosen on a {low:g}-{high:g} m test split. Both on the seed-{cfg.eval_seed} "
-            "splits (mean IoU / recall@0.5 / AP@0.5 / false positives on negatives, each at its own threshold):", "",
-            "| split | first detector (`detector_base/`) | fine-tuned (`detector/`, used below) |", "|---|---|---|",
-            *rows, ""]
+    where = "`detector_far/`" if polished else "`detector/`, used below"
+    return [f"**Far fine-tune** (issue 9): the best checkpoint (step {b['best_step']}) of "
+            f"a first {b['steps']}-step run on the {near} m training images (`detector_base/`, {b['minutes']:.1f} min) "
+            f"fine-tuned for {cfg.detector_far_steps} steps on those images plus {cfg.far_n} more at {low:g}-{high:g} m "
+            f"(seed {cfg.far_seed}; `dataset_combined/`), its checkpoint and threshold chosen on a {low:g}-{high:g} m "
+            f"test split. Both on the seed-{cfg.eval_seed} splits (mean IoU / recall@0.5 / AP@0.5 / false positives on "
+            "negatives, each at its own threshold):", "",
+            f"| split | first detector (`detector_base/`) | fine-tuned ({where}) |", "|---|---|---|",
+            *_side_by_side(base, after, names), ""]
+
+
+def _polish_lines(cfg, det_eval: dict) -> list[str]:
+    """Section 2's lines on the last fine-tune at the paper's learning rate
+    (``PipelineConfig.detector_polish_steps``): the detector before it and after it."""
+    before = det_eval.get("before_polish")
+    if before is None:
+        return []
+    folder = "detector_far" if cfg.detector_far_steps else "detector_base"
+    return [f"**Last fine-tune** (issue 9's box tightness): `{folder}/`'s best checkpoint (step "
+            f"{before['summary']['best_step']}) fine-tuned for {cfg.detector_polish_steps} steps at learning rate "
+            f"{cfg.detector_polish_lr:g} (the `cpu` preset trains at 1e-3) on the same images, checkpoint and threshold "
+            "chosen on the same test split. Both on the same splits:", "",
+            f"| split | before (`{folder}/`) | after (`detector/`, used below) |", "|---|---|---|",
+            *_side_by_side(before, {"other_seed": det_eval, **det_eval}, _split_names(cfg)), ""]
 
 
 def _mix_text(randomize) -> str:
@@ -97,7 +126,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
 
     rel = lambda p: Path(p).relative_to(out).as_posix()  # noqa: E731
     best = det_summary["best_metrics"]
-    far_lines = _far_lines(cfg, det_eval)
+    far_lines = _far_lines(cfg, det_eval) + _polish_lines(cfg, det_eval)
     student_lines = []
     for features, s in students.items():
         last = s.get("last_round") or {}

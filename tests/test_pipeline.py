@@ -17,7 +17,8 @@ def test_pipeline_tiny(tmp_path):
     cfg = PipelineConfig(train_n=8, test_n=4, workers=1, detector_steps=2, teacher_steps=64, selection_episodes=2,
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
                          look="transfer", detector_far_steps=2, detector_far_n=6,  # the transfer look's extra
-                         eval_start_episodes=1)  # paper-look split is covered too, the far fine-tune, the hard rows
+                         detector_polish_steps=2,  # paper-look split is covered too, both fine-tunes, the hard rows
+                         eval_start_episodes=1)
     out = tmp_path / "main"
     report = run(cfg, out, progress=False)
     text = report.read_text()
@@ -50,14 +51,21 @@ def test_pipeline_tiny(tmp_path):
     assert link.is_symlink() and not Path(os.readlink(link)).is_absolute() and link.resolve().is_file()
     far_cfg = json.loads((out / "dataset_far" / "dataset.json").read_text())["config"]
     assert far_cfg["distance"] == [3.0, 16.0] and far_cfg["seed"] == 2 and far_cfg["n"] == 6
+    far_run = json.loads((out / "detector_far" / "train_config.json").read_text())
+    assert far_run["init_from"] == str(out / "detector_base" / "best.pt") and far_run["steps"] == 2
+    assert far_run["data"] == str(out / "dataset_combined") and far_run["lr"] == 1e-3  # the cpu preset's
+    # the last fine-tune: the far run's best.pt at the paper's learning rate, on the same images
     trained = json.loads((out / "detector" / "train_config.json").read_text())
-    assert trained["init_from"] == str(out / "detector_base" / "best.pt") and trained["steps"] == 2
-    assert trained["data"] == str(out / "dataset_combined")
+    assert trained["init_from"] == str(out / "detector_far" / "best.pt") and trained["steps"] == 2
+    assert trained["data"] == str(out / "dataset_combined") and trained["lr"] == 1e-4
     assert json.loads((out / "detector_base" / "train_config.json").read_text())["data"] == str(out / "dataset")
-    base_eval = json.loads((out / "detector_base" / "eval.json").read_text())
-    assert set(base_eval) == {"best_pt", "summary", "other_seed", "paper_look", "far"}
+    for name in ("detector_base", "detector_far"):
+        base_eval = json.loads((out / name / "eval.json").read_text())
+        assert set(base_eval) == {"best_pt", "summary", "other_seed", "paper_look", "far"}
     assert (out / "detector" / "eval_other_seed_far.json").is_file()
     assert "**Far fine-tune**" in text and "| dataset look `transfer`, 3-16 m |" in text
+    assert "fine-tuned (`detector_far/`) |" in text and "**Last fine-tune**" in text
+    assert "| split | before (`detector_far/`) | after (`detector/`, used below) |" in text
     distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
     assert distilled["loss_weighting"] == cfg.distill_loss_weighting and distilled["rounds"] == 1
     assert (distilled["teacher"], distilled["teacher_search"], distilled["tbptt"]) == ("servo-gated", "sweep", 96)
@@ -178,6 +186,44 @@ def test_a_run_saved_before_the_far_fine_tune_keeps_its_detector(tmp_path):
         check_resume(cfg, tmp_path)
 
 
+def test_a_run_saved_before_the_last_fine_tune_keeps_its_detector(tmp_path):
+    """A run folder saved before ``detector_polish_steps`` holds the far fine-tune as its
+    detector: resuming it with the new default is refused for the detector and what reads it,
+    naming the flag that keeps it; moved to ``detector_far/`` it is the last fine-tune's start,
+    which does not depend on the last fine-tune's settings."""
+    cfg = PipelineConfig()
+    assert (cfg.detector_polish_steps, cfg.detector_polish_lr) == (500, 1e-4)
+    saved = asdict(cfg)
+    del saved["detector_polish_steps"], saved["detector_polish_lr"]
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    for name in ("dataset", "detector_base", "detector", "student_bbox"):
+        (tmp_path / name).mkdir()
+    with pytest.raises(ValueError, match=r"detector \(detector_polish_steps 0 -> 500 \(saved before the field existed: "
+                                         r"pass --detector-polish-steps 0 to keep it\)\); .*student_bbox") as err:
+        check_resume(cfg, tmp_path)
+    assert "detector_base" not in str(err.value)  # the base is the same run either way
+    check_resume(replace(cfg, detector_polish_steps=0), tmp_path)
+    (tmp_path / "student_bbox").rmdir()
+    (tmp_path / "detector").rename(tmp_path / "detector_far")
+    check_resume(cfg, tmp_path)
+    check_resume(replace(cfg, detector_polish_lr=3e-4, detector_polish_steps=250), tmp_path)
+    with pytest.raises(ValueError, match=r"detector_far \(detector_far_steps 1500 -> 1000\)"):
+        check_resume(replace(cfg, detector_far_steps=1000), tmp_path)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))
+    (tmp_path / "detector").mkdir()
+    with pytest.raises(ValueError, match=r"detector \(detector_polish_lr 0.0001 -> 0.001\)"):
+        check_resume(replace(cfg, detector_polish_lr=1e-3), tmp_path)
+
+
+@pytest.mark.parametrize("field, value, expected", [("detector_polish_steps", -1, "integer >= 0"),
+                                                    ("detector_polish_steps", 2.5, "integer >= 0"),
+                                                    ("detector_polish_lr", 0.0, "learning rate > 0"),
+                                                    ("detector_polish_lr", float("nan"), "learning rate > 0")])
+def test_bad_last_fine_tune_settings_are_refused(field, value, expected):
+    with pytest.raises(ValueError, match=f"PipelineConfig.{field} must be .*{expected}"):
+        PipelineConfig(**{field: value})
+
+
 def test_combine_datasets_takes_generated_datasets_of_one_camera(tmp_path):
     from gatevision.pipeline import combine_datasets
 
@@ -212,7 +258,7 @@ def test_pipeline_config_refuses_bad_far_settings():
         PipelineConfig(detector_far_n=0)
     with pytest.raises(ValueError, match=r"detector_far_distance must be \(low, high\)"):
         PipelineConfig(detector_far_distance=(16.0, 3.0))
-    with pytest.raises(ValueError, match="eval_seed 3 is seed \+ 2, the far fine-tune's data seed"):
+    with pytest.raises(ValueError, match=r"eval_seed 3 is seed \+ 2, the far fine-tune's data seed"):
         PipelineConfig(seed=1, eval_seed=3)
     assert PipelineConfig(seed=1, eval_seed=3, detector_far_steps=0).eval_seed == 3
 
