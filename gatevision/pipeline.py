@@ -3,8 +3,9 @@
 1. dataset: Algorithm 1, the paper's 4000 + 400 images, plus a 400-image test split drawn
    with another seed (the detector is judged on scenes it never saw, threshold fixed before);
 2. detector: TinyYOLO, ``cpu`` preset on a step budget; then (``detector_far_steps``) fine-tuned
-   on those images plus as many at 3-16 m (replay), so it also finds far gates; evaluated on the
-   other-seed splits, exported to ONNX (parity with torch checked);
+   on those images plus as many at 3-16 m (replay), so it also finds far gates; since session 42
+   a last fine-tune at the paper's learning rate (``detector_polish_steps``) tightens its boxes;
+   evaluated on the other-seed splits, exported to ONNX (parity with torch checked);
 3. teacher: RecurrentPPO on ``oracle-bb`` (the privileged box, with the measured model of
    the detector's errors; no rendering, fast), ``cpu`` preset on a step budget;
 4. students: DAgger distillation into ``bbox`` and ``basic-bb`` (the design card's
@@ -90,9 +91,11 @@ class PipelineConfig:
     ``detector_base/``), fresh Adam, on the same training images, its checkpoint chosen on the same
     test split (every 250 steps); the result is ``detector/``. Why: the ``cpu`` preset trains at
     10x the paper's learning rate for speed, and its boxes stay loose. On session 41's main-job
-    detector (docs/RESULTS.md, "Session 42: a last fine-tune at the paper's learning rate") mean IoU on
-    the paper-look seed-1 split rose from 0.776 to 0.804 / SEED1 (training seeds 0 / 1), past issue 9's 0.80, and
-    on every other split, in ~4.5 minutes."""
+    detector (docs/RESULTS.md, "Session 42: a last fine-tune at the paper's learning rate"), over 2
+    training seeds of this fine-tune: mean IoU on the paper-look seed-1 split 0.776 -> 0.809 +- 0.007
+    (past issue 9's 0.80), and up on every other split; AP@0.5 up or level on every split (the
+    sim-to-real ablation's randomized split 0.595 -> 0.61 +- 0.01); ~4.5 minutes. Its price: more
+    false positives at its own threshold (randomized split 5% -> 7% / 14%)."""
     detector_polish_lr: float = 1e-4
     """Adam learning rate of that last fine-tune (Table 1's 1e-4; the ``cpu`` preset's own is 1e-3)."""
     detector_far_n: int | None = None

@@ -56,6 +56,12 @@ def test_folder_with_a_corrupt_file(photos, detector, tmp_path, capsys):
     assert (out / "labels" / "a.txt").read_text().startswith("0 ")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 3 and summary["failed"][0]["file"].endswith("broken.jpg")
+    flip = tmp_path / "flip"  # flip test-time augmentation: other boxes, named in the summary
+    assert detect_main(["--source", str(photos), "--weights", detector, "--conf", "0.0", "--save", str(flip),
+                        "--tta", "flip", "--no-progress"]) == 1
+    assert json.loads((flip / "summary.json").read_text())["tta"] == "flip" and summary["tta"] == "none"
+    flipped = {r["file"]: r["box_norm"] for r in map(json.loads, (flip / "predictions.jsonl").read_text().splitlines())}
+    assert any(flipped[r["file"]] != r["box_norm"] for r in rows)
     assert detect_main(["--source", str(photos), "--weights", detector, "--strict", "--no-progress"]) == 2
     assert detect_main(["--source", str(tmp_path / "nothing*.jpg"), "--weights", detector]) == 2
     assert "no file matches" in capsys.readouterr().err

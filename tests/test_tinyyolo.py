@@ -171,6 +171,42 @@ def test_onnx_parity_and_runtime_equivalence(tmp_path):
         onnx_det([np.zeros((10, 10), np.uint8)])
 
 
+def test_flip_fuse_by_hand():
+    """A box at x 0.3 and its mirror's box at x 0.6 (reflected back: 0.4): corners averaged."""
+    from gatevision.tinyyolo.runtime import flip_fuse
+
+    box = np.array([[0.8, 0.3, 0.5, 0.2, 0.4]])  # corners x 0.2-0.4, y 0.3-0.7
+    mirrored = np.array([[0.6, 0.6, 0.5, 0.4, 0.2]])  # back at x 0.4: corners x 0.2-0.6, y 0.4-0.6
+    np.testing.assert_allclose(flip_fuse(box, mirrored), [[0.7, 0.35, 0.5, 0.3, 0.3]], atol=1e-6)
+    same = np.array([[0.9, 0.5, 0.4, 0.2, 0.3]])  # a box on the axis, found the same in both: unchanged
+    np.testing.assert_allclose(flip_fuse(same, same), same, atol=1e-6)
+
+
+def test_flip_tta_is_the_fused_box_of_both_passes(tmp_path):
+    torch.manual_seed(0)
+    model = TinyYolo(TINY).eval()
+    path = export_onnx(model, tmp_path / "det.onnx", threshold=0.42)
+    plain, flip = GateDetector(path), GateDetector(path, tta="flip")
+    rng = np.random.default_rng(1)
+    images = [rng.integers(0, 255, (120, 160, 3), dtype=np.uint8) for _ in range(3)]
+    mirrored = plain([im[:, ::-1].copy() for im in images], outputs=("bbox",))["bbox"]
+    mirrored[:, 1] = 1 - mirrored[:, 1]
+    one, got = plain(images), flip(images)
+    want = one["bbox"].copy()
+    want[:, 0] = (one["bbox"][:, 0] + mirrored[:, 0]) / 2
+    for a, b in ((1, 3), (2, 4)):  # centre and size from the averaged corners
+        lo = (one["bbox"][:, a] - one["bbox"][:, b] / 2 + mirrored[:, a] - mirrored[:, b] / 2) / 2
+        hi = (one["bbox"][:, a] + one["bbox"][:, b] / 2 + mirrored[:, a] + mirrored[:, b] / 2) / 2
+        want[:, a], want[:, b] = (lo + hi) / 2, hi - lo
+    np.testing.assert_allclose(got["bbox"], want, atol=1e-5)
+    for k in ("grid", "basic", "raw"):  # the other taps are the plain pass's
+        np.testing.assert_allclose(got[k], one[k], atol=1e-6)
+    assert set(flip(images, outputs=("basic",))) == {"basic"}
+    assert flip.threshold == plain.threshold
+    with pytest.raises(ValueError, match=r"tta must be one of \['none', 'flip'\], got 'mirror'"):
+        GateDetector(path, tta="mirror")
+
+
 def test_checkpoint_and_dataset_errors(tmp_path, tiny_data):
     with pytest.raises(CheckpointError, match="does not exist"):
         load_model(tmp_path / "nope.pt")
@@ -232,6 +268,10 @@ def test_cli_train_resume_eval_export(tmp_path, tiny_data, capsys):
         table = capsys.readouterr().out
         assert "mean IoU" in table and "FPR on negatives" in table
     assert json.loads((tmp_path / "m.json").read_text())["images"] == 8
+    assert yolo_main(["eval", "--weights", str(tmp_path / "d.onnx"), "--data", str(tiny_data), "--tta", "flip",
+                      "--json", str(tmp_path / "f.json")]) == 0
+    assert json.loads((tmp_path / "f.json").read_text())["tta"] == "flip"
+    assert json.loads((tmp_path / "m.json").read_text())["tta"] == "none"
     assert yolo_main(["eval", "--weights", str(tmp_path / "missing.onnx"), "--data", str(tiny_data)]) == 2
     capsys.readouterr()
     for flags, said in ((["--batch-size", "0"], "batch size"), (["--threshold", "5"], "threshold")):

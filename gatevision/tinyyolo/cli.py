@@ -11,6 +11,7 @@ from gatevision import cliconf
 from gatevision.tinyyolo.checkpoint import CheckpointError
 from gatevision.tinyyolo.metrics import format_metrics
 from gatevision.tinyyolo.data import DatasetError
+from gatevision.tinyyolo.runtime import TTA_MODES
 from gatevision.tinyyolo.train import PRESETS, RunFolderError
 
 ERRORS = (ValueError, FileNotFoundError, DatasetError, CheckpointError, RunFolderError, cliconf.ConfigFileError)
@@ -111,6 +112,9 @@ def eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--unlabelled-negative", action="store_true",
                    help="an image without a label file is a negative (e.g. real photos of other pool objects); "
                         "default: a missing label file is an error")
+    p.add_argument("--tta", choices=TTA_MODES, default="none",
+                   help="test-time augmentation: 'flip' also runs each image mirrored and averages the two boxes "
+                        "(twice the inference; GateDetector(tta='flip'))")
     return p
 
 
@@ -119,10 +123,11 @@ def run_eval(argv) -> int:
     from gatevision.tinyyolo.runtime import GateDetector
 
     args = eval_parser().parse_args(argv)
-    detector = GateDetector(args.weights)
+    detector = GateDetector(args.weights, tta=args.tta)
     metrics = evaluate_detector(detector, args.data, args.split, threshold=args.threshold, batch=args.batch_size,
                                 missing_labels="negative" if args.unlabelled_negative else "error")
-    metrics.update(weights=str(args.weights), data=str(args.data), split=args.split, backend=detector.backend)
+    metrics.update(weights=str(args.weights), data=str(args.data), split=args.split, backend=detector.backend,
+                   tta=args.tta)
     print(format_metrics(metrics))
     if args.json:
         with open(args.json, "w") as fh:

@@ -121,9 +121,11 @@ SHIPPED_DETECTORS = ("detector", "detector-pt", "detector-mixed")
 
 
 def run(source: str, weights: str | None = None, conf: float | None = None, save: str | None = None,
-        save_txt: bool = False, strict: bool = False, batch: int = 16, progress: bool = True) -> dict:
+        save_txt: bool = False, strict: bool = False, batch: int = 16, progress: bool = True,
+        tta: str = "none") -> dict:
     """Detect the gate in every frame of ``source``; returns counts, the detections and the
-    files that could not be read."""
+    files that could not be read. ``tta`` 'flip': each frame also mirrored, the two boxes fused
+    (``runtime.flip_fuse``)."""
     from gatevision.tinyyolo.runtime import GateDetector
 
     from gatevision import weights as shipped
@@ -132,7 +134,7 @@ def run(source: str, weights: str | None = None, conf: float | None = None, save
         raise ValueError(f"--weights {weights!r} is a shipped controller, not a detector; shipped detectors: "
                          f"{', '.join(SHIPPED_DETECTORS)}")
     weights = str(shipped.path("detector")) if weights is None else shipped.resolve_model(weights)
-    det = GateDetector(weights)
+    det = GateDetector(weights, tta=tta)
     conf = det.threshold if conf is None else conf
     if not 0.0 <= conf <= 1.0:
         raise ValueError(f"--conf must be in [0, 1], got {conf}")
@@ -188,7 +190,7 @@ def run(source: str, weights: str | None = None, conf: float | None = None, save
         if bar:
             bar.close()
     summary = {"files": len(files), "frames": len(results), "detected": sum(d.detected for d in results),
-               "failed": failed, "weights": weights, "conf": conf, "save": save}
+               "failed": failed, "weights": weights, "conf": conf, "tta": tta, "save": save}
     if save:
         (Path(save) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return {**summary, "detections": results}
@@ -245,11 +247,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--save-txt", action="store_true", help="also write YOLO labels (labels/<name>.txt)")
     p.add_argument("--batch", type=int, default=16, help="frames per detector call")
     p.add_argument("--strict", action="store_true", help="stop at the first unreadable file")
+    p.add_argument("--tta", choices=("none", "flip"), default="none",
+                   help="test-time augmentation: 'flip' also runs each frame mirrored left-right and averages the "
+                        "two boxes (twice the inference; higher AP and IoU on every synthetic split measured)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     try:
         res = run(args.source, args.weights, args.conf, args.save, args.save_txt, args.strict, args.batch,
-                  progress=not args.no_progress)
+                  progress=not args.no_progress, tta=args.tta)
     except (ValueError, FileNotFoundError, RuntimeError) as exc:
         print(f"gatevision-detect: error: {exc}", file=sys.stderr)
         return 2

@@ -36,13 +36,42 @@ def predict_torch(model: TinyYolo, images, batch_size: int = 32, device: str = "
     return {k: np.concatenate(v) for k, v in chunks.items()}
 
 
+TTA_MODES = ("none", "flip")
+"""Test-time augmentation of the ``bbox`` output: 'none' (one pass, the paper's), 'flip' (see
+``flip_fuse``)."""
+
+
+def flip_fuse(box: np.ndarray, mirrored: np.ndarray) -> np.ndarray:
+    """(N, 5) [C, x, y, w, h] of an image and of its left-right mirror -> one fused box per
+    image: the mirror's box reflected back (x -> 1 - x), then the two boxes' corners and
+    confidences averaged. Measured (docs/RESULTS.md, "Session 42: flip test-time augmentation"):
+    mean IoU +0.015-0.02 and AP@0.5 +0.01-0.04 on every held-out split for three detectors, false
+    positives level or lower, at twice the inference."""
+    box, back = np.asarray(box, np.float64), np.asarray(mirrored, np.float64).copy()
+    back[:, 1] = 1.0 - back[:, 1]
+
+    def corners(b):
+        return np.stack([b[:, 1] - b[:, 3] / 2, b[:, 2] - b[:, 4] / 2, b[:, 1] + b[:, 3] / 2, b[:, 2] + b[:, 4] / 2], 1)
+
+    c = (corners(box) + corners(back)) / 2
+    return np.stack([(box[:, 0] + back[:, 0]) / 2, (c[:, 0] + c[:, 2]) / 2, (c[:, 1] + c[:, 3]) / 2,
+                     c[:, 2] - c[:, 0], c[:, 3] - c[:, 1]], 1).astype(np.float32)
+
+
 class GateDetector:
     """A trained gate detector from a ``.pt`` checkpoint (torch) or an ``.onnx`` export
     (ONNX Runtime). ``detector(images)`` takes uint8 RGB images (a (H, W, 3) array, a list,
-    or (N, H, W, 3)) of any size and returns {tap: array} for the requested outputs."""
+    or (N, H, W, 3)) of any size and returns {tap: array} for the requested outputs.
+
+    ``tta='flip'`` runs every batch a second time mirrored left-right and returns the fused box
+    (``flip_fuse``) as ``bbox``; the other taps are the unmirrored pass's. Twice the inference;
+    the stored threshold is kept (the fused confidence is the mean of two of the same scale)."""
 
     def __init__(self, path: str | Path, backend: str | None = None, device: str = "cpu",
-                 threads: int | None = None, spinning: bool = True) -> None:
+                 threads: int | None = None, spinning: bool = True, tta: str = "none") -> None:
+        if tta not in TTA_MODES:
+            raise ValueError(f"tta must be one of {list(TTA_MODES)}, got {tta!r}")
+        self.tta = tta
         self.path = Path(path)
         self.spinning = spinning
         if not self.path.is_file():
@@ -97,6 +126,15 @@ class GateDetector:
 
     def run_preprocessed(self, x: np.ndarray, outputs: tuple[str, ...] = TAPS) -> dict[str, np.ndarray]:
         """Inference on an already preprocessed float32 (N, 3, S, S) batch."""
+        if self.tta == "flip" and "bbox" in outputs:
+            n = len(x)
+            both = self._run(np.concatenate([x, x[..., ::-1]]), tuple(dict.fromkeys(("bbox", *outputs))))
+            out = {k: v[:n] for k, v in both.items()}
+            out["bbox"] = flip_fuse(both["bbox"][:n], both["bbox"][n:])
+            return {k: out[k] for k in outputs}
+        return self._run(x, outputs)
+
+    def _run(self, x: np.ndarray, outputs: tuple[str, ...]) -> dict[str, np.ndarray]:
         if self.backend == "onnx":
             values = self.session.run(list(outputs), {"images": np.ascontiguousarray(x, dtype=np.float32)})
             return dict(zip(outputs, values))
