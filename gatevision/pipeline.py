@@ -93,9 +93,9 @@ class PipelineConfig:
     10x the paper's learning rate for speed, and its boxes stay loose. On session 41's main-job
     detector (docs/RESULTS.md, "Session 42: a last fine-tune at the paper's learning rate"), over 2
     training seeds of this fine-tune: mean IoU on the paper-look seed-1 split 0.776 -> 0.809 +- 0.007
-    (past issue 9's 0.80), and up on every other split; AP@0.5 up or level on every split (the
-    sim-to-real ablation's randomized split 0.595 -> 0.61 +- 0.01); ~4.5 minutes. Its price: more
-    false positives at its own threshold (randomized split 5% -> 7% / 14%)."""
+    (past issue 9's 0.80), and up on every other split; AP@0.5 up on every split but the paper look's,
+    where it holds (the sim-to-real ablation's randomized split 0.595 -> 0.61 +- 0.01); 4-6 minutes.
+    Its price: more false positives at its own threshold (randomized split 5% -> 7% / 14%)."""
     detector_polish_lr: float = 1e-4
     """Adam learning rate of that last fine-tune (Table 1's 1e-4; the ``cpu`` preset's own is 1e-3)."""
     detector_far_n: int | None = None
@@ -348,6 +348,8 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
 
     then, now = as_saved(old), as_saved(cfg)
     changed = {f.name for f in fields(cfg) if then.get(f.name) != now.get(f.name)}
+    if not (old.detector_polish_steps or cfg.detector_polish_steps):
+        changed.discard("detector_polish_lr")  # no last fine-tune before or now: its rate is moot
     if not changed:
         return
     far = bool(old.detector_far_steps or cfg.detector_far_steps)
@@ -363,8 +365,8 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
 
     folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
                "far data": ["dataset_far", "dataset_eval_far"] if far else [],  # dataset_combined: rebuilt each run
-               "detector base": ["detector_base"] if far or polish else [],
-               "detector far": ["detector_far"] if far and polish else [], "detector": ["detector"],
+               "detector base": ["detector_base"], "detector far": ["detector_far"],  # checked whenever present:
+               "detector": ["detector"],  # a run that finds one reuses it
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
     conflicts = []
     for stage, names in folders.items():
@@ -533,8 +535,8 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     ``detector_base/`` (``detector_steps`` on ``dataset/``), ``detector_far/`` (the far fine-tune,
     ``detector_far_steps`` on ``dataset_combined/``) and the last fine-tune at
     ``detector_polish_lr`` (``detector_polish_steps``, same images); the last run present is
-    ``detector/``, which the students and the evaluation read. A finished ``detector/`` needs none
-    of the runs before it (their tables in the report may go)."""
+    ``detector/``, which the students and the evaluation read. A run that has started (``last.pt``) or
+    finished needs none of the runs before it (their tables in the report may go)."""
     from gatevision.tinyyolo.export import export_checkpoint
     from gatevision.tinyyolo.train import PRESETS
 
@@ -552,19 +554,18 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     if cfg.detector_polish_steps:
         runs.append(("detector_polish", data, replace(det_cfg, steps=cfg.detector_polish_steps, lr=cfg.detector_polish_lr,
                                                       checkpoint_every=min(250, cfg.detector_polish_steps))))
+    dirs = [out / name for name, _, _ in runs[:-1]] + [det_dir]
+    started = [(d / "summary.json").exists() or (d / "last.pt").exists() for d in dirs]
     before: dict[str, dict | None] = {}
-    finished = (det_dir / "summary.json").exists()
     for i, (name, run_data, run_cfg) in enumerate(runs):
-        last = i == len(runs) - 1
-        run_dir = det_dir if last else out / name
         if i:
-            run_cfg = replace(run_cfg, init_from=str(out / runs[i - 1][0] / "best.pt"))
-        if last:
-            det_summary = _train_detector(run_cfg, run_data, run_dir, progress)
+            run_cfg = replace(run_cfg, init_from=str(dirs[i - 1] / "best.pt"))
+        if i == len(runs) - 1:
+            det_summary = _train_detector(run_cfg, run_data, dirs[i], progress)
         else:
-            if not finished:
-                _train_detector(run_cfg, run_data, run_dir, progress)
-            before[name] = _base_scores(run_dir, splits)
+            if not any(started[i + 1:]):  # a later run that has started (or finished) needs no earlier one
+                _train_detector(run_cfg, run_data, dirs[i], progress)
+            before[name] = _base_scores(dirs[i], splits)
     onnx_path = det_dir / "detector.onnx"
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
     scores = _score(onnx_path, splits)

@@ -41,8 +41,10 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
     low, high = cfg.detector_far_distance
     near = "-".join(f"{d:g}" for d in DatagenConfig().distance)
     names = _split_names(cfg)
-    polished = "before_polish" in det_eval
-    after = det_eval["before_polish"] if polished else {"other_seed": det_eval, **det_eval}
+    polished = bool(cfg.detector_polish_steps)
+    after = det_eval.get("before_polish") if polished else {"other_seed": det_eval, **det_eval}
+    if after is None:  # detector_far/ is gone: only the first detector's scores are there
+        return []
     b = base["summary"]
     where = "`detector_far/`" if polished else "`detector/`, used below"
     return [f"**Far fine-tune** (issue 9): the best checkpoint (step {b['best_step']}) of "
@@ -149,7 +151,9 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"{cfg.test_n} test images with seed {cfg.eval_seed}, YOLO layout (`dataset/data.yaml`).", "",
         "![dataset preview](dataset_preview.png)", "",
         "## 2. TinyYOLO detector", "",
-        f"`cpu` preset (width 0.25, 256 input, 8x8 grid): {det_summary['steps']} steps in "
+        "`cpu` preset (width 0.25, 256 input, 8x8 grid)"
+        + (", its last run (`detector/`, after the runs below)" if cfg.detector_far_steps or cfg.detector_polish_steps
+           else "") + f": {det_summary['steps']} steps in "
         f"{det_summary['minutes']:.1f} min; best checkpoint at step {det_summary['best_step']} "
         f"(test mean IoU {best['mean_iou']:.3f}), operating threshold {best['threshold']:.2f} chosen on that split.", "",
         *far_lines,

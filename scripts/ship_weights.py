@@ -75,13 +75,23 @@ def _distill_starts(cfg: dict) -> str:
 
 
 def _far_training(cfg: dict) -> str:
-    """The main job's far fine-tune (``PipelineConfig.detector_far_steps``), as the card's words."""
-    if not cfg.get("detector_far_steps"):
-        return ""
-    low, high = cfg.get("detector_far_distance", (3.0, 16.0))
-    far_n = cfg.get("detector_far_n") or cfg["train_n"]
-    return (f"{cfg['detector_steps']} steps on the training images, then fine-tuned (replay) on them plus {far_n} "
-            f"images at {low:g}-{high:g} m (seed {cfg['seed'] + 2}; checkpoint and threshold chosen on a far test split): ")
+    """The main job's detector runs before its last one (``PipelineConfig.detector_far_steps``, the far
+    fine-tune, and ``detector_polish_steps``, the last fine-tune), as the card's words ending in ': ',
+    followed by the last run's steps; '' for a single run."""
+    far, polish = cfg.get("detector_far_steps"), cfg.get("detector_polish_steps")
+    parts = []
+    if far:
+        low, high = cfg.get("detector_far_distance", (3.0, 16.0))
+        far_n = cfg.get("detector_far_n") or cfg["train_n"]
+        parts.append(f"{cfg['detector_steps']} steps on the training images, then fine-tuned (replay) on them plus "
+                     f"{far_n} images at {low:g}-{high:g} m (seed {cfg['seed'] + 2}; checkpoint and threshold chosen "
+                     f"on a far test split)" + (f" for {far} steps" if polish else ""))
+    elif polish:
+        parts.append(f"{cfg['detector_steps']} steps on the training images")
+    if polish:
+        parts.append(f"then a last fine-tune at learning rate {cfg.get('detector_polish_lr', 1e-4):g} on the same "
+                     "images")
+    return ", ".join(parts) + ": " if parts else ""
 
 
 def model_card(m: dict) -> str:

@@ -4,6 +4,7 @@ would change a stage that is there, and evaluation rows follow their episodes.""
 
 import json
 import os
+import shutil
 from dataclasses import asdict, replace
 
 import pytest
@@ -213,6 +214,98 @@ def test_a_run_saved_before_the_last_fine_tune_keeps_its_detector(tmp_path):
     (tmp_path / "detector").mkdir()
     with pytest.raises(ValueError, match=r"detector \(detector_polish_lr 0.0001 -> 0.001\)"):
         check_resume(replace(cfg, detector_polish_lr=1e-3), tmp_path)
+    off = replace(cfg, detector_polish_steps=0)  # no last fine-tune before or now: its rate is moot
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(off)))
+    shutil.rmtree(tmp_path / "detector_far")
+    check_resume(replace(off, detector_polish_lr=1e-3), tmp_path)
+    (tmp_path / "detector").rename(tmp_path / "detector_far")  # a far run of another polish-on run, still there
+    with pytest.raises(ValueError, match=r"detector_far \(detector_far_steps 1500 -> 1000\)"):
+        check_resume(replace(off, detector_far_steps=1000), tmp_path)  # never silently reused later
+
+
+def _stub_detector_runs(monkeypatch):
+    """stage_detector with its trainings, exports and scoring stubbed: the runs it trains, in order."""
+    from gatevision import pipeline
+    from gatevision.tinyyolo import export
+
+    trained = []
+
+    def train(det_cfg, data, det_dir, progress):
+        if not (det_dir / "summary.json").exists():
+            trained.append((det_dir.name, data.name, det_cfg.steps, det_cfg.lr, det_cfg.init_from))
+            det_dir.mkdir(parents=True, exist_ok=True)
+            (det_dir / "summary.json").write_text(json.dumps({"steps": det_cfg.steps}))
+        return json.loads((det_dir / "summary.json").read_text())
+
+    monkeypatch.setattr(pipeline, "_train_detector", train)
+    monkeypatch.setattr(pipeline, "_base_scores", lambda d, splits: {"dir": d.name} if (d / "summary.json").exists()
+                        else None)
+    monkeypatch.setattr(pipeline, "_score", lambda onnx, splits: {k: {"split": k} for k in splits})
+    monkeypatch.setattr(export, "export_checkpoint", lambda pt, onnx: {"onnx": str(onnx)})
+    return trained
+
+
+@pytest.mark.parametrize("far, polish", [(0, 0), (1500, 0), (0, 500), (1500, 500)])
+def test_the_detector_stage_chains_its_runs(tmp_path, monkeypatch, far, polish):
+    """Every combination of the far and the last fine-tune: which runs train, on what, from what,
+    into which folder; the last run present is detector/."""
+    from gatevision.pipeline import stage_detector
+
+    trained = _stub_detector_runs(monkeypatch)
+    cfg = PipelineConfig(detector_far_steps=far, detector_polish_steps=polish)
+    summary, det_eval, _ = stage_detector(cfg, tmp_path, progress=False)
+    data = "dataset_combined" if far else "dataset"
+    want = [("detector_base", "dataset", 3000, 1e-3, None)]
+    if far:
+        want.append(("detector_far", data, 1500, 1e-3, str(tmp_path / "detector_base" / "best.pt")))
+    if polish:
+        want.append(("detector_polish", data, 500, 1e-4, str(tmp_path / want[-1][0] / "best.pt")))
+    want[-1] = ("detector",) + want[-1][1:]
+    assert trained == want and summary["steps"] == want[-1][2]
+    assert det_eval.get("base") == ({"dir": "detector_base"} if far else None)
+    assert det_eval.get("before_polish") == ({"dir": want[-2][0]} if polish else None)
+
+
+def test_the_detector_stage_resumes_without_the_runs_it_no_longer_needs(tmp_path, monkeypatch):
+    """A started or finished later run needs no earlier one: detector_base/ gone while detector_far/
+    is done and detector/ half trained trains only detector/; a gone far run is trained again only
+    while no later run has started."""
+    from gatevision.pipeline import stage_detector
+
+    trained = _stub_detector_runs(monkeypatch)
+    cfg = PipelineConfig()
+    (tmp_path / "detector_far").mkdir()
+    (tmp_path / "detector_far" / "summary.json").write_text(json.dumps({"steps": 1500}))
+    (tmp_path / "detector").mkdir()
+    (tmp_path / "detector" / "last.pt").write_bytes(b"a half-trained run")
+    _, det_eval, _ = stage_detector(cfg, tmp_path, progress=False)
+    assert [t[0] for t in trained] == ["detector"] and "base" not in det_eval  # its table goes
+    assert det_eval["before_polish"] == {"dir": "detector_far"}
+    trained.clear()
+    for name in ("detector", "detector_far"):
+        shutil.rmtree(tmp_path / name)
+    stage_detector(cfg, tmp_path, progress=False)
+    assert [t[0] for t in trained] == ["detector_base", "detector_far", "detector"]
+
+
+def test_the_report_names_the_detector_runs(tmp_path):
+    """The far table's right column is detector_far/ with a last fine-tune (left out when that
+    folder is gone), detector/ without; the last fine-tune's table names its start."""
+    from gatevision.report import _far_lines, _polish_lines
+
+    m = {"mean_iou": 0.8, "recall_50": 0.9, "ap_50": 0.95, "fpr_negatives": 0.01, "threshold": 0.5}
+    run = {"summary": {"best_step": 500, "steps": 3000, "minutes": 20.0}, "other_seed": m, "paper_look": m, "far": m}
+    det_eval = {**m, "paper_look": m, "far": m, "base": run, "before_polish": run}
+    both = PipelineConfig()
+    assert "| split | first detector (`detector_base/`) | fine-tuned (`detector_far/`) |" in _far_lines(both, det_eval)
+    assert "| split | before (`detector_far/`) | after (`detector/`, used below) |" in _polish_lines(both, det_eval)
+    assert _far_lines(both, {k: v for k, v in det_eval.items() if k != "before_polish"}) == []
+    far_only = PipelineConfig(detector_polish_steps=0)
+    assert "| split | first detector (`detector_base/`) | fine-tuned (`detector/`, used below) |" in _far_lines(
+        far_only, {k: v for k, v in det_eval.items() if k != "before_polish"})
+    polish_only = PipelineConfig(detector_far_steps=0)
+    assert _far_lines(polish_only, {k: v for k, v in det_eval.items() if k != "base"}) == []
+    assert any("before (`detector_base/`)" in line for line in _polish_lines(polish_only, det_eval))
 
 
 @pytest.mark.parametrize("field, value, expected", [("detector_polish_steps", -1, "integer >= 0"),

@@ -93,6 +93,11 @@ def test_the_model_card_names_the_main_jobs_far_fine_tune():
     assert ship._far_training(cfg).startswith("3000 steps on the training images, then fine-tuned (replay) on them "
                                               "plus 4000 images at 3-16 m (seed 2;")
     assert ship._far_training({**cfg, "detector_far_steps": 0}) == "" and ship._far_training({"train_n": 4}) == ""
+    both = ship._far_training({**cfg, "detector_polish_steps": 500, "detector_polish_lr": 1e-4})
+    assert both.endswith("chosen on a far test split) for 1500 steps, then a last fine-tune at learning rate 0.0001 "
+                         "on the same images: ")
+    assert ship._far_training({**cfg, "detector_far_steps": 0, "detector_polish_steps": 500}) == (
+        "3000 steps on the training images, then a last fine-tune at learning rate 0.0001 on the same images: ")
 
 
 def test_the_model_card_names_the_main_jobs_distillation_recipe():

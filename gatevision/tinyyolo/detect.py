@@ -234,6 +234,8 @@ def _video(path: Path, det, conf: float, out: _Outputs, results: list, batch: in
 
 
 def main(argv: list[str] | None = None) -> int:
+    from gatevision.tinyyolo.runtime import TTA_MODES
+
     p = argparse.ArgumentParser(prog="gatevision-detect", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--source", required=True, help="an image, a folder, a glob (quote it) or a video file")
@@ -247,9 +249,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--save-txt", action="store_true", help="also write YOLO labels (labels/<name>.txt)")
     p.add_argument("--batch", type=int, default=16, help="frames per detector call")
     p.add_argument("--strict", action="store_true", help="stop at the first unreadable file")
-    p.add_argument("--tta", choices=("none", "flip"), default="none",
+    p.add_argument("--tta", choices=TTA_MODES, default="none",
                    help="test-time augmentation: 'flip' also runs each frame mirrored left-right and averages the "
-                        "two boxes (twice the inference; higher AP and IoU on every synthetic split measured)")
+                        "two boxes (twice the inference; tighter boxes on every synthetic split measured)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     try:

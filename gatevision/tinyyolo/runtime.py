@@ -44,9 +44,11 @@ TTA_MODES = ("none", "flip")
 def flip_fuse(box: np.ndarray, mirrored: np.ndarray) -> np.ndarray:
     """(N, 5) [C, x, y, w, h] of an image and of its left-right mirror -> one fused box per
     image: the mirror's box reflected back (x -> 1 - x), then the two boxes' corners and
-    confidences averaged. Measured (docs/RESULTS.md, "Session 42: flip test-time augmentation"):
-    mean IoU +0.015-0.02 and AP@0.5 +0.01-0.04 on every held-out split for three detectors, false
-    positives level or lower, at twice the inference."""
+    confidences averaged. Measured (docs/RESULTS.md, "Session 42: flip test-time augmentation"),
+    three detectors (the main job's far fine-tune, two last fine-tunes of it) on four held-out
+    splits: mean IoU up in all 12 pairs (+0.008-0.022), AP@0.5 in 11 (+0.009-0.070; -0.002 in
+    one), false positives at the stored threshold lower in 8, level in 3, higher in 1 (5% -> 7%);
+    twice the inference."""
     box, back = np.asarray(box, np.float64), np.asarray(mirrored, np.float64).copy()
     back[:, 1] = 1.0 - back[:, 1]
 
