@@ -1,13 +1,16 @@
 """Copy the figures of a session-41 main-job run folder here: the report, its config, every
 evaluation row's summary and per-episode outcomes, the students' rounds and summaries, the
-outcome bars. ``python benchmarks/results/main_job_s41/collect.py runs/main_s41``."""
+outcome bars. ``python benchmarks/results/main_job_s41/collect.py runs/main_s41 [DEST]`` (DEST: this
+folder by default; session 42 collected ``runs/main_s42`` into ``benchmarks/results/main_job_s42``)."""
 
 import json
 import shutil
 import sys
 from pathlib import Path
 
-run, here = Path(sys.argv[1]), Path(__file__).parent
+run = Path(sys.argv[1])
+here = Path(sys.argv[2]) if len(sys.argv) > 2 else Path(__file__).parent
+here.mkdir(parents=True, exist_ok=True)
 rows = {}
 for f in sorted((run / "eval").glob("*.json")):
     r = json.loads(f.read_text())
