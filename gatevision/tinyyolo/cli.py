@@ -1,4 +1,4 @@
-"""``gatevision-train-yolo`` (train | eval | export) and ``gatevision-export-onnx``."""
+"""``gatevision-train-yolo`` (train | eval | export | threshold) and ``gatevision-export-onnx``."""
 
 from __future__ import annotations
 
@@ -39,7 +39,9 @@ def train_parser(base=None, run: dict | None = None) -> argparse.ArgumentParser:
         prog="gatevision-train-yolo",
         description="Train the single-class TinyYOLO gate detector on a YOLO-layout dataset with the paper's loss "
                     "(Eq. 12-16). Subcommands: 'eval' (metrics of a checkpoint or ONNX file on any split), 'export' "
-                    "(ONNX with the bbox/grid/basic/raw taps). Preset values are overridden by the flags given.",
+                    "(ONNX with the bbox/grid/basic/raw taps), 'threshold' (a copy of a detector with its operating "
+                    "threshold chosen on other data, e.g. your own pool photos). Preset values are overridden by the "
+                    "flags given.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--config", default=None, metavar="FILE", help=cliconf.CONFIG_HELP + " (a run's train_config.json)")
     p.add_argument("--data", required="data" not in run, default=run.get("data"),
@@ -135,6 +137,52 @@ def run_eval(argv) -> int:
     return 0
 
 
+def threshold_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="gatevision-train-yolo threshold",
+        description="Choose a trained detector's operating confidence threshold on a labelled split (your own pool "
+                    "photos with gates and without, or a synthetic split with hard negatives): the one of highest F1 "
+                    "at IoU 0.5, optionally among those that put a box on at most --max-fpr of the negatives. Writes "
+                    "a copy of the detector (same kind, weights untouched) with that threshold saved and its source "
+                    "recorded; prints the metrics at the old and the new threshold.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--weights", required=True, help=".pt checkpoint or .onnx file")
+    p.add_argument("--data", required=True, help="dataset folder (YOLO layout) holding the photos to calibrate on")
+    p.add_argument("--split", default="test", help="split of --data (train, test, ...)")
+    p.add_argument("--max-fpr", type=float, default=None,
+                   help="at most this share of the negatives may get a box (e.g. 0.05); default: F1 alone")
+    p.add_argument("--out", default=None, help="the re-thresholded detector (same suffix); default: only report")
+    p.add_argument("--json", default=None, help="also write the result (both thresholds' metrics, the curve) here")
+    p.add_argument("--plot", default=None, help="also plot recall, precision and false positives against the threshold")
+    p.add_argument("--unlabelled-negative", action="store_true",
+                   help="an image without a label file is a negative; default: a missing label file is an error")
+    p.add_argument("--batch-size", type=int, default=32)
+    return p
+
+
+def run_threshold(argv) -> int:
+    from pathlib import Path
+
+    from gatevision.tinyyolo.calibrate import plot_curve, recalibrate
+
+    args = threshold_parser().parse_args(argv)
+    if args.out and Path(args.out).exists():
+        raise ValueError(f"--out {args.out!r} exists; name a new file (nothing is overwritten)")
+    result = recalibrate(args.weights, args.data, args.out, split=args.split, max_fpr=args.max_fpr,
+                         missing_labels="negative" if args.unlabelled_negative else "error", batch=args.batch_size)
+    for name, key in (("saved", "at_old"), ("chosen", "at_new")):
+        print(f"--- at the {name} threshold ---")
+        print(format_metrics(result[key]))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=2)
+    if args.plot:
+        plot_curve(result, args.plot)
+    print(f"threshold {result['old_threshold']:.4f} -> {result['threshold']:.4f}"
+          + (f", written to {result['out']}" if "out" in result else " (no --out: nothing written)"))
+    return 0
+
+
 def export_parser(prog: str = "gatevision-export-onnx") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description="Export a detector checkpoint to ONNX (outputs bbox, grid, "
                                 "basic, raw; dynamic batch), check it with onnx.checker and report the max abs "
@@ -164,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_eval(argv[1:])
         if argv and argv[0] == "export":
             return run_export(argv[1:], prog="gatevision-train-yolo export")
+        if argv and argv[0] == "threshold":
+            return run_threshold(argv[1:])
         from gatevision.tinyyolo.train import train
 
         cfg, args = parse_train(argv)

@@ -63,25 +63,43 @@ def average_precision(conf: np.ndarray, tp: np.ndarray, n_gt: int) -> float:
     return float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
 
 
-def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray) -> float:
-    """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data."""
-    candidates = np.unique(np.concatenate([conf, [DEFAULT_THRESHOLD]]))
-    n_gt = max(int(positive.sum()), 1)
-    best, best_f1 = DEFAULT_THRESHOLD, -1.0
-    for t in candidates:
-        det = conf >= t
-        tp = np.sum(det & positive & (ious >= 0.5))
-        fp = np.sum(det) - tp
-        f1 = 2 * tp / max(2 * tp + fp + (n_gt - tp), 1)
-        if f1 > best_f1 + 1e-12:
-            best, best_f1 = float(t), f1
-    return best
+def threshold_curve(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray) -> dict[str, np.ndarray]:
+    """At each candidate threshold t (every confidence seen, DEFAULT_THRESHOLD and 1.0, rising):
+    recall@0.5, precision@0.5, F1 and the share of negatives with a box of confidence >= t
+    (``fpr``), as arrays of the candidates' order."""
+    conf, ious, positive = np.asarray(conf, float), np.asarray(ious, float), np.asarray(positive, bool)
+    t = np.unique(np.concatenate([conf, [DEFAULT_THRESHOLD, 1.0]]))
+    det = conf[None, :] >= t[:, None]
+    tp = np.sum(det & (positive & (ious >= 0.5))[None, :], axis=1)
+    fp = det.sum(axis=1) - tp
+    n_gt, n_neg = int(positive.sum()), int((~positive).sum())
+    return {"threshold": t, "recall": tp / max(n_gt, 1), "precision": tp / np.maximum(tp + fp, 1),
+            "f1": 2 * tp / np.maximum(2 * tp + fp + (n_gt - tp), 1),
+            "fpr": np.sum(det & ~positive[None, :], axis=1) / max(n_neg, 1)}
 
 
-def detection_metrics(pred: np.ndarray, gt_boxes: list[np.ndarray], threshold: float | None = None) -> dict:
+def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray, max_fpr: float | None = None) -> float:
+    """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data (the
+    lowest of equals). ``max_fpr``: only among
+    thresholds at which at most that share of the negatives gets a box (a cap on false
+    positives, e.g. 0.05 for issue 9's real-photo target; with no negatives it binds nothing)."""
+    if max_fpr is not None and not 0.0 <= max_fpr <= 1.0:
+        raise ValueError(f"max_fpr must be a share of negatives in [0, 1] or None, got {max_fpr!r}")
+    curve = threshold_curve(conf, ious, positive)
+    allowed = np.ones(len(curve["threshold"]), bool) if max_fpr is None else curve["fpr"] <= max_fpr + 1e-12
+    if not allowed.any():
+        raise ValueError(f"no threshold keeps the false positives at or below {max_fpr}: "
+                         f"a negative has a box of confidence {float(np.max(conf))}")
+    f1 = np.where(allowed, curve["f1"], -1.0)
+    return float(curve["threshold"][np.flatnonzero(f1 >= f1.max() - 1e-12)[0]])
+
+
+def detection_metrics(pred: np.ndarray, gt_boxes: list[np.ndarray], threshold: float | None = None,
+                      max_fpr: float | None = None) -> dict:
     """Metrics of one (N, 5) [C, x, y, w, h] prediction per image against the ground truth.
 
-    ``threshold`` None chooses the operating threshold on this data (``choose_threshold``).
+    ``threshold`` None chooses the operating threshold on this data (``choose_threshold``, with
+    its false-positive cap ``max_fpr``).
     """
     pred = np.asarray(pred, dtype=np.float64)
     positive = np.array([len(g) > 0 for g in gt_boxes])
@@ -89,7 +107,7 @@ def detection_metrics(pred: np.ndarray, gt_boxes: list[np.ndarray], threshold: f
     ious = best_ious(pred, gt_boxes)
     n_gt = int(positive.sum())
     if threshold is None:
-        threshold = choose_threshold(conf, ious, positive)
+        threshold = choose_threshold(conf, ious, positive, max_fpr=max_fpr)
     det = conf >= threshold
     tp50 = det & positive & (ious >= 0.5)
     out = {

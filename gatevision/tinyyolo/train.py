@@ -70,6 +70,12 @@ class TrainConfig:
     (``model``: input size, width, activation) must be the checkpoint's; the camera is the one the
     data names (a gatevision-datagen ``dataset.json``), else the checkpoint's (a folder of
     photos); ignored when a run is resumed (its last.pt has the weights)."""
+    max_fpr: float | None = None
+    """A cap on the operating threshold's false positives: each checkpoint's threshold maximizes
+    F1 on the test split among those at which at most this share of its negatives gets a box
+    (``metrics.choose_threshold``). None (the default, every run before session 43): F1 alone.
+    The paper gives no threshold rule; issue 9's real-photo target is <= 5% false positives.
+    ``gatevision-train-yolo threshold`` re-chooses it later on any split (your own photos)."""
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "checkpoint_every", "buffer_size", "log_every", "eval_batch"):
@@ -90,6 +96,8 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.max_minutes must be > 0 or None (no time limit), got {self.max_minutes!r}")
         if self.device not in ("auto", "cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ValueError(f"device must be auto, cpu or cuda[:N], got {self.device!r}")
+        if self.max_fpr is not None and not 0.0 <= self.max_fpr < 1.0:
+            raise ValueError(f"TrainConfig.max_fpr must be a share of negatives in [0, 1) or None, got {self.max_fpr!r}")
 
     def resolved_device(self) -> str:
         if self.device == "auto":
@@ -143,7 +151,7 @@ def evaluate_model(model: TinyYolo, images: list[np.ndarray], boxes: list[np.nda
             losses.append(float(terms["total"]) * len(x))
             preds.append(out["bbox"].cpu().numpy())
     pred = np.concatenate(preds)
-    metrics = detection_metrics(pred, boxes, threshold=threshold)
+    metrics = detection_metrics(pred, boxes, threshold=threshold, max_fpr=cfg.max_fpr)
     metrics["loss"] = sum(losses) / len(images)
     model.train()
     return metrics, pred
@@ -203,6 +211,9 @@ def _open_run(cfg: TrainConfig, out: Path, resume: bool, overwrite: bool, dist: 
         if saved.select != cfg.select:
             raise RunFolderError(f"--resume: {str(last_path)!r} keeps best.pt by {saved.select!r}, not "
                                  f"{cfg.select!r}; resume with --select {saved.select} or start again with --overwrite")
+        if saved.max_fpr != cfg.max_fpr:  # best.pt's threshold was chosen under the saved cap
+            raise RunFolderError(f"--resume: {str(last_path)!r} chose its thresholds with max_fpr {saved.max_fpr}, not "
+                                 f"{cfg.max_fpr}; resume with that cap or start again with --overwrite")
         cfg = replace(cfg, model=saved.model)
     elif overwrite and dist.main:
         for name in ("last.pt", "best.pt", "train.csv", "eval.csv"):
