@@ -17,11 +17,16 @@ def _cells(m: dict) -> str:
             f"(thr {m['threshold']:.2f})")
 
 
-def _split_names(cfg) -> dict[str, str]:
+def _near() -> str:
+    """The training images' gate distances in words ('3-9'): the generator's default range."""
     from gatevision.datagen import DatagenConfig
 
+    return "-".join(f"{d:g}" for d in DatagenConfig().distance)
+
+
+def _split_names(cfg) -> dict[str, str]:
     low, high = cfg.detector_far_distance
-    near = "-".join(f"{d:g}" for d in DatagenConfig().distance)
+    near = _near()
     return {"other_seed": f"dataset look `{cfg.look}`, {near} m", "paper_look": f"paper look, {near} m (the env's look)",
             "far": f"dataset look `{cfg.look}`, {low:g}-{high:g} m"}
 
@@ -36,11 +41,9 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
     base = det_eval.get("base")
     if base is None:
         return []
-    from gatevision.datagen import DatagenConfig
-
     low, high = cfg.detector_far_distance
-    near = "-".join(f"{d:g}" for d in DatagenConfig().distance)
     names = _split_names(cfg)
+    near = _near()
     polished = bool(cfg.detector_polish_steps)
     after = det_eval.get("before_polish") if polished else {"other_seed": det_eval, **det_eval}
     if after is None:  # detector_far/ is gone: only the first detector's scores are there
@@ -63,10 +66,12 @@ def _polish_lines(cfg, det_eval: dict) -> list[str]:
     before = det_eval.get("before_polish")
     if before is None:
         return []
+    from gatevision.tinyyolo.train import PRESETS
+
     folder = "detector_far" if cfg.detector_far_steps else "detector_base"
     return [f"**Last fine-tune** (issue 9's box tightness): `{folder}/`'s best checkpoint (step "
             f"{before['summary']['best_step']}) fine-tuned for {cfg.detector_polish_steps} steps at learning rate "
-            f"{cfg.detector_polish_lr:g} (the `cpu` preset trains at 1e-3) on the same images, checkpoint and threshold "
+            f"{cfg.detector_polish_lr:g} (the `cpu` preset trains at {PRESETS['cpu'].lr:g}) on the same images, checkpoint and threshold "
             "chosen on the same test split. Both on the same splits:", "",
             f"| split | before (`{folder}/`) | after (`detector/`, used below) |", "|---|---|---|",
             *_side_by_side(before, {"other_seed": det_eval, **det_eval}, _split_names(cfg)), ""]
