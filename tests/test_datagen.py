@@ -159,6 +159,8 @@ def test_overwrite_never_removes_a_yolo_folder_it_did_not_write(tmp_path, tiny_c
     ({"gate": "robosub2019x"}, "unknown gate preset"),
     ({"distance": (9.0, 3.0)}, "distance"),
     ({"image_format": "gif"}, "image_format"),
+    ({"object_negatives": 1.5}, "object_negatives"),
+    ({"object_distance": (0.0, 3.0)}, "object_distance"),
 ])
 def test_config_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -376,3 +378,26 @@ def test_min_contrast_labels_gates_lost_in_the_haze_as_negatives_or_redraws_them
     assert "contrast" not in (tmp_path / "old" / "manifest.jsonl").read_text()
     saved = json.loads((tmp_path / "old" / "dataset.json").read_text())["config"]
     assert not {"min_contrast", "min_visibility", "paper_share"} & set(saved)
+
+
+def test_object_negatives_frame_another_object_and_leave_the_other_images_alone(tmp_path, tiny_cfg):
+    """``object_negatives`` re-aims 'gate removed' negatives at a noise object or hard negative,
+    object_distance m away, with an empty label; every other image is byte-identical."""
+    cfg = replace(tiny_cfg, n=16, test_n=0, hard_negatives=True)
+    generate(cfg, tmp_path / "plain", progress=False)
+    generate(replace(cfg, object_negatives=1.0), tmp_path / "obj", progress=False)
+    records = [json.loads(line) for line in (tmp_path / "obj" / "manifest.jsonl").read_text().splitlines()]
+    framed = [r for r in records if r["kind"] == "negative_object"]
+    assert [r["index"] for r in framed] == [i for i in range(16) if image_kind(i)[0] == "negative_removed"]
+    from gatevision.sim.props import HARD_NEGATIVES
+
+    for r in framed:
+        assert r["framed_object"] in HARD_NEGATIVES and r["gate_pose"] is None and not r["positive"]
+        assert (tmp_path / "obj" / "labels" / "train" / f"{r['index']:06d}.txt").read_text() == ""
+        eye = np.array(r["camera_pose"]["position"])
+        target = np.array(r["props"][r["framed_object"]]["position"])
+        assert 1.5 - 1e-6 <= np.linalg.norm((eye - target)[:2]) <= 5.0 + 1e-6  # horizontal distance in range
+    for i in (i for i in range(16) if image_kind(i)[0] != "negative_removed"):
+        a, b = (cv2.imread(str(tmp_path / d / "images" / "train" / f"{i:06d}.jpg")) for d in ("plain", "obj"))
+        assert np.array_equal(a, b), i
+    assert "object_negatives" not in json.loads((tmp_path / "plain" / "dataset.json").read_text())["config"]

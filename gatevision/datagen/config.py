@@ -59,6 +59,15 @@ class DatagenConfig:
     """Props are placed 0..prop_radius m around the gate centre (Unity project: 0-4 m)."""
     prop_clearance: float = 1.0
     """Smallest distance of a prop's centre from the camera, m."""
+    object_negatives: float = 0.0
+    """Share of the 'gate removed' negatives whose camera is re-aimed at one of the image's other
+    objects (a hard negative when the image has one, else a noise object), ``object_distance`` m
+    from it at any bearing, framed as a photo of it would be. Issue 9's real negatives are photos
+    of the pool's other task objects (buoys, boards, bins); the paper's negatives are the gate's
+    own view with the gate removed, where such objects are seldom large. The choice draws from
+    its own random stream: 0 (the default) leaves every image as it was."""
+    object_distance: tuple[float, float] = (1.5, 5.0)
+    """Camera distance from the framed object of ``object_negatives``, m."""
     min_box_px: int = 6
     """Labelling rule: a positive's visible gate (mask box) must be at least this many output
     pixels wide AND high; smaller draws are redrawn (same random stream), never labelled."""
@@ -157,6 +166,10 @@ class DatagenConfig:
             raise ValueError(f"min_contrast must lie in [0, 1), got {self.min_contrast}")
         if not 0.0 <= self.min_visibility < float("inf"):
             raise ValueError(f"min_visibility must be a finite number >= 0, got {self.min_visibility}")
+        if not 0.0 <= self.object_negatives <= 1.0:
+            raise ValueError(f"object_negatives must be a share in [0, 1], got {self.object_negatives}")
+        if not 0 < self.object_distance[0] <= self.object_distance[1]:
+            raise ValueError(f"object_distance must be (low, high) with 0 < low <= high, got {self.object_distance}")
         if not 0.0 <= self.paper_share <= 1.0:
             raise ValueError(f"paper_share must lie in [0, 1], got {self.paper_share}")
         if self.invisible_gates not in INVISIBLE_GATES:
@@ -213,7 +226,8 @@ class DatagenConfig:
         for key, default in (("randomization", "paper"), ("camera_fx_off", ()), ("gate_family", None),
                              ("optics", "fixed"), ("hard_negatives", False), ("pool_texture", "plain"),
                              ("min_contrast", 0.0), ("min_visibility", 0.0), ("paper_share", 0.0),
-                             ("invisible_gates", "negative")):
+                             ("invisible_gates", "negative"), ("object_negatives", 0.0),
+                             ("object_distance", (1.5, 5.0))):
             if d[key] == default:  # added later: left out at its default, so older datasets resume
                 del d[key]
         if d["camera"].get("sensor_aspect") is None:

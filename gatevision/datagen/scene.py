@@ -25,7 +25,8 @@ from gatevision.sim.water import apply_water, sample_water
 from gatevision.sim.world import Light, PoolWorld
 
 SPLITS = {"train": 0, "test": 1}
-KINDS = ("positive", "negative_removed", "negative_away")
+KINDS = ("positive", "negative_removed", "negative_away", "negative_object")
+"""``negative_object``: a 'gate removed' negative re-aimed at another object (``DatagenConfig.object_negatives``)."""
 
 
 class LabelRuleError(RuntimeError):
@@ -80,6 +81,33 @@ def draw_scene(rng: np.random.Generator, cfg: DatagenConfig, kind: str, noised: 
                           clearance=cfg.prop_clearance) if noised else {}
     rpy = (float(np.degrees(roll)), float(np.degrees(elevation)), float(np.degrees(yaw)))
     return Draw(quarter, gate, flipped, camera, rpy, props)
+
+
+def frame_object(rng: np.random.Generator, cfg: DatagenConfig, draw: Draw) -> tuple[Draw, str] | None:
+    """``draw`` with its camera re-aimed at one of its props (a hard negative when there is one,
+    ``sim.props.HARD_NEGATIVES``), ``cfg.object_distance`` m away at a random bearing and a depth
+    near the object's, within ``cfg.camera_depth``; aim deviations half of ``aim_jitter_deg``; props
+    closer than ``prop_clearance`` to the new camera are left out. None when it has no props."""
+    from gatevision.sim.props import HARD_NEGATIVES
+
+    if not draw.props:
+        return None
+    names = sorted(draw.props)
+    hard = [n for n in names if n in HARD_NEGATIVES]
+    name = (hard or names)[int(rng.integers(len(hard or names)))]
+    target = np.asarray(draw.props[name].position, dtype=float)
+    d, b = rng.uniform(*cfg.object_distance), rng.uniform(0.0, 2 * np.pi)
+    z = np.clip(target[2] + rng.uniform(-1.0, 1.0), -cfg.camera_depth[1], -max(cfg.camera_depth[0], 0.3))
+    eye = np.array([target[0] + d * np.cos(b), target[1] + d * np.sin(b), z])
+    yaw, elevation = look_rotation(target - eye)
+    jitter = np.radians(cfg.aim_jitter_deg / 2)
+    yaw, elevation, roll = yaw + rng.uniform(-jitter, jitter), elevation + rng.uniform(-jitter, jitter), \
+        rng.uniform(-jitter, jitter)
+    props = {k: v for k, v in draw.props.items()
+             if k == name or np.linalg.norm(np.asarray(v.position) - eye) >= cfg.prop_clearance}
+    rpy = (float(np.degrees(roll)), float(np.degrees(elevation)), float(np.degrees(yaw)))
+    camera = Pose.from_matrix(eye, rpy_matrix(roll, -elevation, yaw))
+    return Draw(draw.quarter, draw.gate, draw.gate_flipped, camera, rpy, props), name
 
 
 def mask_box(mask: np.ndarray) -> tuple[float, float, float, float] | None:
@@ -217,6 +245,10 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
     output size and its manifest record (with ``box`` = [cx, cy, w, h] or None)."""
     kind, noised = image_kind(index)
     rng = image_rng(cfg.seed, split, index)
+    framed = None  # the object a re-aimed negative frames (its own stream: the share moves no other draw)
+    if kind == "negative_removed" and cfg.object_negatives > 0 and np.random.default_rng(
+            np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 17])).random() < cfg.object_negatives:
+        kind, framed, noised = "negative_object", "", True  # a framed object needs the noise objects
     look = None
     if cfg.paper_share > 0:  # its own stream: the image's draws do not depend on the share
         look = "randomized"
@@ -245,8 +277,14 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         camera = optics.camera(cfg.camera)
     extras = cfg.randomization == "full" or cfg.pool_texture == "random"  # the light and texture effects' inputs
     for tries in range(1, cfg.max_tries + 1):
-        draw = draw_scene(rng, cfg, kind, noised, tuple(world.prop_ids) if look != "paper" else cfg.prop_names())
-        world.set_gate(None if kind == "negative_removed" else draw.gate)
+        draw = draw_scene(rng, cfg, "negative_removed" if framed is not None else kind, noised,
+                          tuple(world.prop_ids) if look != "paper" else cfg.prop_names())
+        if framed is not None:
+            aimed = frame_object(rng, cfg, draw)
+            if aimed is None:  # no prop found room: draw again
+                continue
+            draw, framed = aimed
+        world.set_gate(None if kind in ("negative_removed", "negative_object") else draw.gate)
         world.set_props(draw.props)
         depth = -draw.camera.position[2]
         water = sample_water(rng, cfg.water, depth)
@@ -303,7 +341,9 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
     record = {
         "split": split, "index": index, "seed": cfg.seed, "kind": kind, "positive": positive, "noised": noised,
         "tries": tries, "quarter": draw.quarter, **({"look": look} if look is not None else {}),
-        "gate_pose": None if kind == "negative_removed" else {**draw.gate.to_dict(), "flipped": draw.gate_flipped},
+        **({"framed_object": framed} if framed is not None else {}),
+        "gate_pose": None if kind in ("negative_removed", "negative_object") else
+        {**draw.gate.to_dict(), "flipped": draw.gate_flipped},
         "camera_pose": {**draw.camera.to_dict(), "rpy_deg": [round(v, 4) for v in draw.camera_rpy_deg]},
         "props": {name: pose.to_dict() for name, pose in sorted(draw.props.items())},
         "water": water.to_dict(),

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Session 43 (issue 9): the main job's detector (session 42's, md5 2c40c247 = weights/detector_mixed.onnx) with its
-# threshold re-chosen by `gatevision-train-yolo threshold` on its own selection split (the run's seed-0
-# dataset_combined test split, 400 images) under false-positive caps, then scored on the held-out splits: the paper
+# threshold re-chosen by `gatevision-train-yolo threshold` on its own selection split (dataset_combined's test split:
+# dataset_far's, 400 images of the mixed look at 3-16 m, seed 2) under false-positive caps, then scored on the held-out
+# splits: the paper
 # look and the mixed look at seed 1 (3-9 m), the mixed look 3-16 m, and the sim-to-real ablation's randomized split
 # (everything on, 200 images; `python scripts/sim2real_ablation.py --reference` in polish_s42/commands.sh makes it).
 set -euo pipefail
