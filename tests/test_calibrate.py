@@ -47,8 +47,35 @@ def test_choose_threshold_with_a_false_positive_cap_by_hand():
             choose_threshold(CONF, IOUS, POS, max_fpr=bad)
     with pytest.raises(ValueError, match="max_fpr"):
         PRESETS["tiny"].__class__(max_fpr=1.0)
-    with pytest.raises(ValueError, match="no threshold"):  # a negative boxed at confidence 1.0 cannot be capped
-        choose_threshold(np.array([1.0, 0.5]), np.array([0.0, 0.9]), np.array([False, True]), max_fpr=0.0)
+    with pytest.warns(UserWarning, match="no threshold"):  # a negative boxed at 1.0: the fewest false positives
+        t = choose_threshold(np.array([1.0, 0.5, 0.2]), np.array([0.0, 0.9, 0.0]), np.array([False, True, False]),
+                             max_fpr=0.0)
+    assert t == pytest.approx(0.5)  # 1 of 2 negatives boxed at any threshold up to 1.0; 0.5 keeps the gate
+
+
+def test_choose_threshold_without_a_cap_is_the_loop_of_before():
+    """The rewrite against session 42's loop, on random data with many ties."""
+    from gatevision.tinyyolo.metrics import DEFAULT_THRESHOLD
+
+    def before(conf, ious, positive):
+        candidates = np.unique(np.concatenate([conf, [DEFAULT_THRESHOLD]]))
+        n_gt = max(int(positive.sum()), 1)
+        best, best_f1 = DEFAULT_THRESHOLD, -1.0
+        for t in candidates:
+            det = conf >= t
+            tp = np.sum(det & positive & (ious >= 0.5))
+            fp = np.sum(det) - tp
+            f1 = 2 * tp / max(2 * tp + fp + (n_gt - tp), 1)
+            if f1 > best_f1 + 1e-12:
+                best, best_f1 = float(t), f1
+        return best
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        n = int(rng.integers(1, 60))
+        conf = np.round(rng.random(n), int(rng.integers(1, 4)))
+        positive, ious = rng.random(n) < rng.random(), rng.random(n)
+        assert choose_threshold(conf, ious, positive) == before(conf, ious, positive)
 
 
 def _photos(root, rng, n_gates=6, n_negatives=6):
@@ -86,11 +113,21 @@ def test_threshold_command_writes_a_recalibrated_copy_of_onnx_and_pt(tmp_path, c
             a, b = load_model(src)[0].state_dict(), load_model(out)[0].state_dict()
             assert all(torch.equal(a[k], b[k]) for k in a)
         assert (tmp_path / "r.png").stat().st_size > 0
+        before = out.read_bytes()
         assert yolo_main(args) == 2 and "exists" in capsys.readouterr().err  # nothing overwritten
+        assert out.read_bytes() == before
+        for flag in ("--json", "--plot"):  # neither may land on the detector or its copy
+            bad = args[:args.index("--out")] + ["--out", str(tmp_path / f"new{src.suffix}"), flag, str(src)]
+            assert yolo_main(bad) == 2 and "is the detector" in capsys.readouterr().err
+            assert GateDetector(src).threshold == pytest.approx(0.42)
     assert yolo_main(["threshold", "--weights", str(onnx_path), "--data", str(data)]) == 2  # unlabelled: an error
     assert "label file" in capsys.readouterr().err
     with pytest.raises(ValueError, match="detector itself"):
         write_threshold(onnx_path, onnx_path, 0.5, {})
+    with pytest.raises(ValueError, match="exists"):  # the library refuses an existing file too
+        write_threshold(onnx_path, tmp_path / "cal.onnx", 0.5, {})
+    assert yolo_main(["threshold", "--weights", str(onnx_path), "--data", str(data), "--unlabelled-negative",
+                      "--batch-size", "0"]) == 2 and "batch size" in capsys.readouterr().err
     with pytest.raises(ValueError, match="suffix"):
         write_threshold(onnx_path, tmp_path / "x.pt", 0.5, {})
     with pytest.raises(ValueError, match="threshold"):

@@ -161,6 +161,8 @@ def test_overwrite_never_removes_a_yolo_folder_it_did_not_write(tmp_path, tiny_c
     ({"image_format": "gif"}, "image_format"),
     ({"object_negatives": 1.5}, "object_negatives"),
     ({"object_distance": (0.0, 3.0)}, "object_distance"),
+    ({"object_distance": (1.5, float("inf"))}, "object_distance"),
+    ({"object_distance": (0.5, 3.0)}, "prop_clearance"),
 ])
 def test_config_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -397,6 +399,7 @@ def test_object_negatives_frame_another_object_and_leave_the_other_images_alone(
         eye = np.array(r["camera_pose"]["position"])
         target = np.array(r["props"][r["framed_object"]]["position"])
         assert 1.5 - 1e-6 <= np.linalg.norm((eye - target)[:2]) <= 5.0 + 1e-6  # horizontal distance in range
+        assert cfg.camera_depth[0] - 1e-6 <= -eye[2] <= cfg.camera_depth[1] + 1e-6 and r["noised"] and r["props"]
     for i in (i for i in range(16) if image_kind(i)[0] != "negative_removed"):
         a, b = (cv2.imread(str(tmp_path / d / "images" / "train" / f"{i:06d}.jpg")) for d in ("plain", "obj"))
         assert np.array_equal(a, b), i

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 from gatevision.sim.camera import CameraConfig
@@ -168,8 +169,12 @@ class DatagenConfig:
             raise ValueError(f"min_visibility must be a finite number >= 0, got {self.min_visibility}")
         if not 0.0 <= self.object_negatives <= 1.0:
             raise ValueError(f"object_negatives must be a share in [0, 1], got {self.object_negatives}")
-        if not 0 < self.object_distance[0] <= self.object_distance[1]:
-            raise ValueError(f"object_distance must be (low, high) with 0 < low <= high, got {self.object_distance}")
+        d = self.object_distance
+        if not (isinstance(d, (tuple, list)) and len(d) == 2
+                and all(isinstance(v, (int, float)) and math.isfinite(v) for v in d)
+                and self.prop_clearance <= d[0] <= d[1]):
+            raise ValueError(f"object_distance must be (low, high), finite, with prop_clearance ({self.prop_clearance}) "
+                             f"<= low <= high, got {d!r}")
         if not 0.0 <= self.paper_share <= 1.0:
             raise ValueError(f"paper_share must lie in [0, 1], got {self.paper_share}")
         if self.invisible_gates not in INVISIBLE_GATES:

@@ -97,7 +97,8 @@ def frame_object(rng: np.random.Generator, cfg: DatagenConfig, draw: Draw) -> tu
     name = (hard or names)[int(rng.integers(len(hard or names)))]
     target = np.asarray(draw.props[name].position, dtype=float)
     d, b = rng.uniform(*cfg.object_distance), rng.uniform(0.0, 2 * np.pi)
-    z = np.clip(target[2] + rng.uniform(-1.0, 1.0), -cfg.camera_depth[1], -max(cfg.camera_depth[0], 0.3))
+    shallowest = min(max(cfg.camera_depth[0], 0.3), cfg.camera_depth[1])  # 0.3 m under the surface, within the range
+    z = np.clip(target[2] + rng.uniform(-1.0, 1.0), -cfg.camera_depth[1], -shallowest)
     eye = np.array([target[0] + d * np.cos(b), target[1] + d * np.sin(b), z])
     yaw, elevation = look_rotation(target - eye)
     jitter = np.radians(cfg.aim_jitter_deg / 2)

@@ -23,38 +23,58 @@ from gatevision.tinyyolo.metrics import best_ious, choose_threshold, detection_m
 from gatevision.tinyyolo.runtime import GateDetector
 
 
+def check_out(weights: str | Path, out: str | Path) -> None:
+    """Refuse an ``out`` that is not a new file of the detector's own kind (before any work)."""
+    weights, out = Path(weights), Path(out)
+    if out.suffix.lower() != weights.suffix.lower():
+        raise ValueError(f"--out {str(out)!r} must have the detector's own suffix {weights.suffix!r}")
+    if out.exists() or out.resolve() == weights.resolve():
+        raise ValueError(f"--out {str(out)!r} exists{' (it is the detector itself)' if out.resolve() == weights.resolve() else ''}"
+                         f": name a new file (nothing is overwritten)")
+
+
 def write_threshold(weights: str | Path, out: str | Path, threshold: float, source: dict) -> Path:
-    """A copy of detector ``weights`` at ``out`` (same suffix) whose saved operating threshold is
-    ``threshold``, with ``source`` (JSON-able) stored beside it as ``threshold_source``."""
+    """A copy of detector ``weights`` at ``out`` (a new file, same suffix) whose saved operating
+    threshold is ``threshold``, with ``source`` (JSON-able) stored beside it as
+    ``threshold_source``. The copy is written to a temporary file and linked into place, so an
+    ``out`` that appeared meanwhile is never replaced."""
+    import os
+    import tempfile
+
     weights, out = Path(weights), Path(out)
     if not 0.0 <= threshold <= 1.0:
         raise ValueError(f"threshold must be a box confidence in [0, 1], got {threshold!r}")
-    if out.suffix.lower() != weights.suffix.lower():
-        raise ValueError(f"--out {str(out)!r} must have the detector's own suffix {weights.suffix!r}")
-    if out.resolve() == weights.resolve():
-        raise ValueError(f"--out {str(out)!r} is the detector itself: name a new file (the original is kept)")
+    check_out(weights, out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".tmp-{out.name}")
-    if weights.suffix.lower() == ".onnx":
-        import onnx
+    fd, tmp_name = tempfile.mkstemp(prefix=f".tmp-{out.name}-", dir=out.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        if weights.suffix.lower() == ".onnx":
+            import onnx
 
+            try:
+                proto = onnx.load(str(weights))
+            except Exception as exc:
+                raise CheckpointError(f"{str(weights)!r} is not a readable ONNX model: {exc}") from exc
+            keep = [(p.key, p.value) for p in proto.metadata_props if p.key not in ("threshold", "threshold_source")]
+            del proto.metadata_props[:]
+            for key, value in [*keep, ("threshold", str(float(threshold))), ("threshold_source", json.dumps(source))]:
+                entry = proto.metadata_props.add()
+                entry.key, entry.value = key, value
+            onnx.save(proto, str(tmp))
+        else:
+            import torch
+
+            payload = load_checkpoint(weights)
+            payload.update(threshold=float(threshold), threshold_source=source)  # ``metrics``: at the previous one
+            torch.save(payload, tmp)
         try:
-            proto = onnx.load(str(weights))
-        except Exception as exc:
-            raise CheckpointError(f"{str(weights)!r} is not a readable ONNX model: {exc}") from exc
-        keep = [(p.key, p.value) for p in proto.metadata_props if p.key not in ("threshold", "threshold_source")]
-        del proto.metadata_props[:]
-        for key, value in [*keep, ("threshold", str(float(threshold))), ("threshold_source", json.dumps(source))]:
-            entry = proto.metadata_props.add()
-            entry.key, entry.value = key, value
-        onnx.save(proto, str(tmp))
-    else:
-        import torch
-
-        payload = load_checkpoint(weights)
-        payload.update(threshold=float(threshold), threshold_source=source)
-        torch.save(payload, tmp)
-    tmp.replace(out)
+            os.link(tmp, out)  # fails if ``out`` exists: never a silent replace
+        except FileExistsError as exc:
+            raise ValueError(f"--out {str(out)!r} appeared while the threshold was chosen; nothing was overwritten") from exc
+    finally:
+        tmp.unlink(missing_ok=True)
     return out
 
 
@@ -63,6 +83,12 @@ def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, s
     """Choose ``weights``' threshold on ``data``'s ``split`` (F1 at IoU 0.5, at most ``max_fpr`` of
     the negatives with a box) and, with ``out``, write the re-thresholded copy. Returns the old and
     new thresholds, the metrics at each, and the whole threshold curve (for ``plot_curve``)."""
+    if not isinstance(batch, int) or batch < 1:
+        raise ValueError(f"batch size must be an integer >= 1, got {batch!r}")
+    if max_fpr is not None and not 0.0 <= max_fpr <= 1.0:
+        raise ValueError(f"--max-fpr must be a share of negatives in [0, 1], got {max_fpr!r}")
+    if out is not None:
+        check_out(weights, out)
     det = GateDetector(weights)
     ds = YoloDataset.load(data, split, missing_labels=missing_labels)
     if len(ds) == 0:

@@ -163,11 +163,14 @@ def threshold_parser() -> argparse.ArgumentParser:
 def run_threshold(argv) -> int:
     from pathlib import Path
 
-    from gatevision.tinyyolo.calibrate import plot_curve, recalibrate
+    from gatevision.tinyyolo.calibrate import check_out, plot_curve, recalibrate
 
     args = threshold_parser().parse_args(argv)
-    if args.out and Path(args.out).exists():
-        raise ValueError(f"--out {args.out!r} exists; name a new file (nothing is overwritten)")
+    if args.out:
+        check_out(args.weights, args.out)
+    for flag, path in (("--json", args.json), ("--plot", args.plot)):
+        if path and any(Path(path).resolve() == Path(p).resolve() for p in (args.weights, args.out) if p):
+            raise ValueError(f"{flag} {path!r} is the detector or its copy: name another file")
     result = recalibrate(args.weights, args.data, args.out, split=args.split, max_fpr=args.max_fpr,
                          missing_labels="negative" if args.unlabelled_negative else "error", batch=args.batch_size)
     for name, key in (("saved", "at_old"), ("chosen", "at_new")):

@@ -63,33 +63,45 @@ def average_precision(conf: np.ndarray, tp: np.ndarray, n_gt: int) -> float:
     return float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
 
 
+def _at_or_above(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """How many of ``values`` are >= each of ``t`` (sorted counting: O(N log N), no N x T table)."""
+    return len(values) - np.searchsorted(np.sort(values), t, side="left")
+
+
 def threshold_curve(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray) -> dict[str, np.ndarray]:
     """At each candidate threshold t (every confidence seen, DEFAULT_THRESHOLD and 1.0, rising):
     recall@0.5, precision@0.5, F1 and the share of negatives with a box of confidence >= t
     (``fpr``), as arrays of the candidates' order."""
     conf, ious, positive = np.asarray(conf, float), np.asarray(ious, float), np.asarray(positive, bool)
     t = np.unique(np.concatenate([conf, [DEFAULT_THRESHOLD, 1.0]]))
-    det = conf[None, :] >= t[:, None]
-    tp = np.sum(det & (positive & (ious >= 0.5))[None, :], axis=1)
-    fp = det.sum(axis=1) - tp
+    det = _at_or_above(conf, t)
+    tp = _at_or_above(conf[positive & (ious >= 0.5)], t)
+    fp = det - tp
     n_gt, n_neg = int(positive.sum()), int((~positive).sum())
     return {"threshold": t, "recall": tp / max(n_gt, 1), "precision": tp / np.maximum(tp + fp, 1),
             "f1": 2 * tp / np.maximum(2 * tp + fp + (n_gt - tp), 1),
-            "fpr": np.sum(det & ~positive[None, :], axis=1) / max(n_neg, 1)}
+            "fpr": _at_or_above(conf[~positive], t) / max(n_neg, 1)}
 
 
 def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray, max_fpr: float | None = None) -> float:
     """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data (the
-    lowest of equals). ``max_fpr``: only among
-    thresholds at which at most that share of the negatives gets a box (a cap on false
-    positives, e.g. 0.05 for issue 9's real-photo target; with no negatives it binds nothing)."""
+    lowest of equals). ``max_fpr``: only among thresholds at which at most that share of the
+    negatives gets a box (a cap on false positives, e.g. 0.05 for issue 9's real-photo target;
+    with no negatives it binds nothing). When no threshold meets the cap (negatives boxed at
+    confidence 1.0), the thresholds of the fewest false positives are the candidates, with a
+    warning: a training run under a cap never stops on it."""
     if max_fpr is not None and not 0.0 <= max_fpr <= 1.0:
         raise ValueError(f"max_fpr must be a share of negatives in [0, 1] or None, got {max_fpr!r}")
     curve = threshold_curve(conf, ious, positive)
     allowed = np.ones(len(curve["threshold"]), bool) if max_fpr is None else curve["fpr"] <= max_fpr + 1e-12
     if not allowed.any():
-        raise ValueError(f"no threshold keeps the false positives at or below {max_fpr}: "
-                         f"a negative has a box of confidence {float(np.max(conf))}")
+        import warnings
+
+        negatives = np.asarray(conf, float)[~np.asarray(positive, bool)]
+        warnings.warn(f"no threshold keeps the false positives at or below {max_fpr}: {float(curve['fpr'].min()):.1%} "
+                      f"of the negatives have a box of confidence {float(negatives.max())}; using the thresholds of "
+                      f"that share", stacklevel=2)
+        allowed = curve["fpr"] <= curve["fpr"].min() + 1e-12
     f1 = np.where(allowed, curve["f1"], -1.0)
     return float(curve["threshold"][np.flatnonzero(f1 >= f1.max() - 1e-12)[0]])
 
