@@ -3,8 +3,11 @@
 # main job's detector recipe with them in its data. Training images: the main job's 8000 (3-9 m seed 0, 3-16 m seed 2)
 # plus 4000 of its look with --object-negatives 1.0 (seeds 5 and 6; 1000 framed negatives, 17% of the negatives).
 # The far fine-tune (1500 steps at 1e-3 from runs/main_s42/detector_base/best.pt) and the last fine-tune (500 at 1e-4)
-# with the main job's configs, seed 0 and selection split; then scored like commands.sh.
+# with the main job's configs, seed 0 and selection split; then scored like commands.sh. SEED=1: a second training
+# seed of both fine-tunes (folders far_obj_s1/, far_polish_obj_s1/, tag farobj_s1).
 set -euo pipefail
+SEED=${SEED:-0}
+SUF=""; [ "$SEED" != 0 ] && SUF=_s$SEED
 M=${M:-runs/main_s42}
 ABL=${ABL:-/tmp/s42/abl/test_all_on}
 OUT=${OUT:-runs/objneg_s43}
@@ -23,23 +26,22 @@ if not (OUT / "dataset_far_obj").exists():
                                                          ("obj", OUT / "dataset_obj"), ("obj2", OUT / "dataset_obj2")],
                            test=[("far", M / "dataset_far")]))
 PY
-[ -f "$OUT/far_obj/best.pt" ] && [ -f "$OUT/far_obj/eval.csv" ] && [ "$(tail -1 $OUT/far_obj/eval.csv | cut -d, -f1)" = 1500 ] || \
+F=$OUT/far_obj$SUF; P=$OUT/far_polish_obj$SUF
+[ -f "$F/best.pt" ] && [ -f "$F/eval.csv" ] && [ "$(tail -1 $F/eval.csv | cut -d, -f1)" = 1500 ] || \
   $Y --config "$M/detector_far/train_config.json" --data "$OUT/dataset_far_obj" --eval-data "$M/dataset_combined" \
-    --init-from "$M/detector_base/best.pt" --out "$OUT/far_obj" --no-progress $([ -f "$OUT/far_obj/last.pt" ] && echo --resume)
-[ -f "$OUT/far_polish_obj/best.pt" ] && [ "$(tail -1 $OUT/far_polish_obj/eval.csv | cut -d, -f1)" = 500 ] || \
+    --init-from "$M/detector_base/best.pt" --seed "$SEED" --out "$F" --no-progress $([ -f "$F/last.pt" ] && echo --resume)
+[ -f "$P/best.pt" ] && [ "$(tail -1 $P/eval.csv | cut -d, -f1)" = 500 ] || \
   $Y --config "$M/detector/train_config.json" --data "$OUT/dataset_far_obj" --eval-data "$M/dataset_combined" \
-    --init-from "$OUT/far_obj/best.pt" --out "$OUT/far_polish_obj" --no-progress \
-    $([ -f "$OUT/far_polish_obj/last.pt" ] && echo --resume)
-[ -f "$OUT/far_polish_obj/detector.onnx" ] || .venv/bin/gatevision-export-onnx --weights "$OUT/far_polish_obj/best.pt" \
-  --out "$OUT/far_polish_obj/detector.onnx" > /dev/null
-DET=$OUT/far_polish_obj/detector.onnx; TAG=farobj
+    --init-from "$F/best.pt" --seed "$SEED" --out "$P" --no-progress $([ -f "$P/last.pt" ] && echo --resume)
+[ -f "$P/detector.onnx" ] || .venv/bin/gatevision-export-onnx --weights "$P/best.pt" --out "$P/detector.onnx" > /dev/null
+DET=$P/detector.onnx; TAG=farobj$SUF
 $Y eval --weights "$DET" --data "$OUT/eval_obj_framed" --json "$R/${TAG}__framed.json" > /dev/null
 $Y eval --weights "$DET" --data "$OUT/eval_obj" --json "$R/${TAG}__eval_obj.json" > /dev/null
 for S in dataset_eval_paper dataset_eval dataset_eval_far; do
   $Y eval --weights "$DET" --data "$M/$S" --json "$R/${TAG}__$S.json" > /dev/null
 done
 $Y eval --weights "$DET" --data "$ABL" --json "$R/${TAG}__randomized.json" > /dev/null
-for D in main:$M/detector/detector.onnx obj:$OUT/polish_obj/detector.onnx farobj:$DET; do
+for D in main:$M/detector/detector.onnx obj:$OUT/polish_obj/detector.onnx $TAG:$DET; do
   for T in 0.472 0.6; do
     $Y eval --weights "${D#*:}" --data "$OUT/eval_obj_framed" --threshold $T --json "$R/${D%%:*}__framed_at_$T.json" > /dev/null
   done
@@ -48,7 +50,7 @@ python3 - "$R" <<'PY'
 import json, sys, pathlib
 r = pathlib.Path(sys.argv[1]); rows = []
 splits = ["framed", "eval_obj", "dataset_eval_paper", "dataset_eval", "dataset_eval_far", "randomized"]
-for tag in ["main", "obj", "farobj"]:
+for tag in [t for t in ["main", "obj", "farobj", "farobj_s1"] if (r / f"{t}__framed.json").exists()]:
     cells = []
     for s in splits:
         m = json.loads((r / f"{tag}__{s}.json").read_text())
