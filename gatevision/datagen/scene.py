@@ -246,10 +246,11 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
     output size and its manifest record (with ``box`` = [cx, cy, w, h] or None)."""
     kind, noised = image_kind(index)
     rng = image_rng(cfg.seed, split, index)
-    framed = None  # the object a re-aimed negative frames (its own stream: the share moves no other draw)
+    framed = None  # the name of the object a re-aimed negative frames
+    # its own stream, so the share moves no other draw; a framed object needs the noise objects
     if kind == "negative_removed" and cfg.object_negatives > 0 and np.random.default_rng(
             np.random.SeedSequence([int(cfg.seed), SPLITS[split], int(index), 17])).random() < cfg.object_negatives:
-        kind, framed, noised = "negative_object", "", True  # a framed object needs the noise objects
+        kind, noised = "negative_object", True
     look = None
     if cfg.paper_share > 0:  # its own stream: the image's draws do not depend on the share
         look = "randomized"
@@ -278,9 +279,9 @@ def make_image(world: PoolWorld, cfg: DatagenConfig, split: str, index: int) -> 
         camera = optics.camera(cfg.camera)
     extras = cfg.randomization == "full" or cfg.pool_texture == "random"  # the light and texture effects' inputs
     for tries in range(1, cfg.max_tries + 1):
-        draw = draw_scene(rng, cfg, "negative_removed" if framed is not None else kind, noised,
+        draw = draw_scene(rng, cfg, "negative_removed" if kind == "negative_object" else kind, noised,
                           tuple(world.prop_ids) if look != "paper" else cfg.prop_names())
-        if framed is not None:
+        if kind == "negative_object":
             aimed = frame_object(rng, cfg, draw)
             if aimed is None:  # no prop found room: draw again
                 continue

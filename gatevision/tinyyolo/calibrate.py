@@ -19,7 +19,7 @@ import numpy as np
 from gatevision.tinyyolo.checkpoint import CheckpointError, load_checkpoint
 from gatevision.tinyyolo.data import YoloDataset
 from gatevision.tinyyolo.evaluate import predict_split
-from gatevision.tinyyolo.metrics import best_ious, choose_threshold, detection_metrics, threshold_curve
+from gatevision.tinyyolo.metrics import best_ious, check_max_fpr, detection_metrics, pick_threshold, threshold_curve
 from gatevision.tinyyolo.runtime import GateDetector
 
 
@@ -28,8 +28,9 @@ def check_out(weights: str | Path, out: str | Path) -> None:
     weights, out = Path(weights), Path(out)
     if out.suffix.lower() != weights.suffix.lower():
         raise ValueError(f"--out {str(out)!r} must have the detector's own suffix {weights.suffix!r}")
-    if out.exists() or out.resolve() == weights.resolve():
-        raise ValueError(f"--out {str(out)!r} exists{' (it is the detector itself)' if out.resolve() == weights.resolve() else ''}"
+    itself = out.resolve() == weights.resolve()
+    if out.exists() or itself:
+        raise ValueError(f"--out {str(out)!r} exists{' (it is the detector itself)' if itself else ''}"
                          f": name a new file (nothing is overwritten)")
 
 
@@ -85,8 +86,7 @@ def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, s
     new thresholds, the metrics at each, and the whole threshold curve (for ``plot_curve``)."""
     if not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch size must be an integer >= 1, got {batch!r}")
-    if max_fpr is not None and not 0.0 <= max_fpr <= 1.0:
-        raise ValueError(f"--max-fpr must be a share of negatives in [0, 1], got {max_fpr!r}")
+    check_max_fpr(max_fpr)  # the arguments before any inference
     if out is not None:
         check_out(weights, out)
     det = GateDetector(weights)
@@ -96,8 +96,8 @@ def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, s
     pred = predict_split(det, ds, batch)
     positive = np.array([len(b) > 0 for b in ds.boxes])
     ious = best_ious(pred, ds.boxes)
-    new = choose_threshold(pred[:, 0], ious, positive, max_fpr=max_fpr)
     curve = threshold_curve(pred[:, 0], ious, positive)
+    new = pick_threshold(curve, max_fpr)
     source = {"data": str(data), "split": split, "images": len(ds), "positives": int(positive.sum()),
               "negatives": int((~positive).sum()), "rule": "max F1 at IoU 0.5", "max_fpr": max_fpr,
               "previous_threshold": det.threshold}

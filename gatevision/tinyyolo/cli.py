@@ -163,11 +163,9 @@ def threshold_parser() -> argparse.ArgumentParser:
 def run_threshold(argv) -> int:
     from pathlib import Path
 
-    from gatevision.tinyyolo.calibrate import check_out, plot_curve, recalibrate
+    from gatevision.tinyyolo.calibrate import plot_curve, recalibrate
 
     args = threshold_parser().parse_args(argv)
-    if args.out:
-        check_out(args.weights, args.out)
     for flag, path in (("--json", args.json), ("--plot", args.plot)):
         if path and any(Path(path).resolve() == Path(p).resolve() for p in (args.weights, args.out) if p):
             raise ValueError(f"{flag} {path!r} is the detector or its copy: name another file")

@@ -83,27 +83,36 @@ def threshold_curve(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray) ->
             "fpr": _at_or_above(conf[~positive], t) / max(n_neg, 1)}
 
 
-def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray, max_fpr: float | None = None) -> float:
-    """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data (the
-    lowest of equals). ``max_fpr``: only among thresholds at which at most that share of the
-    negatives gets a box (a cap on false positives, e.g. 0.05 for issue 9's real-photo target;
-    with no negatives it binds nothing). When no threshold meets the cap (negatives boxed at
-    confidence 1.0), the thresholds of the fewest false positives are the candidates, with a
-    warning: a training run under a cap never stops on it."""
+def check_max_fpr(max_fpr: float | None) -> None:
+    """A false-positive cap is None or a share of negatives in [0, 1]."""
     if max_fpr is not None and not 0.0 <= max_fpr <= 1.0:
         raise ValueError(f"max_fpr must be a share of negatives in [0, 1] or None, got {max_fpr!r}")
-    curve = threshold_curve(conf, ious, positive)
+
+
+def pick_threshold(curve: dict[str, np.ndarray], max_fpr: float | None = None) -> float:
+    """The threshold of highest F1 on a ``threshold_curve`` (the lowest of equals), only among
+    those at which at most ``max_fpr`` of the negatives get a box. When none meets the cap
+    (negatives boxed at confidence 1.0), the thresholds of the fewest false positives are the
+    candidates, with a warning: a training run under a cap never stops on it."""
+    check_max_fpr(max_fpr)
     allowed = np.ones(len(curve["threshold"]), bool) if max_fpr is None else curve["fpr"] <= max_fpr + 1e-12
     if not allowed.any():
         import warnings
 
-        negatives = np.asarray(conf, float)[~np.asarray(positive, bool)]
-        warnings.warn(f"no threshold keeps the false positives at or below {max_fpr}: {float(curve['fpr'].min()):.1%} "
-                      f"of the negatives have a box of confidence {float(negatives.max())}; using the thresholds of "
-                      f"that share", stacklevel=2)
+        warnings.warn(f"no threshold keeps the false positives at or below {max_fpr}: even at 1.0 "
+                      f"{float(curve['fpr'].min()):.1%} of the negatives have a box; using the thresholds of that share",
+                      stacklevel=3)
         allowed = curve["fpr"] <= curve["fpr"].min() + 1e-12
     f1 = np.where(allowed, curve["f1"], -1.0)
     return float(curve["threshold"][np.flatnonzero(f1 >= f1.max() - 1e-12)[0]])
+
+
+def choose_threshold(conf: np.ndarray, ious: np.ndarray, positive: np.ndarray, max_fpr: float | None = None) -> float:
+    """Operating confidence threshold: the one maximizing F1 at IoU 0.5 on this data (the
+    lowest of equals). ``max_fpr``: only among thresholds at which at most that share of the
+    negatives gets a box (a cap on false positives, e.g. 0.05 for issue 9's real-photo target;
+    with no negatives it binds nothing; ``pick_threshold``)."""
+    return pick_threshold(threshold_curve(conf, ious, positive), max_fpr)
 
 
 def detection_metrics(pred: np.ndarray, gt_boxes: list[np.ndarray], threshold: float | None = None,

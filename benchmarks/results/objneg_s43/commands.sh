@@ -43,6 +43,9 @@ if not (OUT / "dataset_polish_obj").exists():
                                                             ("obj", OUT / "dataset_obj")],
                            test=[("far", M / "dataset_far")]))  # as the pipeline: the far seed-2 test split
 PY
+# the README's preview: the first 16 framed negatives of the test split
+.venv/bin/python -c "from gatevision.datagen.preview import write_preview; write_preview('$OUT/eval_obj_framed', \
+'docs/object_negatives_preview.png', split='test', count=16)"
 # same config as the main job's last fine-tune, other training images; the same selection split
 [ -f "$OUT/polish_obj/best.pt" ] || $Y --config "$M/detector/train_config.json" --data "$OUT/dataset_polish_obj" \
   --eval-data "$M/dataset_combined" --out "$OUT/polish_obj" --no-progress
