@@ -103,6 +103,19 @@ class PipelineConfig:
     detector_far_distance: tuple[float, float] = (3.0, 16.0)
     """Camera distance range of the far images, m (3-16: the shipped far detector's range; the
     `hard` start's gates are 5-15 m away)."""
+    detector_object_n: int | None = None
+    """Images added to the far fine-tune's training data (and so to the last fine-tune's) with every
+    'gate removed' negative framed on one of the pool's other objects (``DatagenConfig.object_negatives``
+    1.0, ``gatevision-datagen --object-negatives 1``), of the training look at its distances, seed
+    ``seed + 5``, in ``dataset_object/`` (None: ``train_n``; 0: none, the main job before session 44;
+    moot without a far fine-tune, like ``detector_far_n``). Why: photos of the pool's other task
+    objects are issue 9's real negatives, where a detector fired on 16%; the main job's detector of
+    session 42 boxed 26% of a synthetic split framed like them, 2% of the usual 'gate away' negatives.
+    Adding 4000 such images (1000 framed negatives) from the far fine-tune on
+    (``benchmarks/results/objneg_s43/commands_far.sh``, docs/RESULTS.md "Session 43: ... negatives
+    framed on other objects"): 15.5% +- 2.1 boxed over 2 training seeds, paper-look seed-1 mean IoU
+    0.818 +- 0.001 (0.804), the sim-to-real ablation's randomized split AP@0.5 0.620 +- 0.032 (0.604);
+    adding them to the last fine-tune alone did nothing (25%)."""
     teacher_steps: int = 300_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
     passed 1.00 from 400k of its 700k steps; 400k until session 26, when the main job had to
@@ -271,6 +284,13 @@ class PipelineConfig:
         if not 0 < low <= high:
             raise ValueError(f"PipelineConfig.detector_far_distance must be (low, high) in m with 0 < low <= high, "
                              f"got {self.detector_far_distance}")
+        if self.detector_object_n is not None and (not isinstance(self.detector_object_n, int)
+                                                   or self.detector_object_n < 0):
+            raise ValueError(f"PipelineConfig.detector_object_n must be an integer >= 0 (0: none; None: train_n), "
+                             f"got {self.detector_object_n!r}")
+        if self.detector_far_steps and self.object_n and self.object_seed == self.eval_seed:
+            raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 5, the framed negatives' data "
+                             f"seed: pick another eval_seed (or detector_object_n 0)")
         if self.detector_far_steps and self.far_seed == self.eval_seed:
             raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 2, the far fine-tune's data seed: "
                              f"pick another eval_seed (or detector_far_steps 0)")
@@ -298,10 +318,23 @@ class PipelineConfig:
     def far_n(self) -> int:
         return self.train_n if self.detector_far_n is None else self.detector_far_n
 
+    @property
+    def object_seed(self) -> int:
+        """Seed of the framed negatives' images (``seed + 5``: not the training, held-out or far seed)."""
+        return self.seed + 5
+
+    @property
+    def object_n(self) -> int:
+        """Images in ``dataset_object/`` (0 without a far fine-tune, which alone reads them)."""
+        if not self.detector_far_steps:
+            return 0
+        return self.train_n if self.detector_object_n is None else self.detector_object_n
+
 
 STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "dataset": ("train_n", "test_n", "seed", "eval_seed", "camera", "look"),
     "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
+    "object data": ("detector_object_n", "seed", "camera", "look"),
     "detector base": ("detector_steps",),
     "detector far": ("detector_steps", "detector_far_steps"),
     "detector": ("detector_steps", "detector_far_steps", "detector_polish_steps", "detector_polish_lr"),
@@ -315,15 +348,18 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
 ``detector_steps`` it starts from; students <- detector, and the teacher when they imitate it). The time
 caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
 rows carry their own key (``eval_key``). ``detector_far_n`` is compared as the number it
-stands for (``PipelineConfig.far_n``: None means ``train_n``)."""
+stands for (``PipelineConfig.far_n``: None means ``train_n``), ``detector_object_n`` likewise
+(``object_n``)."""
 
 
 CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0,
                                        "distill_teacher_search": "spin", "distill_randomize": (),
-                                       "distill_tbptt": 32, "detector_polish_steps": 0}
+                                       "distill_tbptt": 32, "detector_polish_steps": 0,
+                                       "detector_object_n": 0}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
-session 40's far fine-tune, session 41's start mix, session 42's last fine-tune)."""
+session 40's far fine-tune, session 41's start mix, session 42's last fine-tune, session 44's framed
+negatives)."""
 
 
 def check_resume(cfg: PipelineConfig, out: Path) -> None:
@@ -344,7 +380,7 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
                          f"use another --out or remove {saved}") from exc
 
     def as_saved(c: PipelineConfig) -> dict:  # tuples -> lists; the far images' count as the number it means
-        return {**json.loads(json.dumps(asdict(c))), "detector_far_n": c.far_n}
+        return {**json.loads(json.dumps(asdict(c))), "detector_far_n": c.far_n, "detector_object_n": c.object_n}
 
     then, now = as_saved(old), as_saved(cfg)
     changed = {f.name for f in fields(cfg) if then.get(f.name) != now.get(f.name)}
@@ -354,10 +390,11 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         return
     far = bool(old.detector_far_steps or cfg.detector_far_steps)
     polish = bool(old.detector_polish_steps or cfg.detector_polish_steps)
-    before = (("far data", "detector base", "detector far") if far and polish else ("far data", "detector base")
-              if far else ("detector base",) if polish else ())
-    reads = {"dataset": (), "far data": (), "detector base": ("dataset",),
-             "detector far": ("dataset", "far data", "detector base"), "detector": ("dataset", *before), "teacher": (),
+    before = (("far data", "object data", "detector base", "detector far") if far and polish
+              else ("far data", "object data", "detector base") if far else ("detector base",) if polish else ())
+    reads = {"dataset": (), "far data": (), "object data": (), "detector base": ("dataset",),
+             "detector far": ("dataset", "far data", "object data", "detector base"), "detector": ("dataset", *before),
+             "teacher": (),
              "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
 
     def depends(stage: str) -> set[str]:
@@ -365,6 +402,7 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
 
     folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
                "far data": ["dataset_far", "dataset_eval_far"] if far else [],  # dataset_combined: rebuilt each run
+               "object data": ["dataset_object"] if far else [],
                "detector base": ["detector_base"], "detector far": ["detector_far"],  # checked whenever present:
                "detector": ["detector"],  # a run that finds one reuses it
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
@@ -433,8 +471,12 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
         generate(far, out / "dataset_far", workers=cfg.workers, progress=progress)
         generate(replace(far, n=1, seed=cfg.eval_seed), out / "dataset_eval_far", workers=cfg.workers,
                  progress=progress)
-        combine_datasets(out / "dataset_combined", train=[("near", data_dir), ("far", out / "dataset_far")],
-                         test=[("far", out / "dataset_far")])
+        train = [("near", data_dir), ("far", out / "dataset_far")]
+        if cfg.object_n:
+            framed = replace(base, n=cfg.object_n, test_n=0, seed=cfg.object_seed, object_negatives=1.0)
+            generate(framed, out / "dataset_object", workers=cfg.workers, progress=progress)
+            train.append(("obj", out / "dataset_object"))
+        combine_datasets(out / "dataset_combined", train=train, test=[("far", out / "dataset_far")])
     write_preview(data_dir, out / "dataset_preview.png")
     return summary
 

@@ -74,6 +74,17 @@ def _distill_starts(cfg: dict) -> str:
     return f"the `{cfg['start']}` start" + (" mixed with the `hard` start" if "hard-start" in randomize else "")
 
 
+def _object_words(cfg: dict) -> str:
+    """The far fine-tune's framed negatives (``PipelineConfig.detector_object_n``; a config saved before
+    the field had none) in the card's words, '' for none."""
+    n = cfg.get("detector_object_n", 0)
+    n = cfg["train_n"] if n is None else n
+    if not n:
+        return ""
+    return (f", with {n} more images whose 'gate removed' negatives are framed on the pool's other objects "
+            f"(seed {cfg['seed'] + 5})")
+
+
 def _far_training(cfg: dict) -> str:
     """The main job's detector runs before its last one (``PipelineConfig.detector_far_steps``, the far
     fine-tune, and ``detector_polish_steps``, the last fine-tune), as the card's words ending in ': ',
@@ -85,7 +96,7 @@ def _far_training(cfg: dict) -> str:
         far_n = cfg.get("detector_far_n") or cfg["train_n"]
         parts.append(f"{cfg['detector_steps']} steps on the training images, then fine-tuned (replay) on them plus "
                      f"{far_n} images at {low:g}-{high:g} m (seed {cfg['seed'] + 2}; checkpoint and threshold chosen "
-                     f"on a far test split)" + (f" for {far} steps" if polish else ""))
+                     f"on a far test split)" + _object_words(cfg) + (f" for {far} steps" if polish else ""))
     elif polish:
         parts.append(f"{cfg['detector_steps']} steps on the training images")
     if polish:

@@ -17,7 +17,7 @@ from gatevision.pipeline import PipelineConfig, check_resume, row_tag, run, star
 def test_pipeline_tiny(tmp_path):
     cfg = PipelineConfig(train_n=8, test_n=4, workers=1, detector_steps=2, teacher_steps=64, selection_episodes=2,
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
-                         look="transfer", detector_far_steps=2, detector_far_n=6,  # the transfer look's extra
+                         look="transfer", detector_far_steps=2, detector_far_n=6, detector_object_n=3,  # the transfer look's extra
                          detector_polish_steps=2,  # paper-look split is covered too, both fine-tunes, the hard rows
                          eval_start_episodes=1)
     out = tmp_path / "main"
@@ -46,12 +46,17 @@ def test_pipeline_tiny(tmp_path):
     assert (out / "detector" / "eval_other_seed_paper_look.json").is_file() and "Dataset look `transfer`" in text
     # the far fine-tune: the first detector's best.pt fine-tuned on its images plus the far ones, chosen on far ones
     combined = out / "dataset_combined"
-    assert len(list((combined / "images" / "train").iterdir())) == 8 + 6
+    assert len(list((combined / "images" / "train").iterdir())) == 8 + 6 + 3
+    assert len(list((combined / "images" / "train").glob("obj_*"))) == 3
     assert len(list((combined / "labels" / "test").iterdir())) == 4
     link = next((combined / "images" / "train").glob("far_*"))
     assert link.is_symlink() and not Path(os.readlink(link)).is_absolute() and link.resolve().is_file()
     far_cfg = json.loads((out / "dataset_far" / "dataset.json").read_text())["config"]
     assert far_cfg["distance"] == [3.0, 16.0] and far_cfg["seed"] == 2 and far_cfg["n"] == 6
+    obj_cfg = json.loads((out / "dataset_object" / "dataset.json").read_text())["config"]
+    assert (obj_cfg["object_negatives"], obj_cfg["seed"], obj_cfg["n"], obj_cfg["test_n"]) == (1.0, 5, 3, 0)
+    assert obj_cfg["distance"] == far_cfg["distance"][:1] + [9.0] and obj_cfg["gate_family"] == "robosub"
+    assert "and 3 of the training look with every 'gate removed' negative framed" in text
     far_run = json.loads((out / "detector_far" / "train_config.json").read_text())
     assert far_run["init_from"] == str(out / "detector_base" / "best.pt") and far_run["steps"] == 2
     assert far_run["data"] == str(out / "dataset_combined") and far_run["lr"] == 1e-3  # the cpu preset's
@@ -185,6 +190,49 @@ def test_a_run_saved_before_the_far_fine_tune_keeps_its_detector(tmp_path):
     (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
     with pytest.raises(ValueError, match=r"dataset \(eval_seed 2 -> 1\)"):  # read back, not "cannot be read"
         check_resume(cfg, tmp_path)
+
+
+def test_a_run_saved_before_the_framed_negatives_keeps_its_detector(tmp_path):
+    """A run folder saved before ``detector_object_n`` fine-tuned on no framed negatives: resuming it
+    with the new default (``train_n`` of them) is refused for the fine-tunes and what reads them,
+    naming the flag that keeps them, never for the data or the base detector; the count is compared
+    as the number it means, and is moot without a far fine-tune."""
+    cfg = PipelineConfig()
+    assert (cfg.object_n, cfg.object_seed) == (4000, 5)
+    assert PipelineConfig(detector_far_steps=0).object_n == 0 and PipelineConfig(detector_object_n=7).object_n == 7
+    saved = asdict(cfg)
+    del saved["detector_object_n"]
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    for name in ("dataset", "dataset_far", "detector_base", "teacher"):
+        (tmp_path / name).mkdir()
+    check_resume(cfg, tmp_path)  # none of these reads the framed negatives
+    for name in ("detector_far", "detector", "student_bbox"):
+        (tmp_path / name).mkdir()
+    with pytest.raises(ValueError, match=r"detector_far \(detector_object_n 0 -> 4000 \(saved before the field "
+                                         r"existed: pass --detector-object-n 0 to keep it\)\); .*detector \(.*"
+                                         r"student_bbox") as err:
+        check_resume(cfg, tmp_path)
+    assert "detector_base" not in str(err.value) and "teacher" not in str(err.value)
+    check_resume(replace(cfg, detector_object_n=0), tmp_path)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))
+    check_resume(replace(cfg, detector_object_n=4000), tmp_path)  # None means train_n: the same images
+    (tmp_path / "dataset_object").mkdir()
+    with pytest.raises(ValueError, match=r"dataset_object \(detector_object_n 4000 -> 10\)"):
+        check_resume(replace(cfg, detector_object_n=10), tmp_path)
+    off = replace(cfg, detector_far_steps=0)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(off)))
+    for name in ("detector_far", "dataset_object", "dataset_far"):
+        (tmp_path / name).rmdir()
+    check_resume(replace(off, detector_object_n=10), tmp_path)  # no far fine-tune: its data is moot
+
+
+@pytest.mark.parametrize("value", [-1, 2.5])
+def test_a_bad_count_of_framed_negatives_is_refused(value):
+    with pytest.raises(ValueError, match=r"PipelineConfig.detector_object_n must be an integer >= 0"):
+        PipelineConfig(detector_object_n=value)
+    with pytest.raises(ValueError, match=r"eval_seed 5 is seed \+ 5, the framed negatives' data seed"):
+        PipelineConfig(eval_seed=5)
+    PipelineConfig(eval_seed=5, detector_object_n=0)
 
 
 def test_a_run_saved_before_the_last_fine_tune_keeps_its_detector(tmp_path):

@@ -92,6 +92,10 @@ def test_the_model_card_names_the_main_jobs_far_fine_tune():
            "detector_steps": 3000, "seed": 0}
     assert ship._far_training(cfg).startswith("3000 steps on the training images, then fine-tuned (replay) on them "
                                               "plus 4000 images at 3-16 m (seed 2;")
+    assert "(seed 2; checkpoint and threshold chosen on a far test split): " in ship._far_training(cfg)  # saved before
+    framed = ship._far_training({**cfg, "detector_object_n": None})  # ... the framed negatives: none
+    assert "far test split), with 4000 more images whose 'gate removed' negatives are framed on the pool's " in framed
+    assert "other objects (seed 5): " in framed and "framed" not in ship._far_training({**cfg, "detector_object_n": 0})
     assert ship._far_training({**cfg, "detector_far_steps": 0}) == "" and ship._far_training({"train_n": 4}) == ""
     both = ship._far_training({**cfg, "detector_polish_steps": 500, "detector_polish_lr": 1e-4})
     assert both.endswith("chosen on a far test split) for 1500 steps, then a last fine-tune at learning rate 0.0001 "
