@@ -57,6 +57,7 @@ def test_pipeline_tiny(tmp_path):
     assert (obj_cfg["object_negatives"], obj_cfg["seed"], obj_cfg["n"], obj_cfg["test_n"]) == (1.0, 5, 3, 0)
     assert obj_cfg["distance"] == far_cfg["distance"][:1] + [9.0] and obj_cfg["gate_family"] == "robosub"
     assert "and 3 of the training look with every 'gate removed' negative framed" in text
+    assert "threshold chosen on a 3-16 m test split" in text and ":g}" not in text  # every field filled in
     far_run = json.loads((out / "detector_far" / "train_config.json").read_text())
     assert far_run["init_from"] == str(out / "detector_base" / "best.pt") and far_run["steps"] == 2
     assert far_run["data"] == str(out / "dataset_combined") and far_run["lr"] == 1e-3  # the cpu preset's
