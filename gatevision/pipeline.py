@@ -3,7 +3,8 @@
 1. dataset: Algorithm 1, the paper's 4000 + 400 images, plus a 400-image test split drawn
    with another seed (the detector is judged on scenes it never saw, threshold fixed before);
 2. detector: TinyYOLO, ``cpu`` preset on a step budget; then (``detector_far_steps``) fine-tuned
-   on those images plus as many at 3-16 m (replay), so it also finds far gates; since session 42
+   on those images plus as many at 3-16 m (replay), so it also finds far gates, and (since session
+   44, ``detector_object_n``) as many whose negatives are framed on the pool's other objects; since session 42
    a last fine-tune at the paper's learning rate (``detector_polish_steps``) tightens its boxes;
    evaluated on the other-seed splits, exported to ONNX (parity with torch checked);
 3. teacher: RecurrentPPO on ``oracle-bb`` (the privileged box, with the measured model of
