@@ -23,6 +23,9 @@ for png in ("outcomes.png", "outcomes_hard.png", "outcomes_paper-text.png"):
     if (run / "eval" / png).exists():
         shutil.copy(run / "eval" / png, here / png)
 for student in sorted(run.glob("student_*")):
+    if not (student / "summary.json").exists():  # still training: nothing of it is copied, and it says so
+        print(f"{student}: no summary.json yet (a student still training), left out; collect again when it is done")
+        continue
     (here / student.name).mkdir(exist_ok=True)
     for name in ("rounds.json", "summary.json", "distill_config.json"):
         shutil.copy(student / name, here / student.name / name)
