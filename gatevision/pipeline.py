@@ -289,7 +289,7 @@ class PipelineConfig:
                                                    or self.detector_object_n < 0):
             raise ValueError(f"PipelineConfig.detector_object_n must be an integer >= 0 (0: none; None: train_n), "
                              f"got {self.detector_object_n!r}")
-        if self.detector_far_steps and self.object_n and self.object_seed == self.eval_seed:
+        if self.object_n and self.object_seed == self.eval_seed:  # object_n is 0 without a far fine-tune
             raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 5, the framed negatives' data "
                              f"seed: pick another eval_seed (or detector_object_n 0)")
         if self.detector_far_steps and self.far_seed == self.eval_seed:
