@@ -4,7 +4,7 @@ depth sensor in, a velocity command out; the detector and the exported policy
 are kept between calls.
 
     from gatevision.pilot import GatePilot
-    pilot = GatePilot("pilot.onnx", detector="detector.onnx")
+    pilot = GatePilot("pilot.onnx", detector="detector.onnx")  # omitted: the shipped detector (a shipped pilot's own)
     pilot.reset()                                   # a new run
     action = pilot(frame_rgb, imu, depth)           # [v_forward, v_right, v_up, yaw_rate] in [-1, 1]
 
@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gatevision import weights
 from gatevision.features.registry import get_feature
 from gatevision.reflex import EscapeConfig, ReflexLayer, Reflexes, StarConfig
 from gatevision.tinyyolo.runtime import GateDetector
@@ -52,6 +53,10 @@ class PilotPolicy:
         self.hidden = int(self.meta["lstm_hidden"])
         self.features = self.meta["features"]
         self.config = json.loads(self.meta["config"])
+        self.detector_name = weights.shipped_name(self.config.get("detector"))
+        """The shipped detector this pilot reads (``shipped:<name>`` in its config: a shipped pilot), else None."""
+        if self.detector_name in weights.SHIPPED:  # the file in this checkout's weights/ (GatePilot checks it is there)
+            self.config["detector"] = str(weights.root() / weights.SHIPPED[self.detector_name])
         options = ort.SessionOptions()
         if threads:
             options.intra_op_num_threads = threads
@@ -85,10 +90,8 @@ class GatePilot:
         self.reflex = ReflexLayer(reflexes) if reflexes.suffix else None
         self.detector = None
         if self.spec.needs_detector:
-            if detector is None:
-                from gatevision import weights
-
-                detector = weights.path("detector")
+            if detector is None:  # the shipped detector the pilot names (a -mixed pilot: detector-mixed)
+                detector = weights.path(self.policy.detector_name or "detector")
             self.detector = GateDetector(detector, threads=threads)
         self.taps = self.spec.detector_taps
         self.reset()

@@ -20,8 +20,15 @@ SHIPPED = {
     "teacher": "teacher_oracle-bb.zip",
     "bbox": "controller_bbox.zip",
     "basic-bb": "controller_basic-bb.zip",
+    "bbox-mixed": "controller_bbox-mixed.zip",
+    "basic-bb-mixed": "controller_basic-bb-mixed.zip",
 }
-"""Shipped model names -> file names in ``weights/``."""
+"""Shipped model names -> file names in ``weights/``. A ``<features>-mixed`` controller (and its
+``pilot_<features>-mixed.onnx``) was trained with ``detector-mixed`` in the loop and reads it, the
+pair for real cameras; the plain ones read ``detector``."""
+
+SHIPPED_PREFIX = "shipped:"
+"""A config's detector written as ``shipped:NAME`` means ``path(NAME)`` in the checkout that loads it."""
 
 
 def root() -> Path:
@@ -41,6 +48,13 @@ def path(name: str) -> Path:
         raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout; train one with "
                                 f"'bash run.sh --look paper' and ship it with 'python scripts/ship_weights.py runs/main'")
     return p
+
+
+def shipped_name(recorded: str | None) -> str | None:
+    """The shipped model a recorded ``shipped:<name>`` means (``SHIPPED_PREFIX``), None for a path or nothing."""
+    if recorded and recorded.startswith(SHIPPED_PREFIX):
+        return recorded[len(SHIPPED_PREFIX):]
+    return None
 
 
 def available() -> dict[str, Path]:

@@ -4,6 +4,7 @@ metrics, onboard pilots, a model card and checksums.
     python scripts/ship_weights.py runs/main [--controller FEATURES=MODEL.zip=EVAL.json ...]
     python scripts/ship_weights.py --update [--detector DIR=EVAL.json] [--controller ...]
     python scripts/ship_weights.py --update --mixed-detector DIR=EVAL.json=PAPER_EVAL.json
+    python scripts/ship_weights.py --update --mixed-controller FEATURES=MODEL.zip=EVAL.json
 
 Without --controller, the run's students (runs/main/student_<f>/best_student.zip, else student.zip) are shipped with
 their evaluation rows from runs/main/eval/. With it, the given controllers (a `.zip` that
@@ -14,11 +15,20 @@ Writes weights/detector.onnx, detector.pt, teacher_oracle-bb.zip, controller_<fe
 pilot_<features>.onnx, metrics.json, MODEL_CARD.md, SHA256SUMS. The commit and the
 pipeline config of the run are recorded in metrics.json. A run whose detector was trained on
 another look than the paper's (the main job's default since session 38 is `mixed`) is refused
-as a whole: the shipped controllers read the paper-look detector.onnx.
+as a whole: the plain shipped controllers read the paper-look detector.onnx (the refusal prints the
+--update command that ships the run's detector and students as the mixed pair instead).
 
 --mixed-detector DIR=EVAL.json=PAPER_EVAL.json ships DIR/detector.onnx as detector_mixed.onnx
-(a mixed-look detector for real cameras, read by no shipped controller) with its evaluations on
+(a mixed-look detector for real cameras, read by the -mixed controllers below) with its evaluations on
 its own look's and the paper look's seed-1 splits; its record is kept when a run is shipped later.
+
+--mixed-controller FEATURES=MODEL.zip=EVAL.json ships a controller trained with that detector in the loop
+(e.g. a main job's student: runs/main/student_bbox/best_student.zip with runs/main/eval/
+bbox_DAgger_student_detector.json) as controller_<FEATURES>-mixed.zip and pilot_<FEATURES>-mixed.onnx, which
+read the shipped detector_mixed.onnx: the pair for real cameras (`weights.path("bbox-mixed")`). EVAL.json
+must record the digests of MODEL.zip and of the detector_mixed.onnx being shipped (a main job's evaluation
+row, or `gatevision-nav eval` since session 45); a new --mixed-detector without new mixed controllers is
+refused while mixed controllers are shipped, since they would then read another detector than their own.
 
 --detector DIR=EVAL.json ships another detector run's files (DIR/detector.onnx, DIR/best.pt,
 DIR/summary.json; e.g. a fine-tune by `gatevision-train-yolo --init-from`) with its
@@ -105,16 +115,29 @@ def _far_training(cfg: dict) -> str:
     return ", ".join(parts) + ": " if parts else ""
 
 
+def _digests(record: dict) -> tuple[str | None, str | None]:
+    """(detector, model) digests (``nav.robust.file_digest``) an evaluation JSON records: a main job's
+    row has them in its ``key``, a ``gatevision-nav eval`` JSON (since session 45) in its summary."""
+    key, summary = record.get("key") or {}, record.get("summary") or {}
+    return key.get("detector") or summary.get("detector_digest"), key.get("model") or summary.get("model_digest")
+
+
+def _mixed_readers(m: dict) -> str:
+    names = [f"`controller_{f}-mixed.zip`" for f in m.get("controllers_mixed", {})]
+    return f"read by {', '.join(names)} and their pilots" if names else "no shipped controller reads it"
+
+
 def model_card(m: dict) -> str:
     cfg, det, dtrain = m["pipeline_config"], m["detector"], m["detector_training"]
-    rows = "\n".join(_row(f"`{k}` ({v['source']})", v) for k, v in m["controllers"].items())
+    rows = "\n".join([_row(f"`{k}` ({v['source']})", v) for k, v in m["controllers"].items()]
+                     + [_row(f"`{k}-mixed` with `detector_mixed.onnx` ({v['source']})", v)
+                        for k, v in m.get("controllers_mixed", {}).items()])
     mixed = m.get("detector_mixed")
     mixed_row = "" if mixed is None else (
         f"| `detector_mixed.onnx` | the same network trained on the `mixed` look ({mixed['source']}"
         f"{'; fine-tuned from ' + mixed['init_from'] if mixed.get('init_from') else ''}), for real cameras; "
         f"operating threshold {mixed['own_look']['threshold']:.3f} stored in the file; paper-look seed-1 split mean IoU "
-        f"{mixed['paper_look']['mean_iou']:.3f}, AP@0.5 {mixed['paper_look']['ap_50']:.3f}; no shipped controller "
-        f"reads it |\n")
+        f"{mixed['paper_look']['mean_iou']:.3f}, AP@0.5 {mixed['paper_look']['ap_50']:.3f}; {_mixed_readers(m)} |\n")
     return f"""# gatevision shipped models: model card
 
 Produced by `bash run.sh` (the main job, `gatevision-pipeline --out runs/main`) and
@@ -169,10 +192,54 @@ MIT, like the code. Trained by this project; no third-party weights or data.
 """
 
 
+def _mixed_controllers(p, args, metrics: dict, out: Path, file_digest, read_meta) -> dict:
+    """--mixed-controller's FEATURES -> (MODEL.zip, its evaluation, the mixed detector's digest), every
+    check made before anything is copied (a refused call leaves weights/ as it was)."""
+    from gatevision import weights
+
+    new_det = Path(args.mixed_detector.split("=")[0]) / "detector.onnx" if args.mixed_detector else None
+    det = new_det or out / "detector_mixed.onnx"
+    shipped = set(metrics.get("controllers_mixed", {}))
+    chosen = {}
+    for spec in args.mixed_controller:
+        parts = spec.split("=")
+        if len(parts) != 3:
+            p.error(f"--mixed-controller takes FEATURES=MODEL.zip=EVAL.json, got {spec!r}")
+        features, model, evaluation = parts[0], Path(parts[1]), Path(parts[2])
+        if f"{features}-mixed" not in weights.SHIPPED:
+            known = sorted(n[:-len("-mixed")] for n in weights.SHIPPED if n.endswith("-mixed") and n != "detector-mixed")
+            p.error(f"--mixed-controller {features!r}: no shipped name {features}-mixed (known: {', '.join(known)})")
+        _require(p, (model, evaluation), f"--mixed-controller {features}")
+        if not det.is_file():
+            p.error(f"--mixed-controller {features}: {str(det)!r} does not exist; ship a mixed detector first "
+                    f"(--mixed-detector, in the same call or before)")
+        trained = read_meta(model)["config"].get("features")
+        if trained != features:
+            p.error(f"--mixed-controller {features}: {str(model)!r} reads {trained!r}, not {features!r}")
+        record = json.loads(evaluation.read_text())
+        det_digest, model_digest = _digests(record)
+        digest = file_digest(det)
+        if det_digest != digest:
+            p.error(f"--mixed-controller {features}: {str(evaluation)!r} was measured with detector digest "
+                    f"{det_digest} but {str(det)!r} is {digest}: evaluate the controller with that detector "
+                    f"(gatevision-nav eval --model {model} --detector {det})")
+        if model_digest != file_digest(model):
+            p.error(f"--mixed-controller {features}: {str(evaluation)!r} records model digest {model_digest}, "
+                    f"not {str(model)!r}'s {file_digest(model)}")
+        chosen[features] = (model, record, digest)
+    stale = sorted(shipped - set(chosen)) if new_det is not None else []
+    if stale:
+        p.error(f"--mixed-detector would replace the detector that weights/controller_{stale[0]}-mixed.zip was trained "
+                f"with; ship a controller trained with the new one in the same call (--mixed-controller "
+                f"{stale[0]}=...), or delete the mixed controllers and their metrics.json record first")
+    return chosen
+
+
 def main(argv: list[str]) -> int:
     from gatevision import weights
     from gatevision.nav.distill import chosen_student
-    from gatevision.nav.sb3 import SHIPPED_PREFIX, export_pilot, rewrite_meta
+    from gatevision.nav.robust import file_digest
+    from gatevision.nav.sb3 import SHIPPED_PREFIX, export_pilot, read_meta, rewrite_meta
 
     import argparse
 
@@ -185,8 +252,13 @@ def main(argv: list[str]) -> int:
                         "real cameras; not the shipped controllers' detector) with its evaluations on its own look's "
                         "and on the paper look's seed-1 split (e.g. a main job's detector/eval_other_seed.json and "
                         "eval_other_seed_paper_look.json)")
+    p.add_argument("--mixed-controller", action="append", default=[], metavar="FEATURES=MODEL.zip=EVAL.json",
+                   help="ship MODEL.zip, trained with the shipped (or the --mixed-detector being shipped) "
+                        "detector_mixed.onnx in the loop, as controller_<FEATURES>-mixed.zip and "
+                        "pilot_<FEATURES>-mixed.onnx, which read it; EVAL.json: its evaluation with that detector "
+                        "(digests checked)")
     p.add_argument("--update", action="store_true",
-                   help="replace only what --detector/--mixed-detector/--controller name")
+                   help="replace only what --detector/--mixed-detector/--controller/--mixed-controller name")
     args = p.parse_args(argv)
     if (args.run is None) != args.update:
         p.error("give a run folder, or --update (without one)")
@@ -201,26 +273,34 @@ def main(argv: list[str]) -> int:
         metrics["updates"] = [*metrics.get("updates", []), {
             "commit": _commit(), "detector": args.detector, "mixed_detector": args.mixed_detector,
             "controllers": args.controller}]
-        if args.detector is None and args.mixed_detector is None and not chosen:
-            p.error("--update needs --detector, --mixed-detector and/or --controller")
+        if args.detector is None and args.mixed_detector is None and not chosen and not args.mixed_controller:
+            p.error("--update needs --detector, --mixed-detector, --controller and/or --mixed-controller")
     else:
         run = Path(args.run)
         cfg = json.loads((run / "pipeline_config.json").read_text())
         if cfg.get("look", "paper") != "paper":
+            students = "".join(f" --mixed-controller {f}={chosen_student(run / f'student_{f}')}="
+                               f"{run / 'eval' / f'{f}_DAgger_student_detector.json'}"
+                               for f in cfg.get("students", []) if f"{f}-mixed" in weights.SHIPPED)
             p.error(f"{str(run)!r} trained its detector on the {cfg['look']!r} look, but weights/detector.onnx is the "
                     f"paper look's, which the shipped controllers read: ship a --look paper run, or ship this run's "
-                    f"detector alone with --update --mixed-detector {run / 'detector'}="
-                    f"{run / 'detector' / 'eval_other_seed.json'}={run / 'detector' / 'eval_other_seed_paper_look.json'} "
-                    f"(that replaces weights/detector_mixed.onnx; the shipped one, since session 39, is a main-job "
-                    f"detector fine-tuned on 3-16 m gates, the recipe the main job runs itself since session 40: "
-                    f"compare on weights/MODEL_CARD.md's splits first)")
+                    f"detector and its students as the mixed pair with --update --mixed-detector {run / 'detector'}="
+                    f"{run / 'detector' / 'eval_other_seed.json'}={run / 'detector' / 'eval_other_seed_paper_look.json'}"
+                    f"{students} (that replaces weights/detector_mixed.onnx and the controllers that read it; the "
+                    f"shipped ones since session 44 are a main job's at its defaults: compare on weights/MODEL_CARD.md's "
+                    f"splits and rows first)")
         old_metrics = out / "metrics.json"
         kept_mixed = (json.loads(old_metrics.read_text()).get("detector_mixed")
                       if old_metrics.is_file() and (out / "detector_mixed.onnx").is_file() else None)
-        shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
         metrics = {"commit": _commit(), "run": str(run), "pipeline_config": cfg, "controllers": {}}
-        if kept_mixed is not None:  # detector_mixed.onnx stays shipped, and so does its record
+        if kept_mixed is not None:  # detector_mixed.onnx stays shipped, and so does its record (and its controllers')
             metrics["detector_mixed"] = kept_mixed
+            kept_controllers = json.loads(old_metrics.read_text()).get("controllers_mixed")
+            if kept_controllers:
+                metrics["controllers_mixed"] = kept_controllers
+    mixed_chosen = _mixed_controllers(p, args, metrics, out, file_digest, read_meta)
+    if not args.update:
+        shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
     if args.detector is not None:
         det_dir, det_eval = (Path(x) for x in args.detector.split("="))
         files = (det_dir / "detector.onnx", det_dir / "best.pt", det_dir / "summary.json", det_eval)
@@ -250,6 +330,13 @@ def main(argv: list[str]) -> int:
         init_from = json.loads(train_cfg.read_text()).get("init_from") if train_cfg.is_file() else None
         if init_from:
             metrics["detector_mixed"]["init_from"] = init_from
+    for features, (model, record, digest) in mixed_chosen.items():
+        zip_path = out / f"controller_{features}-mixed.zip"
+        shutil.copy(model, zip_path)
+        rewrite_meta(zip_path, detector=f"{SHIPPED_PREFIX}detector-mixed")
+        export_pilot(zip_path, out / f"pilot_{features}-mixed.onnx")
+        metrics.setdefault("controllers_mixed", {})[features] = {**record["summary"], "source": str(model),
+                                                                 "detector_digest": digest}
     if not chosen and not args.update:
         for features in cfg["students"]:
             row = run / "eval" / f"{features}_DAgger_student_detector.json"

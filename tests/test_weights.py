@@ -56,14 +56,23 @@ def test_detect_takes_a_shipped_detector_by_name(tmp_path):
 
 @pytest.mark.parametrize("features", ["bbox", "basic-bb"])
 def test_shipped_controller_reaches_its_recorded_success(features):
+    """The plain controllers read ``detector``; a ``-mixed`` one ``detector-mixed`` (its record: metrics.json's
+    ``controllers_mixed``), and so does its pilot when no detector is given."""
     from gatevision.nav.evaluate import evaluate_policy, model_policy
     from gatevision.nav.sb3 import load_controller
 
-    recorded = json.loads((weights.root() / "metrics.json").read_text())["controllers"]
-    assert features in recorded, f"no {features} controller shipped"  # both are (weights/MODEL_CARD.md)
-    row = recorded[features]
+    metrics = json.loads((weights.root() / "metrics.json").read_text())
+    base, mixed = features.removesuffix("-mixed"), features.endswith("-mixed")
+    recorded = metrics["controllers_mixed" if mixed else "controllers"]
+    assert base in recorded, f"no {features} controller shipped"  # all three are (weights/MODEL_CARD.md)
+    row = recorded[base]
     model, cfg = load_controller(weights.path(features))
-    assert cfg.detector == str(weights.path("detector"))  # a shipped controller reads the shipped detector
+    detector = weights.path("detector-mixed" if mixed else "detector")
+    assert cfg.detector == str(detector)  # a shipped controller reads the shipped detector it was trained with
+    if mixed:
+        from gatevision.pilot import GatePilot
+
+        assert GatePilot(weights.root() / f"pilot_{features}.onnx").detector.path == detector
     result = evaluate_policy(model_policy(model), cfg, episodes=12, seed=777_000, n_envs=2)["summary"]
     assert result["success_rate"] >= row["success_rate"] - 0.3, result["success_rate"]
 
@@ -78,10 +87,89 @@ def test_ship_weights_refuses_a_run_of_another_look_and_cards_the_mixed_detector
     before = {n: weights.sha256(weights.root() / n) for n in ("metrics.json", "detector.onnx")}
     with pytest.raises(SystemExit):
         ship.main([str(run)])
-    assert "trained its detector on the 'mixed' look" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "trained its detector on the 'mixed' look" in err
+    assert f"--mixed-controller bbox={run / 'student_bbox' / 'student.zip'}={run / 'eval'}" in err  # the command instead
     assert before == {n: weights.sha256(weights.root() / n) for n in before}  # nothing was copied
-    card = ship.model_card(json.loads((weights.root() / "metrics.json").read_text()))
+    metrics = json.loads((weights.root() / "metrics.json").read_text())
+    card = ship.model_card({k: v for k, v in metrics.items() if k != "controllers_mixed"})
     assert "| `detector_mixed.onnx` |" in card and "no shipped controller reads it" in card
+    card = ship.model_card({**metrics, "controllers_mixed": {"bbox": {**metrics["controllers"]["bbox"], "source": "s"}}})
+    assert "read by `controller_bbox-mixed.zip` and their pilots" in card and "| `bbox-mixed` with `detector_mixed" in card
+
+
+def _tmp_weights(tmp_path, monkeypatch, names=("metrics.json", "detector_mixed.onnx", "controller_bbox.zip")):
+    """A copy of some shipped files in tmp_path/weights, which ``weights.root()`` then returns."""
+    import shutil
+
+    root = tmp_path / "weights"
+    root.mkdir()
+    for n in names:
+        shutil.copy(weights.root() / n, root / n)
+    metrics = json.loads((root / "metrics.json").read_text())
+    metrics.pop("controllers_mixed", None)
+    (root / "metrics.json").write_text(json.dumps(metrics))
+    monkeypatch.setattr(weights, "root", lambda: root)
+    return root
+
+
+def test_ship_weights_ships_a_controller_with_the_mixed_detector(tmp_path, monkeypatch):
+    """--mixed-controller: the pair for real cameras. The model here is the shipped bbox controller with an
+    evaluation record naming the mixed detector's digest (the mechanics; the shipped pair's own record is
+    re-checked by test_shipped_controller_reaches_its_recorded_success)."""
+    from conftest import load_script
+
+    from gatevision.nav.robust import file_digest
+    from gatevision.nav.sb3 import load_controller
+    from gatevision.pilot import GatePilot
+
+    ship = load_script("ship_weights")
+    root = _tmp_weights(tmp_path, monkeypatch)
+    model = tmp_path / "student.zip"
+    (tmp_path / "student.zip").write_bytes((root / "controller_bbox.zip").read_bytes())
+    summary = {"success_rate": 0.9, "q_S": 0.9, "q_M": 0.1, "q_E": 0.0, "q_C": 0.0, "spl": 0.7, "timeouts": 0}
+    record = {"summary": {**summary, "detector_digest": file_digest(root / "detector_mixed.onnx"),
+                          "model_digest": file_digest(model)}}
+    (tmp_path / "eval.json").write_text(json.dumps(record))
+    assert ship.main(["--update", "--mixed-controller", f"bbox={model}={tmp_path / 'eval.json'}"]) == 0
+    metrics = json.loads((root / "metrics.json").read_text())
+    assert metrics["controllers_mixed"]["bbox"]["success_rate"] == 0.9
+    assert metrics["controllers_mixed"]["bbox"]["detector_digest"] == file_digest(root / "detector_mixed.onnx")
+    _, cfg = load_controller(weights.path("bbox-mixed"))
+    assert cfg.detector == str(root / "detector_mixed.onnx")  # it reads the mixed detector, wherever weights/ is
+    assert GatePilot(root / "pilot_bbox-mixed.onnx").detector.path == root / "detector_mixed.onnx"
+    assert GatePilot(root / "pilot_bbox-mixed.onnx", detector=weights.path("detector-mixed")).detector is not None
+    assert "controller_bbox-mixed.zip" in (root / "SHA256SUMS").read_text() and all(weights.verify().values())
+
+
+def test_ship_weights_refuses_a_mixed_controller_measured_with_another_detector(tmp_path, monkeypatch, capsys):
+    from conftest import load_script
+
+    from gatevision.nav.robust import file_digest
+
+    ship = load_script("ship_weights")
+    root = _tmp_weights(tmp_path, monkeypatch)
+    model = root / "controller_bbox.zip"
+    before = {n: weights.sha256(root / n) for n in ("metrics.json", "detector_mixed.onnx")}
+    other = {"summary": {"success_rate": 1.0, "detector_digest": "0123456789abcdef", "model_digest": file_digest(model)}}
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    for spec, message in [
+            (f"bbox={model}={tmp_path / 'other.json'}", "was measured with detector digest 0123456789abcdef"),
+            (f"basic-bb={model}={tmp_path / 'other.json'}", "reads 'bbox', not 'basic-bb'"),
+            (f"conv={model}={tmp_path / 'other.json'}", "no shipped name conv-mixed (known: basic-bb, bbox)"),
+            (f"bbox={model}={tmp_path / 'missing.json'}", "--mixed-controller bbox files missing"),
+            ("bbox=only-two", "takes FEATURES=MODEL.zip=EVAL.json")]:
+        with pytest.raises(SystemExit):
+            ship.main(["--update", "--mixed-controller", spec])
+        assert message in capsys.readouterr().err, spec
+    metrics = json.loads((root / "metrics.json").read_text())
+    (root / "metrics.json").write_text(json.dumps({**metrics, "controllers_mixed": {"bbox": {"source": "s"}}}))
+    before["metrics.json"] = weights.sha256(root / "metrics.json")
+    with pytest.raises(SystemExit):  # a new mixed detector would leave the shipped mixed controller reading another
+        ship.main(["--update", "--mixed-detector", f"{tmp_path}=a.json=b.json"])
+    assert "would replace the detector that weights/controller_bbox-mixed.zip was trained" in capsys.readouterr().err
+    assert before == {n: weights.sha256(root / n) for n in before}  # nothing was copied
+    assert not (root / "controller_bbox-mixed.zip").exists()
 
 
 def test_the_model_card_names_the_main_jobs_far_fine_tune():

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import NavEnvConfig
+from gatevision.nav.robust import file_digest
 from gatevision.nav.servo import SERVO_POLICIES, for_camera, servo_config, servo_label
 from gatevision.reflex import ESCAPE_SUFFIX, STAR_SUFFIX, make_reflexes, split_reflexes  # noqa: F401 (re-exported)
 from gatevision.weights import detector_for, resolve_model
@@ -220,7 +221,8 @@ def run_eval(req: EvalRequest) -> dict:
     if req.start:  # a start other than the controller's own: runs of one controller on several starts
         tag += f"_{cfg.start}-start"  # into one folder keep apart (session 18 overwrote one with another)
     summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": req.success_region,
-               **({} if req.star_cue is None else {"star_cue": req.star_cue}), **result["summary"]}
+               **({} if req.star_cue is None else {"star_cue": req.star_cue}), **result["summary"],
+               "detector_digest": file_digest(cfg.detector), "model_digest": file_digest(source)}
     (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
         {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
     plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")

@@ -25,12 +25,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNorm
 from gatevision.features.adapter import ObservationAdapter
 from gatevision.features.sb3 import AsymmetricLstmPolicy, FeatureVecEnv, GateExtractor
 from gatevision.nav.env import GateNavEnv, NavEnvConfig
+from gatevision.weights import SHIPPED_PREFIX
 
 META_NAME = "gatevision.json"
 """The member of a controller .zip that holds its config and normalization statistics."""
 CRITICS = ("shared", "privileged")
-SHIPPED_PREFIX = "shipped:"
-"""A config's detector written as ``shipped:NAME`` means ``gatevision.weights.path(NAME)``."""
 
 
 def rewrite_meta(path: str | Path, **config_updates) -> None:
@@ -378,6 +377,11 @@ def export_pilot(model_path: str | Path, out: str | Path, opset: int = 17) -> di
                                     "c_out": {1: "batch"}})
     proto = onnx.load(str(out))
     onnx.checker.check_model(proto)
+    recorded = read_meta(model_path)["config"].get("detector")
+    if recorded and recorded.startswith(SHIPPED_PREFIX):  # a shipped controller's pilot names the shipped detector,
+        from dataclasses import replace
+
+        cfg = replace(cfg, detector=recorded)  # not this checkout's path to it (PilotPolicy resolves it)
     meta = {"producer": "gatevision", "kind": "pilot", "features": cfg.features, "inputs": json.dumps(keys),
             "lstm_hidden": str(hidden), "image_size": str(cfg.image_size), "detector": str(cfg.detector or ""),
             "config": json.dumps(cfg.to_dict())}
