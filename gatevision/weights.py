@@ -44,6 +44,11 @@ def path(name: str) -> Path:
         raise ValueError(f"unknown shipped model {name!r}; known: {', '.join(SHIPPED)}"
                          + (f". Did you mean {close[0]}?" if close else ""))
     p = root() / SHIPPED[name]
+    if not p.is_file() and name.endswith("-mixed") and name != "detector-mixed":
+        raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout: a controller trained with "
+                                f"detector-mixed is shipped with 'python scripts/ship_weights.py --update "
+                                f"--mixed-controller {name[:-len('-mixed')]}=MODEL.zip=EVAL.json'; the shipped "
+                                f"{name[:-len('-mixed')]!r} runs with it too (--detector {root() / SHIPPED['detector-mixed']})")
     if not p.is_file():
         raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout; train one with "
                                 f"'bash run.sh --look paper' and ship it with 'python scripts/ship_weights.py runs/main'")

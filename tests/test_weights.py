@@ -41,6 +41,17 @@ def test_shipped_detector_reaches_its_recorded_metrics(tmp_path):
     assert m["mean_iou"] >= mixed["mean_iou"] - 0.08 and m["recall_50"] >= mixed["recall_50"] - 0.10, m
 
 
+def test_shipped_pilots_name_the_shipped_detector_not_a_path():
+    """A pilot records ``shipped:detector`` (since session 45; before, this checkout's absolute path, which a clone
+    elsewhere lacks), and reads the file of the checkout that loads it."""
+    from gatevision.pilot import PilotPolicy
+
+    for features in ("bbox", "basic-bb"):
+        pilot = PilotPolicy(weights.root() / f"pilot_{features}.onnx")
+        assert json.loads(pilot.meta["config"])["detector"] == "shipped:detector" == pilot.meta["detector"]
+        assert pilot.detector_name == "detector" and pilot.config["detector"] == str(weights.path("detector"))
+
+
 def test_detect_takes_a_shipped_detector_by_name(tmp_path):
     from gatevision.tinyyolo.detect import run
 
