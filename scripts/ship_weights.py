@@ -124,7 +124,8 @@ def _digests(record: dict) -> tuple[str | None, str | None]:
 
 def _mixed_readers(m: dict) -> str:
     names = [f"`controller_{f}-mixed.zip`" for f in m.get("controllers_mixed", {})]
-    return f"read by {', '.join(names)} and their pilots" if names else "no shipped controller reads it"
+    return (f"read by {', '.join(names)} and their pilots" if names else
+            "no shipped controller was trained with it (the shipped `bbox` runs with it: `--detector`)")
 
 
 def model_card(m: dict) -> str:

@@ -104,7 +104,7 @@ def test_ship_weights_refuses_a_run_of_another_look_and_cards_the_mixed_detector
     assert before == {n: weights.sha256(weights.root() / n) for n in before}  # nothing was copied
     metrics = json.loads((weights.root() / "metrics.json").read_text())
     card = ship.model_card({k: v for k, v in metrics.items() if k != "controllers_mixed"})
-    assert "| `detector_mixed.onnx` |" in card and "no shipped controller reads it" in card
+    assert "| `detector_mixed.onnx` |" in card and "no shipped controller was trained with it" in card
     card = ship.model_card({**metrics, "controllers_mixed": {"bbox": {**metrics["controllers"]["bbox"], "source": "s"}}})
     assert "read by `controller_bbox-mixed.zip` and their pilots" in card and "| `bbox-mixed` with `detector_mixed" in card
 
