@@ -214,10 +214,16 @@ def _mixed_controllers(p, args, metrics: dict, out: Path, file_digest, read_meta
         if not det.is_file():
             p.error(f"--mixed-controller {features}: {str(det)!r} does not exist; ship a mixed detector first "
                     f"(--mixed-detector, in the same call or before)")
-        trained = read_meta(model)["config"].get("features")
+        try:
+            trained = read_meta(model)["config"].get("features")
+        except ValueError as exc:  # a corrupt .zip (read_meta names it)
+            p.error(f"--mixed-controller {features}: {exc}")
+        try:
+            record = json.loads(evaluation.read_text())
+        except ValueError as exc:
+            p.error(f"--mixed-controller {features}: {str(evaluation)!r} is not readable JSON ({exc})")
         if trained != features:
             p.error(f"--mixed-controller {features}: {str(model)!r} reads {trained!r}, not {features!r}")
-        record = json.loads(evaluation.read_text())
         det_digest, model_digest = _digests(record)
         digest = file_digest(det)
         if det_digest != digest:

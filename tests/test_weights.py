@@ -164,12 +164,14 @@ def test_ship_weights_refuses_a_mixed_controller_measured_with_another_detector(
     before = {n: weights.sha256(root / n) for n in ("metrics.json", "detector_mixed.onnx")}
     other = {"summary": {"success_rate": 1.0, "detector_digest": "0123456789abcdef", "model_digest": file_digest(model)}}
     (tmp_path / "other.json").write_text(json.dumps(other))
+    (tmp_path / "corrupt.json").write_text("{not json")
     for spec, message in [
             (f"bbox={model}={tmp_path / 'other.json'}", "was measured with detector digest 0123456789abcdef"),
             (f"basic-bb={model}={tmp_path / 'other.json'}", "reads 'bbox', not 'basic-bb'"),
             (f"conv={model}={tmp_path / 'other.json'}", "no shipped name conv-mixed (known: basic-bb, bbox)"),
             (f"bbox={model}={tmp_path / 'missing.json'}", "--mixed-controller bbox files missing"),
-            ("bbox=only-two", "takes FEATURES=MODEL.zip=EVAL.json")]:
+            ("bbox=only-two", "takes FEATURES=MODEL.zip=EVAL.json"),
+            (f"bbox={model}={tmp_path / 'corrupt.json'}", "corrupt.json' is not readable JSON")]:
         with pytest.raises(SystemExit):
             ship.main(["--update", "--mixed-controller", spec])
         assert message in capsys.readouterr().err, spec
