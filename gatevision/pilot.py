@@ -55,7 +55,10 @@ class PilotPolicy:
         self.config = json.loads(self.meta["config"])
         self.detector_name = weights.shipped_name(self.config.get("detector"))
         """The shipped detector this pilot reads (``shipped:<name>`` in its config: a shipped pilot), else None."""
-        if self.detector_name in weights.SHIPPED:  # the file in this checkout's weights/ (GatePilot checks it is there)
+        if self.detector_name is not None:  # the file in this checkout's weights/ (GatePilot checks it is there)
+            if self.detector_name not in weights.SHIPPED:
+                raise ValueError(f"pilot {str(self.path)!r} names the shipped detector {self.detector_name!r} in its "
+                                 f"metadata, which this checkout does not know (known: {', '.join(weights.SHIPPED)})")
             self.config["detector"] = str(weights.root() / weights.SHIPPED[self.detector_name])
         options = ort.SessionOptions()
         if threads:

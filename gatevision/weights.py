@@ -49,6 +49,11 @@ def path(name: str) -> Path:
                                 f"detector-mixed is shipped with 'python scripts/ship_weights.py --update "
                                 f"--mixed-controller {name[:-len('-mixed')]}=MODEL.zip=EVAL.json'; the shipped "
                                 f"{name[:-len('-mixed')]!r} runs with it too (--detector {root() / SHIPPED['detector-mixed']})")
+    if not p.is_file() and name == "detector-mixed":
+        raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout; ship a main job's "
+                                f"detector as it with 'python scripts/ship_weights.py --update --mixed-detector "
+                                f"runs/main/detector=runs/main/detector/eval_other_seed.json="
+                                f"runs/main/detector/eval_other_seed_paper_look.json'")
     if not p.is_file():
         raise FileNotFoundError(f"shipped model {name!r} ({str(p)!r}) is not in this checkout; train one with "
                                 f"'bash run.sh --look paper' and ship it with 'python scripts/ship_weights.py runs/main'")

@@ -36,7 +36,8 @@ DIR/summary.json; e.g. a fine-tune by `gatevision-train-yolo --init-from`) with 
 shipped weights/metrics.json instead of a main-job run: the teacher, the pipeline config and
 rows stay, only what --detector, --mixed-detector and --controller name is replaced (the controllers must read
 the detector shipped with them); MODEL_CARD.md is then left as it is, for a hand edit of the
-provenance. Checksums are rewritten either way.
+provenance. Checksums are rewritten either way. Every input is read and checked before anything in weights/ is
+copied: a refused call (a missing or corrupt file, a wrong digest) leaves weights/ as it was.
 """
 
 from __future__ import annotations
@@ -63,6 +64,32 @@ def _require(parser, files, what: str) -> None:
     missing = [str(f) for f in files if not f.is_file()]
     if missing:
         parser.error(f"{what} files missing: {', '.join(missing)}")
+
+
+def _read_json(parser, path: Path, what: str) -> dict:
+    """The JSON object in ``path``; an argparse error naming it if it is missing, unreadable or not an object."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        parser.error(f"{what}: {str(path)!r} does not exist")
+    except ValueError as exc:
+        parser.error(f"{what}: {str(path)!r} is not readable JSON ({exc})")
+    if not isinstance(data, dict):
+        parser.error(f"{what}: {str(path)!r} holds a {type(data).__name__}, not a JSON object")
+    return data
+
+
+CARD_KEYS = ("success_rate", "q_S", "q_M", "q_E", "q_C", "spl", "timeouts")
+"""The summary fields a controller's metrics row needs (``_row``)."""
+
+
+def _summary(parser, record: dict, path: Path, what: str) -> dict:
+    """An evaluation JSON's summary, an argparse error naming the file if it lacks one or one of ``CARD_KEYS``."""
+    summary = record.get("summary")
+    missing = [k for k in CARD_KEYS if not isinstance(summary, dict) or k not in summary]
+    if missing:
+        parser.error(f"{what}: {str(path)!r} is not a gatevision-nav evaluation (no summary with {', '.join(missing)})")
+    return summary
 
 
 def _row(name: str, m: dict) -> str:
@@ -200,32 +227,35 @@ def _mixed_controllers(p, args, metrics: dict, out: Path, file_digest, read_meta
 
     new_det = Path(args.mixed_detector.split("=")[0]) / "detector.onnx" if args.mixed_detector else None
     det = new_det or out / "detector_mixed.onnx"
-    shipped = set(metrics.get("controllers_mixed", {}))
+    shipped = metrics.get("controllers_mixed", {})
     chosen = {}
     for spec in args.mixed_controller:
         parts = spec.split("=")
         if len(parts) != 3:
             p.error(f"--mixed-controller takes FEATURES=MODEL.zip=EVAL.json, got {spec!r}")
         features, model, evaluation = parts[0], Path(parts[1]), Path(parts[2])
-        if f"{features}-mixed" not in weights.SHIPPED:
-            known = sorted(n[:-len("-mixed")] for n in weights.SHIPPED if n.endswith("-mixed") and n != "detector-mixed")
+        known = sorted(n[:-len("-mixed")] for n in weights.SHIPPED if n.endswith("-mixed") and n != "detector-mixed")
+        if features not in known:
             p.error(f"--mixed-controller {features!r}: no shipped name {features}-mixed (known: {', '.join(known)})")
         _require(p, (model, evaluation), f"--mixed-controller {features}")
         if not det.is_file():
-            p.error(f"--mixed-controller {features}: {str(det)!r} does not exist; ship a mixed detector first "
-                    f"(--mixed-detector, in the same call or before)")
+            p.error(f"--mixed-controller {features}: {str(det)!r} does not exist"
+                    + (" (the --mixed-detector folder has no detector.onnx)" if new_det else
+                       "; ship a mixed detector first (--mixed-detector, in the same call or before)"))
         try:
             trained = read_meta(model)["config"].get("features")
-        except ValueError as exc:  # a corrupt .zip (read_meta names it)
+        except (ValueError, FileNotFoundError) as exc:  # a corrupt .zip, or one without its config (named)
             p.error(f"--mixed-controller {features}: {exc}")
-        try:
-            record = json.loads(evaluation.read_text())
-        except ValueError as exc:
-            p.error(f"--mixed-controller {features}: {str(evaluation)!r} is not readable JSON ({exc})")
+        record = _read_json(p, evaluation, f"--mixed-controller {features}")
+        _summary(p, record, evaluation, f"--mixed-controller {features}")
         if trained != features:
             p.error(f"--mixed-controller {features}: {str(model)!r} reads {trained!r}, not {features!r}")
         det_digest, model_digest = _digests(record)
         digest = file_digest(det)
+        if det_digest is None or model_digest is None:
+            p.error(f"--mixed-controller {features}: {str(evaluation)!r} records no detector or model digest (a "
+                    f"'gatevision-nav eval' JSON from before session 45?): evaluate again with "
+                    f"'gatevision-nav eval --model {model} --detector {det}', or give a main job's evaluation row")
         if det_digest != digest:
             p.error(f"--mixed-controller {features}: {str(evaluation)!r} was measured with detector digest "
                     f"{det_digest} but {str(det)!r} is {digest}: evaluate the controller with that detector "
@@ -234,11 +264,13 @@ def _mixed_controllers(p, args, metrics: dict, out: Path, file_digest, read_meta
             p.error(f"--mixed-controller {features}: {str(evaluation)!r} records model digest {model_digest}, "
                     f"not {str(model)!r}'s {file_digest(model)}")
         chosen[features] = (model, record, digest)
-    stale = sorted(shipped - set(chosen)) if new_det is not None else []
+    stale = sorted(f for f, row in shipped.items() if f not in chosen and row.get("detector_digest") != file_digest(
+        new_det)) if new_det is not None and new_det.is_file() else []
     if stale:
-        p.error(f"--mixed-detector would replace the detector that weights/controller_{stale[0]}-mixed.zip was trained "
-                f"with; ship a controller trained with the new one in the same call (--mixed-controller "
-                f"{stale[0]}=...), or delete the mixed controllers and their metrics.json record first")
+        p.error(f"--mixed-detector would replace the detector that {', '.join(f'controller_{f}-mixed.zip' for f in stale)} "
+                f"in weights/ was trained with; ship controllers measured with the new one in the same call "
+                f"(--mixed-controller {stale[0]}=...), or delete the mixed controllers and their metrics.json record "
+                f"first")
     return chosen
 
 
@@ -271,20 +303,25 @@ def main(argv: list[str]) -> int:
         p.error("give a run folder, or --update (without one)")
     out = weights.root()
     out.mkdir(exist_ok=True)
+    # 1. read and check everything; nothing in weights/ changes until every check has passed
     chosen = {}
     for spec in args.controller:
-        features, model, evaluation = spec.split("=")
-        chosen[features] = (Path(model), json.loads(Path(evaluation).read_text())["summary"])
+        parts = spec.split("=")
+        if len(parts) != 3:
+            p.error(f"--controller takes FEATURES=MODEL.zip=EVAL.json, got {spec!r}")
+        _require(p, map(Path, parts[1:]), f"--controller {parts[0]}")
+        what = f"--controller {parts[0]}"
+        chosen[parts[0]] = (Path(parts[1]), _summary(p, _read_json(p, Path(parts[2]), what), Path(parts[2]), what))
     if args.update:
-        metrics = json.loads((out / "metrics.json").read_text())
+        metrics = _read_json(p, out / "metrics.json", "the shipped metrics")
         metrics["updates"] = [*metrics.get("updates", []), {
             "commit": _commit(), "detector": args.detector, "mixed_detector": args.mixed_detector,
-            "controllers": args.controller}]
+            "controllers": args.controller, "mixed_controllers": args.mixed_controller}]
         if args.detector is None and args.mixed_detector is None and not chosen and not args.mixed_controller:
             p.error("--update needs --detector, --mixed-detector, --controller and/or --mixed-controller")
     else:
         run = Path(args.run)
-        cfg = json.loads((run / "pipeline_config.json").read_text())
+        cfg = _read_json(p, run / "pipeline_config.json", "the run's pipeline config")
         if cfg.get("look", "paper") != "paper":
             students = "".join(f" --mixed-controller {f}={chosen_student(run / f'student_{f}')}="
                                f"{run / 'eval' / f'{f}_DAgger_student_detector.json'}"
@@ -297,19 +334,28 @@ def main(argv: list[str]) -> int:
                     f"shipped ones since session 44 are a main job's at its defaults: compare on weights/MODEL_CARD.md's "
                     f"splits and rows first)")
         old_metrics = out / "metrics.json"
-        kept_mixed = (json.loads(old_metrics.read_text()).get("detector_mixed")
-                      if old_metrics.is_file() and (out / "detector_mixed.onnx").is_file() else None)
+        old = _read_json(p, old_metrics, "the shipped metrics") if old_metrics.is_file() else {}
         metrics = {"commit": _commit(), "run": str(run), "pipeline_config": cfg, "controllers": {}}
-        if kept_mixed is not None:  # detector_mixed.onnx stays shipped, and so does its record (and its controllers')
-            metrics["detector_mixed"] = kept_mixed
-            kept_controllers = json.loads(old_metrics.read_text()).get("controllers_mixed")
-            if kept_controllers:
-                metrics["controllers_mixed"] = kept_controllers
+        if old.get("detector_mixed") is not None and (out / "detector_mixed.onnx").is_file():
+            metrics["detector_mixed"] = old["detector_mixed"]  # detector_mixed.onnx stays shipped, with its record
+            if old.get("controllers_mixed"):  # ... and its controllers'
+                metrics["controllers_mixed"] = old["controllers_mixed"]
+        _require(p, [run / "teacher" / "best.zip"], "teacher")
+        if not chosen:
+            for features in cfg["students"]:
+                row = run / "eval" / f"{features}_DAgger_student_detector.json"
+                model = chosen_student(run / f"student_{features}")
+                _require(p, [model, row], f"student {features}")
+                what = f"student {features}"
+                chosen[features] = (model, _summary(p, _read_json(p, row, what), row, what))
+        pipeline_rows = {f.stem: _read_json(p, f, "the run's evaluation rows").get("summary")
+                         for f in sorted((run / "eval").glob("*.json"))}
     mixed_chosen = _mixed_controllers(p, args, metrics, out, file_digest, read_meta)
-    if not args.update:
-        shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
     if args.detector is not None:
-        det_dir, det_eval = (Path(x) for x in args.detector.split("="))
+        parts = args.detector.split("=")
+        if len(parts) != 2:
+            p.error(f"--detector takes DIR=EVAL.json, got {args.detector!r}")
+        det_dir, det_eval = map(Path, parts)
         files = (det_dir / "detector.onnx", det_dir / "best.pt", det_dir / "summary.json", det_eval)
     elif not args.update:
         files = (run / "detector" / "detector.onnx", run / "detector" / "best.pt", run / "detector" / "summary.json",
@@ -318,10 +364,7 @@ def main(argv: list[str]) -> int:
         files = None
     if files is not None:
         _require(p, files, "detector")
-        shutil.copy(files[0], out / "detector.onnx")
-        shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
-        metrics["detector_training"] = json.loads(files[2].read_text())
-        metrics["detector"] = json.loads(files[3].read_text())
+        det_records = (_read_json(p, files[2], "detector"), _read_json(p, files[3], "detector"))
     if args.mixed_detector is not None:
         parts = args.mixed_detector.split("=")
         if len(parts) != 3:
@@ -329,14 +372,24 @@ def main(argv: list[str]) -> int:
         mixed_dir, mixed_eval, paper_eval = map(Path, parts)
         mixed_files = (mixed_dir / "detector.onnx", mixed_dir / "summary.json", mixed_eval, paper_eval)
         _require(p, mixed_files, "--mixed-detector")
-        shutil.copy(mixed_files[0], out / "detector_mixed.onnx")
-        metrics["detector_mixed"] = {"source": str(mixed_dir), "training": json.loads(mixed_files[1].read_text()),
-                                     "own_look": json.loads(mixed_eval.read_text()),
-                                     "paper_look": json.loads(paper_eval.read_text())}
+        mixed_record = {"source": str(mixed_dir), "training": _read_json(p, mixed_files[1], "--mixed-detector"),
+                        "own_look": _read_json(p, mixed_eval, "--mixed-detector"),
+                        "paper_look": _read_json(p, paper_eval, "--mixed-detector")}
         train_cfg = mixed_dir / "train_config.json"  # a fine-tune names its start (the card says so)
-        init_from = json.loads(train_cfg.read_text()).get("init_from") if train_cfg.is_file() else None
+        init_from = _read_json(p, train_cfg, "--mixed-detector").get("init_from") if train_cfg.is_file() else None
         if init_from:
-            metrics["detector_mixed"]["init_from"] = init_from
+            mixed_record["init_from"] = init_from
+    # 2. copy
+    if not args.update:
+        shutil.copy(run / "teacher" / "best.zip", out / "teacher_oracle-bb.zip")
+        metrics["pipeline_rows"] = pipeline_rows
+    if files is not None:
+        shutil.copy(files[0], out / "detector.onnx")
+        shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
+        metrics["detector_training"], metrics["detector"] = det_records
+    if args.mixed_detector is not None:
+        shutil.copy(mixed_files[0], out / "detector_mixed.onnx")
+        metrics["detector_mixed"] = mixed_record
     for features, (model, record, digest) in mixed_chosen.items():
         zip_path = out / f"controller_{features}-mixed.zip"
         shutil.copy(model, zip_path)
@@ -344,18 +397,11 @@ def main(argv: list[str]) -> int:
         export_pilot(zip_path, out / f"pilot_{features}-mixed.onnx")
         metrics.setdefault("controllers_mixed", {})[features] = {**record["summary"], "source": str(model),
                                                                  "detector_digest": digest}
-    if not chosen and not args.update:
-        for features in cfg["students"]:
-            row = run / "eval" / f"{features}_DAgger_student_detector.json"
-            chosen[features] = (chosen_student(run / f"student_{features}"), json.loads(row.read_text())["summary"])
     for features, (model, summary) in chosen.items():
         shutil.copy(model, out / f"controller_{features}.zip")
         rewrite_meta(out / f"controller_{features}.zip", detector=f"{SHIPPED_PREFIX}detector")
         export_pilot(out / f"controller_{features}.zip", out / f"pilot_{features}.onnx")
         metrics["controllers"][features] = {**summary, "source": str(model)}
-    if not args.update:
-        metrics["pipeline_rows"] = {f.stem: json.loads(f.read_text())["summary"]
-                                    for f in sorted((run / "eval").glob("*.json"))}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     if not args.update:
         (out / "MODEL_CARD.md").write_text(model_card(metrics))

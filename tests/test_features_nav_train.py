@@ -153,10 +153,15 @@ def test_cli_train_save_load_eval(tmp_path, detector, capsys):
     data = json.loads((out / "eval_model_oracle-bb.json").read_text())
     assert data["summary"]["episodes"] == 3 and len(data["episodes"]) == 3
     assert (out / "paths_model_oracle-bb.png").is_file()
+    from gatevision.nav.robust import file_digest
+
+    assert data["summary"]["model_digest"] == file_digest(out / "best.zip")  # what was evaluated (ship_weights reads it)
+    assert data["summary"]["detector_digest"] is None  # the oracle's box: no detector read
     # the same policy reads the detector's box instead of the oracle's (same input layout)
     rc = nav_main(["eval", "--model", str(out / "best.zip"), "--features", "bbox", "--detector", detector,
                    "--image-size", "64", "--episodes", "2"])
     assert rc == 0
+    assert json.loads((out / "eval_model_bbox.json").read_text())["summary"]["detector_digest"] == file_digest(detector)
     rc = nav_main(["eval", "--policy", "servo", "--features", "oracle-bb", "--episodes", "2",
                    "--out", str(tmp_path / "servo")])
     assert rc == 0 and (tmp_path / "servo" / "eval_servo_oracle-bb.json").is_file()

@@ -23,6 +23,7 @@ def _loaded(module: str) -> set[str]:
     ("gatevision.datagen", {"torch", "gymnasium", "stable_baselines3", "onnxruntime"}),
     ("gatevision.tinyyolo", {"pybullet", "gymnasium", "stable_baselines3"}),
     ("gatevision.weights", {"torch", "pybullet", "gymnasium"}),
+    ("gatevision.pilot", {"stable_baselines3", "sb3_contrib", "gymnasium", "pybullet"}),  # the onboard loop
 ])
 def test_import_boundaries(module, forbidden):
     assert not (_loaded(module) & forbidden)

@@ -65,7 +65,7 @@ def test_detect_takes_a_shipped_detector_by_name(tmp_path):
         run(str(frame), weights="bbox", progress=False)
 
 
-@pytest.mark.parametrize("features", ["bbox", "basic-bb"])
+@pytest.mark.parametrize("features", ["bbox", "basic-bb"] + [n for n in ("bbox-mixed", "basic-bb-mixed") if n in SHIPPED])
 def test_shipped_controller_reaches_its_recorded_success(features):
     """The plain controllers read ``detector``; a ``-mixed`` one ``detector-mixed`` (its record: metrics.json's
     ``controllers_mixed``), and so does its pilot when no detector is given."""
@@ -75,7 +75,7 @@ def test_shipped_controller_reaches_its_recorded_success(features):
     metrics = json.loads((weights.root() / "metrics.json").read_text())
     base, mixed = features.removesuffix("-mixed"), features.endswith("-mixed")
     recorded = metrics["controllers_mixed" if mixed else "controllers"]
-    assert base in recorded, f"no {features} controller shipped"  # all three are (weights/MODEL_CARD.md)
+    assert base in recorded, f"no {features} controller shipped"  # both plain ones are (weights/MODEL_CARD.md)
     row = recorded[base]
     model, cfg = load_controller(weights.path(features))
     detector = weights.path("detector-mixed" if mixed else "detector")
@@ -154,35 +154,66 @@ def test_ship_weights_ships_a_controller_with_the_mixed_detector(tmp_path, monke
 
 
 def test_ship_weights_refuses_a_mixed_controller_measured_with_another_detector(tmp_path, monkeypatch, capsys):
+    """Every refusal names what is wrong, and none changes a file in weights/ (the checks run before any copy)."""
+    import shutil
+
     from conftest import load_script
 
     from gatevision.nav.robust import file_digest
 
     ship = load_script("ship_weights")
+    real = weights.root()
     root = _tmp_weights(tmp_path, monkeypatch)
     model = root / "controller_bbox.zip"
-    before = {n: weights.sha256(root / n) for n in ("metrics.json", "detector_mixed.onnx")}
-    other = {"summary": {"success_rate": 1.0, "detector_digest": "0123456789abcdef", "model_digest": file_digest(model)}}
-    (tmp_path / "other.json").write_text(json.dumps(other))
+    mixed_digest = file_digest(root / "detector_mixed.onnx")
+    row = {"success_rate": 1.0, "q_S": 1.0, "q_M": 0.0, "q_E": 0.0, "q_C": 0.0, "spl": 0.8, "timeouts": 0}
+
+    def record(name, **summary):
+        (tmp_path / name).write_text(json.dumps({"summary": {**row, **summary}}))
+        return tmp_path / name
+
+    other = record("other.json", detector_digest="0123456789abcdef", model_digest=file_digest(model))
+    wrong_model = record("wrong_model.json", detector_digest=mixed_digest, model_digest="fedcba9876543210")
+    no_digests = record("no_digests.json")
+    (tmp_path / "no_summary.json").write_text(json.dumps({"summary": {"success_rate": 1.0}}))
     (tmp_path / "corrupt.json").write_text("{not json")
+    (tmp_path / "list.json").write_text("[1]")
+    (tmp_path / "corrupt.zip").write_bytes(b"not a zip")
+    good = record("good.json", detector_digest=mixed_digest, model_digest=file_digest(tmp_path / "corrupt.zip"))
+    before = {n: weights.sha256(root / n) for n in ("metrics.json", "detector_mixed.onnx")}
     for spec, message in [
-            (f"bbox={model}={tmp_path / 'other.json'}", "was measured with detector digest 0123456789abcdef"),
-            (f"basic-bb={model}={tmp_path / 'other.json'}", "reads 'bbox', not 'basic-bb'"),
-            (f"conv={model}={tmp_path / 'other.json'}", "no shipped name conv-mixed (known: basic-bb, bbox)"),
+            (f"bbox={model}={other}", "was measured with detector digest 0123456789abcdef"),
+            (f"bbox={model}={wrong_model}", "records model digest fedcba9876543210"),
+            (f"bbox={model}={no_digests}", "records no detector or model digest"),
+            (f"bbox={model}={tmp_path / 'no_summary.json'}", "not a gatevision-nav evaluation (no summary with q_S"),
+            (f"basic-bb={model}={other}", "reads 'bbox', not 'basic-bb'"),
+            (f"conv={model}={other}", "no shipped name conv-mixed (known: basic-bb, bbox)"),
+            (f"detector={model}={other}", "no shipped name detector-mixed (known: basic-bb, bbox)"),
             (f"bbox={model}={tmp_path / 'missing.json'}", "--mixed-controller bbox files missing"),
             ("bbox=only-two", "takes FEATURES=MODEL.zip=EVAL.json"),
-            (f"bbox={model}={tmp_path / 'corrupt.json'}", "corrupt.json' is not readable JSON")]:
+            (f"bbox={model}={tmp_path / 'corrupt.json'}", "corrupt.json' is not readable JSON"),
+            (f"bbox={model}={tmp_path / 'list.json'}", "list.json' holds a list, not a JSON object"),
+            (f"bbox={tmp_path / 'corrupt.zip'}={good}", "is not a valid .zip")]:
         with pytest.raises(SystemExit):
             ship.main(["--update", "--mixed-controller", spec])
         assert message in capsys.readouterr().err, spec
+    mix = tmp_path / "mix"  # a new mixed detector (another file) with its records, one of them corrupt
+    mix.mkdir()
+    shutil.copy(real / "detector.onnx", mix / "detector.onnx")
+    (mix / "summary.json").write_text("{}")
+    (mix / "own.json").write_text("{not json")
+    with pytest.raises(SystemExit):
+        ship.main(["--update", "--mixed-detector", f"{mix}={mix / 'own.json'}={mix / 'summary.json'}"])
+    assert "own.json' is not readable JSON" in capsys.readouterr().err
     metrics = json.loads((root / "metrics.json").read_text())
-    (root / "metrics.json").write_text(json.dumps({**metrics, "controllers_mixed": {"bbox": {"source": "s"}}}))
+    (root / "metrics.json").write_text(json.dumps({**metrics, "controllers_mixed": {
+        "bbox": {"source": "s", "detector_digest": mixed_digest}}}))
     before["metrics.json"] = weights.sha256(root / "metrics.json")
     with pytest.raises(SystemExit):  # a new mixed detector would leave the shipped mixed controller reading another
-        ship.main(["--update", "--mixed-detector", f"{tmp_path}=a.json=b.json"])
-    assert "would replace the detector that weights/controller_bbox-mixed.zip was trained" in capsys.readouterr().err
+        ship.main(["--update", "--mixed-detector", f"{mix}={mix / 'summary.json'}={mix / 'summary.json'}"])
+    assert "would replace the detector that controller_bbox-mixed.zip in weights/ was trained" in capsys.readouterr().err
     assert before == {n: weights.sha256(root / n) for n in before}  # nothing was copied
-    assert not (root / "controller_bbox-mixed.zip").exists()
+    assert not (root / "controller_bbox-mixed.zip").exists() and not (root / "detector.onnx").exists()
 
 
 def test_the_model_card_names_the_main_jobs_far_fine_tune():

@@ -194,6 +194,9 @@ def run_eval(req: EvalRequest) -> dict:
         request_reflexes(req).suffix + ("" if req.star_cue is None else f"-cue{req.star_cue:g}")
         if not req.name else "")
     overrides = {"success_region": req.success_region} if req.success_region != "strict" else None
+    # the files' digests before the episodes (a file replaced during a long evaluation is not the one recorded);
+    # the detector's only where the run reads one (scripts/ship_weights.py --mixed-controller checks both)
+    digests = {"detector_digest": file_digest(cfg.detector) if cfg.spec.needs_detector else None, "model_digest": file_digest(req.pilot or model_path)}
     if req.protocol == "paper":
         if req.ray is not None:
             raise ValueError("--protocol paper runs its 12 envs in one process; leave out --ray")
@@ -222,7 +225,7 @@ def run_eval(req: EvalRequest) -> dict:
         tag += f"_{cfg.start}-start"  # into one folder keep apart (session 18 overwrote one with another)
     summary = {"name": name, "features": cfg.features, "start": cfg.start, "success_region": req.success_region,
                **({} if req.star_cue is None else {"star_cue": req.star_cue}), **result["summary"],
-               "detector_digest": file_digest(cfg.detector), "model_digest": file_digest(source)}
+               **digests}
     (out / f"eval_{tag}.json").write_text(json.dumps({"summary": summary, "episodes": [
         {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]}, indent=2) + "\n")
     plots.paths(result["episodes"], out / f"paths_{tag}.png", title=f"{name} ({cfg.start} start)")
