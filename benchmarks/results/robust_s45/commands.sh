@@ -12,6 +12,14 @@ ln -sf "$(realpath "$M/student_bbox/best_student.zip")" "$OUT/ctrl/bbox_s44.zip"
 ln -sf "$(realpath "$M/student_basic-bb/best_student.zip")" "$OUT/ctrl/basic-bb_s44.zip"
 .venv/bin/gatevision-nav eval --suite robust --detector weights/detector_mixed.onnx --out "$OUT" \
     --controllers servo bbox+escape+star "$OUT/ctrl/bbox_s44.zip+escape+star" "$OUT/ctrl/basic-bb_s44.zip+escape+star"
+# The main job's bbox student at training seeds 1 and 2 as well (runs/main_s44_seed1, _seed2: main_job_s44 RESULTS):
+if [ -f "${M}_seed1/student_bbox/best_student.zip" ] && [ -f "${M}_seed2/student_bbox/best_student.zip" ]; then
+  ln -sf "$(realpath "${M}_seed1/student_bbox/best_student.zip")" "$OUT/ctrl/bbox_s44_seed1.zip"
+  ln -sf "$(realpath "${M}_seed2/student_bbox/best_student.zip")" "$OUT/ctrl/bbox_s44_seed2.zip"
+  .venv/bin/gatevision-nav eval --suite robust --detector weights/detector_mixed.onnx --out "$OUT" \
+      --controllers servo bbox+escape+star "$OUT/ctrl/bbox_s44.zip+escape+star" "$OUT/ctrl/bbox_s44_seed1.zip+escape+star" \
+      "$OUT/ctrl/bbox_s44_seed2.zip+escape+star" "$OUT/ctrl/basic-bb_s44.zip+escape+star"
+fi
 C=$OUT/cells
 .venv/bin/python scripts/suite_by_water.py "$C/murky__servo.json" "$C/murky__bbox+escape+star.json" \
     "$C/murky__bbox_s44+escape+star.json" "$C/murky__basic-bb_s44+escape+star.json" --json "$OUT/murky_by_water.json"
