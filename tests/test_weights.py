@@ -65,7 +65,7 @@ def test_detect_takes_a_shipped_detector_by_name(tmp_path):
         run(str(frame), weights="bbox", progress=False)
 
 
-@pytest.mark.parametrize("features", ["bbox", "basic-bb"] + [n for n in ("bbox-mixed", "basic-bb-mixed") if n in SHIPPED])
+@pytest.mark.parametrize("features", ["bbox", "basic-bb", "bbox-mixed"] + (["basic-bb-mixed"] if "basic-bb-mixed" in SHIPPED else []))
 def test_shipped_controller_reaches_its_recorded_success(features):
     """The plain controllers read ``detector``; a ``-mixed`` one ``detector-mixed`` (its record: metrics.json's
     ``controllers_mixed``), and so does its pilot when no detector is given."""
