@@ -13,7 +13,8 @@ from gatevision.nav.cli import main as nav_main
 from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
 from gatevision.nav.env import GateNavEnv, NavEnvConfig
 from gatevision.nav.evaluate import servo_policy
-from gatevision.nav.robust import CONDITIONS, cell_path, run_suite, wilson
+from gatevision.nav import robust
+from gatevision.nav.robust import CONDITIONS, cell_path, code_digest, run_suite, wilson
 from gatevision.nav.train import NavTrainConfig
 from gatevision.tinyyolo.export import export_onnx
 from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
@@ -130,7 +131,7 @@ def test_paired_comparison_hand_values():
     assert "| murky | +2 -1 (p 1) |" in text and text.endswith("| 1 / 1 / 0, p < 0.05 in 0 |")
 
 
-def test_suite_table_cells_and_cache(tmp_path, detector):
+def test_suite_table_cells_and_cache(tmp_path, detector, monkeypatch, capsys):
     cfg = NavTrainConfig(features="bbox", detector=detector, env=NavEnvConfig(image_size=64))
     controllers = {"servo": (servo_policy, cfg)}
     result = run_suite(controllers, tmp_path, conditions=["nominal", "current", "detector-faults"], episodes=2,
@@ -143,6 +144,14 @@ def test_suite_table_cells_and_cache(tmp_path, detector):
     mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
     run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
     assert (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns == mtime  # reused
+    first = json.loads((tmp_path / "cells" / "current__servo.json").read_text())
+    assert first["key"]["code"] == code_digest() and len(code_digest()) == 16
+    monkeypatch.setattr(robust, "_CODE_DIGEST", "0123456789abcdef")  # other code: evaluated again, old cell kept
+    run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
+    kept = tmp_path / "cells" / "superseded" / f"current__servo.{first['key']['code']}.json"
+    assert json.loads(kept.read_text()) == first and "key changed (code)" in capsys.readouterr().out
+    assert json.loads((tmp_path / "cells" / "current__servo.json").read_text())["key"]["code"] == "0123456789abcdef"
+    mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
     torch.manual_seed(1)  # another detector: the cell is evaluated again, not reused
     other = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "other.onnx"))
     run_suite({"servo": (servo_policy, NavTrainConfig(features="bbox", detector=other,

@@ -164,10 +164,11 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
     NavTrainConfig) or (make_policy, NavTrainConfig, source file) where ``make_policy(n_envs)``
     gives a fresh policy. Results are kept per (condition, controller) in ``out/cells/`` (another
     camera's in ``out/cells/<camera>/``, ``cell_path``) and
-    reused when the suite is run again with the same detector file and, for a controller with a
+    reused when the suite is run again with the same package code (``code_digest``), the same detector file and, for a controller with a
     source file (a ``.zip`` or pilot), the same file (SHA-256 of each); for one with the escape
     reflex (a name with 'escape'), the same ``EscapeConfig`` and ``reflex.REFLEX_VERSION``; for
     one with the star search on top (``+star``), the same ``StarConfig`` and ``reflex.STAR_VERSION``.
+    A cell whose key differs is evaluated again; the old file is kept in ``cells/superseded/``.
     Writes ``robust.md`` / ``.json`` / ``.png`` and ``paired.json`` (with several controllers) in
     ``out``; a suite of another camera writes ``robust_<camera>.*`` and ``paired_<camera>.json``."""
     from gatevision.nav.evaluate import evaluate_policy
@@ -193,7 +194,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             path = cell_path(out, cname, ctrl, cfg.camera)
             path.parent.mkdir(parents=True, exist_ok=True)
             key = {"condition": cname, "controller": ctrl, "episodes": episodes, "seed": seed,
-                   "detector": file_digest(cfg.detector)}
+                   "detector": file_digest(cfg.detector), "code": code_digest()}
             if cfg.camera != "square":  # the square camera's cells from before the option stay valid
                 key["camera"] = cfg.camera
             if source and source[0] is not None:  # a servo has no file: its older cells stay valid
@@ -207,6 +208,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             if saved is not None and saved.get("key") == key:
                 cells[cname][ctrl], episodes_run = saved["summary"], saved["episodes"]
             else:
+                if saved is not None:
+                    _supersede(path, saved, key)
                 run_cfg = cfg.with_env(start=cond.start) if cond.start else cfg
                 result = evaluate_policy(make_policy(n_envs), run_cfg, episodes=episodes, seed=seed, n_envs=n_envs,
                                          env_overrides=cond.env_overrides(), detector_faults=cond.detector_faults)
@@ -257,6 +260,44 @@ def cell_path(out: str | Path, condition: str, controller: str, camera: str = "s
     if camera != "square":
         folder = folder / camera
     return folder / f"{condition}__{controller.replace('/', '_').replace(':', '_')}.json"
+
+
+def _supersede(path: Path, saved: dict, key: dict) -> None:
+    """Move a cell of another key to ``cells/superseded/<name>.<its code digest>.json`` (never
+    overwritten: a numbered name if taken) and say which key fields differ."""
+    old = saved.get("key") or {}
+    changed = sorted(k for k in {*old, *key} if old.get(k) != key.get(k))
+    folder = path.parent / "superseded"
+    folder.mkdir(exist_ok=True)
+    tag = old.get("code") or "before-code-key"
+    target, n = folder / f"{path.stem}.{tag}.json", 1
+    while target.exists():
+        target, n = folder / f"{path.stem}.{tag}.{n}.json", n + 1
+    path.rename(target)
+    print(f"{path.name}: key changed ({', '.join(changed)}); evaluating again, the old cell kept as "
+          f"{target}", flush=True)
+
+
+def code_digest() -> str:
+    """The first 16 hex digits of a SHA-256 over every ``.py`` file of the installed ``gatevision``
+    package (relative path and bytes, in path order): a suite cell or a main-job evaluation row is
+    reused only at the same code, so a folder reused across commits never mixes code versions
+    (session 45 saw cells of identical keys move by 1-2 episodes at newer code)."""
+    global _CODE_DIGEST
+    if _CODE_DIGEST is None:
+        import hashlib
+
+        import gatevision
+
+        root = Path(gatevision.__file__).parent
+        h = hashlib.sha256()
+        for f in sorted(root.rglob("*.py")):
+            h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+        _CODE_DIGEST = h.hexdigest()[:16]
+    return _CODE_DIGEST
+
+
+_CODE_DIGEST: str | None = None
 
 
 def file_digest(path) -> str | None:
