@@ -256,3 +256,22 @@ def test_suite_on_the_paper_camera(tmp_path):
     assert not (tmp_path / "robust.md").exists()  # a square suite's report in the same --out is left alone
     with pytest.raises(ValueError, match="camera mismatch: 'bbox' was trained with the 'square' camera"):
         suite_controllers(["bbox"], det, 64, camera="paper")
+
+
+def test_trace_episodes_follows_each_seed_through_the_batch(detector):
+    """The trace reruns a suite cell whole and must hand each slot's confidences to the seed that
+    ran there: the servo is deterministic and the detector's rows do not depend on the batch, so
+    each seed traced in a 2-env cell must read as that seed alone."""
+    from conftest import load_script
+
+    trace_episodes = load_script("trace_episodes")
+    seeds = [300_000, 300_001, 300_002]
+    batched = trace_episodes.trace("servo", "current", seeds, detector, near=100.0, episodes=3, envs=2,
+                                   image_size=64)
+    alone = [trace_episodes.trace("servo", "current", [s], detector, near=100.0, episodes=1, first=s, envs=1,
+                                  image_size=64)[0] for s in seeds]
+    assert [r["seed"] for r in batched] == seeds and batched == alone
+    assert len({r["decisions"] for r in batched}) > 1 or len({r["max_conf_near"] for r in batched}) > 1  # distinct
+    with pytest.raises(ValueError, match="not in the cell"):
+        trace_episodes.trace("servo", "current", [299_999], detector, episodes=3, image_size=64)
+

@@ -204,7 +204,11 @@ def evaluate_policy(policy, cfg, episodes: int = 100, seed: int = 0, n_envs: int
     ``policy`` in ``cfg`` (an EvalTarget or a NavTrainConfig), ``n_envs`` envs side by
     side, the detector once per step on all their images. No detector-error noise. The envs
     go to subprocesses when they render images (``subprocess=None``); results are the same
-    either way: each episode depends only on its seed. ``env_overrides`` replaces fields of
+    either way. A run is repeatable from its seeds and ``n_envs``, but an episode is not always
+    the same in another batch: the policy's float sums differ at ~1e-7 between batch sizes, which
+    the closed loop can grow into another outcome, and detector faults (and oracle box noise) are
+    drawn from one stream for the whole run, seeded by its first seed (session 46;
+    ``scripts/trace_episodes.py`` reruns a suite cell whole for that reason). ``env_overrides`` replaces fields of
     the env config (e.g. ``disturb``, ``water``: the robustness suite); ``detector_faults``
     adds misses and false boxes to the detector's box."""
     target = EvalTarget.of(cfg)
