@@ -151,6 +151,11 @@ def test_suite_table_cells_and_cache(tmp_path, detector, monkeypatch, capsys):
     kept = tmp_path / "cells" / "superseded" / f"current__servo.{first['key']['code']}.json"
     assert json.loads(kept.read_text()) == first and "key changed (code)" in capsys.readouterr().out
     assert json.loads((tmp_path / "cells" / "current__servo.json").read_text())["key"]["code"] == "0123456789abcdef"
+    (tmp_path / "cells" / "current__servo.json").write_text('{"key": {"condit')  # a cell cut short: kept, rerun
+    run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
+    assert (tmp_path / "cells" / "superseded" / "current__servo.unreadable.json").read_text() == '{"key": {"condit'
+    assert "unreadable; evaluating again" in capsys.readouterr().out
+    assert not list((tmp_path / "cells").glob(".*.tmp"))
     mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
     torch.manual_seed(1)  # another detector: the cell is evaluated again, not reused
     other = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "other.onnx"))

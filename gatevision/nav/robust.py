@@ -204,7 +204,7 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
             if split_reflexes(ctrl)[1].star is not None:  # the star search on a learned controller
                 key["star"] = {**asdict(StarConfig()), "version": STAR_VERSION}
             key = json.loads(json.dumps(key))  # as it reads back from the file (tuples -> lists)
-            saved = json.loads(path.read_text()) if path.exists() else None
+            saved = _read_cell(path)
             if saved is not None and saved.get("key") == key:
                 cells[cname][ctrl], episodes_run = saved["summary"], saved["episodes"]
             else:
@@ -217,9 +217,11 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                 successes = sum(e["outcome"] == "success" for e in result["episodes"])
                 summary["successes"] = successes
                 summary["ci95"] = wilson(successes, len(result["episodes"]))
-                path.write_text(json.dumps({"key": key, "summary": summary, "episodes": [
+                tmp = path.with_name(f".{path.name}.tmp")  # whole or not at all: a killed run leaves no half cell
+                tmp.write_text(json.dumps({"key": key, "summary": summary, "episodes": [
                     {k: v for k, v in e.items() if k not in ("path", "velocity")} for e in result["episodes"]]},
                     indent=2) + "\n")
+                tmp.replace(path)
                 cells[cname][ctrl], episodes_run = summary, result["episodes"]
             outcomes[cname][ctrl] = {int(e["seed"]): e["outcome"] == "success" for e in episodes_run}
             if bar:
@@ -262,20 +264,32 @@ def cell_path(out: str | Path, condition: str, controller: str, camera: str = "s
     return folder / f"{condition}__{controller.replace('/', '_').replace(':', '_')}.json"
 
 
+def _read_cell(path: Path) -> dict | None:
+    """A saved cell, None for none; an unreadable one (cut short, edited) reads as a cell of no key,
+    so it is evaluated again and the file kept in ``cells/superseded/``."""
+    if not path.exists():
+        return None
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {"key": None, "unreadable": True}
+    return saved if isinstance(saved, dict) else {"key": None, "unreadable": True}
+
+
 def _supersede(path: Path, saved: dict, key: dict) -> None:
     """Move a cell of another key to ``cells/superseded/<name>.<its code digest>.json`` (never
     overwritten: a numbered name if taken) and say which key fields differ."""
-    old = saved.get("key") or {}
+    old = saved.get("key") if isinstance(saved.get("key"), dict) else {}
     changed = sorted(k for k in {*old, *key} if old.get(k) != key.get(k))
     folder = path.parent / "superseded"
     folder.mkdir(exist_ok=True)
-    tag = old.get("code") or "before-code-key"
+    tag = "unreadable" if saved.get("unreadable") else old.get("code") or "before-code-key"
     target, n = folder / f"{path.stem}.{tag}.json", 1
     while target.exists():
         target, n = folder / f"{path.stem}.{tag}.{n}.json", n + 1
     path.rename(target)
-    print(f"{path.name}: key changed ({', '.join(changed)}); evaluating again, the old cell kept as "
-          f"{target}", flush=True)
+    why = "unreadable" if saved.get("unreadable") else f"key changed ({', '.join(changed)})"
+    print(f"{path.name}: {why}; evaluating again, the old cell kept as {target}", flush=True)
 
 
 def code_digest() -> str:
