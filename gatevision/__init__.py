@@ -15,3 +15,7 @@ Stages (imports run one way, top to bottom):
 """
 
 __version__ = "0.1.0"
+
+from gatevision import provenance as _provenance
+
+_provenance.snapshot()  # the code this process starts with (provenance.code_digest)

@@ -10,8 +10,9 @@ The suite's episodes are traced as the suite ran them: the whole cell (``--episo
 ``--seed``, ``--envs`` envs side by side, the suite's defaults) is run again and the seeds asked for are
 picked out of it. An episode alone in one env is not always the suite's: the policy's float sums
 differ at 1e-7 between a batch of two and of one, and the closed loop can grow that into another
-outcome (session 46: seed 300013 of the shipped ``bbox``'s ``murky`` cell is a timeout in the cell
-and a miss alone), and a cell's detector faults are drawn from one stream for the whole batch.
+outcome (session 46: seed 300013 of the ``murky`` cell, the shipped ``bbox`` without reflexes and the
+mixed detector, parts from its batch-of-two path at the 4th decision), and a cell's detector faults
+are drawn from one stream for the whole batch.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 
 def trace(controller: str, condition: str, seeds: list[int], detector: str | None, near: float = 3.5,
           camera: str | None = None, episodes: int = 30, first: int | None = None, envs: int = 2,
-          image_size: int | None = None) -> list[dict]:
+          image_size: int | None = None, servo_threshold: str | None = None) -> list[dict]:
     """Per seed: water type, outcome, end point in gate coordinates, and the highest box
     confidence (and decisions >= 0.5) while within ``near`` m of the gate plane; every seed from
     the cell of ``episodes`` seeds from ``first`` (the suite's ``SUITE_SEED``) run in ``envs`` envs,
@@ -47,7 +48,8 @@ def trace(controller: str, condition: str, seeds: list[int], detector: str | Non
                          f"(--seed / --episodes as the suite's)")
     cond = CONDITIONS[condition]
     water = water_of_seeds(condition, seeds)
-    make, cfg = list(suite_controllers([controller], detector, image_size, camera=camera).values())[0][:2]
+    make, cfg = list(suite_controllers([controller], detector, image_size, servo_threshold=servo_threshold,
+                                       camera=camera).values())[0][:2]
     if cond.start:
         cfg = cfg.with_env(start=cond.start)
     n = min(envs, len(cell))
@@ -58,9 +60,8 @@ def trace(controller: str, condition: str, seeds: list[int], detector: str | Non
         for i in np.flatnonzero(starts):
             slot_seed[i] = queue.pop(0)
             confs[slot_seed[i]] = []
-        for i, s in enumerate(slot_seed):
-            if s is not None:  # a finished slot idles on: only the episode's decisions are read
-                confs[s].append(float(obs["bbox"][i, 0]))
+        for i, s in enumerate(slot_seed):  # a slot that finished idles on and appends to its last seed's
+            confs[s].append(float(obs["bbox"][i, 0]))  # list: only the episode's own decisions are read below
         return inner(obs, starts)
 
     result = evaluate_policy(act, cfg, seeds=cell, n_envs=n, env_overrides=cond.env_overrides(),
@@ -93,12 +94,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=30, help="the cell's episodes, as the suite's --episodes")
     p.add_argument("--seed", type=int, default=None, help="the cell's first seed (default: the suite's, 300000)")
     p.add_argument("--envs", type=int, default=2, help="envs side by side, as the suite's (2)")
+    p.add_argument("--image-size", type=int, default=None, help="the env's image size, as the suite's --image-size")
+    p.add_argument("--servo-threshold", default=None, help="as the suite's --servo-threshold (servo@T columns)")
     args = p.parse_args(argv)
     print(f"| seed | water | outcome | decisions | end (lateral, vertical, normal) m | max conf < {args.near} m | "
           f"decisions >= 0.5 |")
     print("|---|---|---|---|---|---|---|")
     for r in trace(args.controller, args.condition, args.seeds, args.detector, args.near, args.camera,
-                   args.episodes, args.seed, args.envs):
+                   args.episodes, args.seed, args.envs, args.image_size, args.servo_threshold):
         conf = "-" if r["max_conf_near"] is None else f"{r['max_conf_near']:.2f}"
         print(f"| {r['seed']} | {r['water']} | {r['outcome']} | {r['decisions']} | {r['end']} | {conf} | "
               f"{r['confident_near']} |")

@@ -156,6 +156,13 @@ def test_suite_table_cells_and_cache(tmp_path, detector, monkeypatch, capsys):
     assert (tmp_path / "cells" / "superseded" / "current__servo.unreadable.json").read_text() == '{"key": {"condit'
     assert "unreadable; evaluating again" in capsys.readouterr().out
     assert not list((tmp_path / "cells").glob(".*.tmp"))
+    redone = json.loads((tmp_path / "cells" / "current__servo.json").read_text())
+    monkeypatch.setattr(robust, "_CODE_DIGEST", first["key"]["code"])  # back at the first code: its cell returns
+    run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
+    assert json.loads((tmp_path / "cells" / "current__servo.json").read_text()) == first
+    assert "restored from" in capsys.readouterr().out and not kept.exists()
+    assert json.loads((tmp_path / "cells" / "superseded" / "current__servo.0123456789abcdef.json").read_text()) == redone
+    monkeypatch.setattr(robust, "_CODE_DIGEST", "0123456789abcdef")
     mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
     torch.manual_seed(1)  # another detector: the cell is evaluated again, not reused
     other = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "other.onnx"))
@@ -279,4 +286,20 @@ def test_trace_episodes_follows_each_seed_through_the_batch(detector):
     assert len({r["decisions"] for r in batched}) > 1 or len({r["max_conf_near"] for r in batched}) > 1  # distinct
     with pytest.raises(ValueError, match="not in the cell"):
         trace_episodes.trace("servo", "current", [299_999], detector, episodes=3, image_size=64)
+
+
+def test_code_digest_ignores_prose_and_editor_files(tmp_path):
+    from gatevision.provenance import _without_docstrings, code_digest, source_files
+
+    a = b'"""Module."""\ndef f():\n    """Doc."""\n    return 1  # a comment\n'
+    b = b'"""Another module text."""\n\n\ndef f():\n    """Other doc."""\n    return 1\n'
+    c = b'def f():\n    return 2\n'
+    assert _without_docstrings(a) == _without_docstrings(b) != _without_docstrings(c)
+    assert _without_docstrings(b'def f():\n    """Only a docstring."""\n') == _without_docstrings(b"def f():\n    pass\n")
+    (tmp_path / "pkg" / ".hidden").mkdir(parents=True)
+    for name in ("pkg/a.py", "pkg/.hidden/b.py", "pkg/.c.py", "pkg/d.txt"):
+        (tmp_path / name).write_text("x = 1\n")
+    (tmp_path / "pkg" / ".#a.py").symlink_to("user@host.123")  # Emacs' lock file: a dangling symlink
+    assert [f.name for f in source_files(tmp_path / "pkg")] == ["a.py"]
+    assert len(code_digest()) == 16 and code_digest() == code_digest()
 

@@ -205,6 +205,8 @@ def run_suite(controllers: dict[str, tuple], out: str | Path, *, conditions: lis
                 key["star"] = {**asdict(StarConfig()), "version": STAR_VERSION}
             key = json.loads(json.dumps(key))  # as it reads back from the file (tuples -> lists)
             saved = _read_cell(path)
+            if saved is None or saved.get("key") != key:  # an earlier run of this very key, set aside?
+                saved = _restore(path, saved, key) or saved
             if saved is not None and saved.get("key") == key:
                 cells[cname][ctrl], episodes_run = saved["summary"], saved["episodes"]
             else:
@@ -273,7 +275,28 @@ def _read_cell(path: Path) -> dict | None:
         saved = json.loads(path.read_text())
     except (OSError, ValueError):
         return {"key": None, "unreadable": True}
-    return saved if isinstance(saved, dict) else {"key": None, "unreadable": True}
+    whole = isinstance(saved, dict) and isinstance(saved.get("summary"), dict) and isinstance(saved.get("episodes"), list)
+    return saved if whole else {"key": None, "unreadable": True}
+
+
+def _restore(path: Path, current: dict | None, key: dict) -> dict | None:
+    """A cell of ``key`` kept in ``cells/superseded/`` (say, before a short smoke run into the same
+    folder) is moved back into place, the current one set aside in its stead; None if none."""
+    folder = path.parent / "superseded"
+    if not folder.is_dir():
+        return None
+    for f in sorted(folder.iterdir()):
+        if not (f.name.startswith(path.stem + ".") and f.suffix == ".json"):
+            continue
+        old = _read_cell(f)
+        if old is None or old.get("key") != key:
+            continue
+        if current is not None:
+            _supersede(path, current, key)
+        f.rename(path)
+        print(f"{path.name}: restored from {f} (same key)", flush=True)
+        return old
+    return None
 
 
 def _supersede(path: Path, saved: dict, key: dict) -> None:
@@ -293,22 +316,13 @@ def _supersede(path: Path, saved: dict, key: dict) -> None:
 
 
 def code_digest() -> str:
-    """The first 16 hex digits of a SHA-256 over every ``.py`` file of the installed ``gatevision``
-    package (relative path and bytes, in path order): a suite cell or a main-job evaluation row is
-    reused only at the same code, so a folder reused across commits never mixes code versions
-    (session 45 saw cells of identical keys move by 1-2 episodes at newer code)."""
-    global _CODE_DIGEST
-    if _CODE_DIGEST is None:
-        import hashlib
+    """``gatevision.provenance.code_digest`` (the package's code as imported; tests may patch
+    ``_CODE_DIGEST`` here)."""
+    if _CODE_DIGEST is not None:
+        return _CODE_DIGEST
+    from gatevision.provenance import code_digest as digest
 
-        import gatevision
-
-        root = Path(gatevision.__file__).parent
-        h = hashlib.sha256()
-        for f in sorted(root.rglob("*.py")):
-            h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
-        _CODE_DIGEST = h.hexdigest()[:16]
-    return _CODE_DIGEST
+    return digest()
 
 
 _CODE_DIGEST: str | None = None
