@@ -434,8 +434,9 @@ def _flag(name: str, value) -> str:
 def eval_key(run_cfg, model_file: Path | None, detector: Path, episodes: int) -> dict:
     """What an evaluation row depends on: its episodes (``row_episodes``) and their seeds, the env
     it ran in, the controller's file and the detector (``nav.robust.file_digest``, as the suite's
-    cells), and the package's code (``nav.robust.code_digest``)."""
-    from gatevision.nav.robust import code_digest, file_digest
+    cells), and the package's code (``provenance.code_digest``)."""
+    from gatevision.nav.robust import file_digest
+    from gatevision.provenance import code_digest
 
     return {"episodes": episodes, "seed": EVAL_SEED, "features": run_cfg.features,
             "env": json.loads(json.dumps(asdict(run_cfg.env), default=str)), "model": file_digest(model_file),

@@ -13,8 +13,9 @@ from gatevision.nav.cli import main as nav_main
 from gatevision.nav.disturb import Disturbances, EpisodeDisturbance
 from gatevision.nav.env import GateNavEnv, NavEnvConfig
 from gatevision.nav.evaluate import servo_policy
-from gatevision.nav import robust
-from gatevision.nav.robust import CONDITIONS, cell_path, code_digest, run_suite, wilson
+from gatevision import provenance
+from gatevision.nav.robust import CONDITIONS, cell_path, run_suite, wilson
+from gatevision.provenance import code_digest
 from gatevision.nav.train import NavTrainConfig
 from gatevision.tinyyolo.export import export_onnx
 from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
@@ -146,7 +147,7 @@ def test_suite_table_cells_and_cache(tmp_path, detector, monkeypatch, capsys):
     assert (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns == mtime  # reused
     first = json.loads((tmp_path / "cells" / "current__servo.json").read_text())
     assert first["key"]["code"] == code_digest() and len(code_digest()) == 16
-    monkeypatch.setattr(robust, "_CODE_DIGEST", "0123456789abcdef")  # other code: evaluated again, old cell kept
+    monkeypatch.setattr(provenance, "_DIGEST", "0123456789abcdef")  # other code: evaluated again, old cell kept
     run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
     kept = tmp_path / "cells" / "superseded" / f"current__servo.{first['key']['code']}.json"
     assert json.loads(kept.read_text()) == first and "key changed (code)" in capsys.readouterr().out
@@ -157,12 +158,12 @@ def test_suite_table_cells_and_cache(tmp_path, detector, monkeypatch, capsys):
     assert "unreadable; evaluating again" in capsys.readouterr().out
     assert not list((tmp_path / "cells").glob(".*.tmp"))
     redone = json.loads((tmp_path / "cells" / "current__servo.json").read_text())
-    monkeypatch.setattr(robust, "_CODE_DIGEST", first["key"]["code"])  # back at the first code: its cell returns
+    monkeypatch.setattr(provenance, "_DIGEST", first["key"]["code"])  # back at the first code: its cell returns
     run_suite(controllers, tmp_path, conditions=["current"], episodes=2, progress=False)
     assert json.loads((tmp_path / "cells" / "current__servo.json").read_text()) == first
     assert "restored from" in capsys.readouterr().out and not kept.exists()
     assert json.loads((tmp_path / "cells" / "superseded" / "current__servo.0123456789abcdef.json").read_text()) == redone
-    monkeypatch.setattr(robust, "_CODE_DIGEST", "0123456789abcdef")
+    monkeypatch.setattr(provenance, "_DIGEST", "0123456789abcdef")
     mtime = (tmp_path / "cells" / "current__servo.json").stat().st_mtime_ns
     torch.manual_seed(1)  # another detector: the cell is evaluated again, not reused
     other = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)), tmp_path / "other.onnx"))

@@ -15,6 +15,7 @@ import numpy as np
 
 from gatevision.features.adapter import BoxNoise
 from gatevision.nav.disturb import Disturbances
+from gatevision.provenance import code_digest
 from gatevision.reflex import STAR_VERSION, StarConfig, escape_key, split_reflexes
 from gatevision.sim.water import WaterConfig
 
@@ -313,19 +314,6 @@ def _supersede(path: Path, saved: dict, key: dict) -> None:
     path.rename(target)
     why = "unreadable" if saved.get("unreadable") else f"key changed ({', '.join(changed)})"
     print(f"{path.name}: {why}; evaluating again, the old cell kept as {target}", flush=True)
-
-
-def code_digest() -> str:
-    """``gatevision.provenance.code_digest`` (the package's code as imported; tests may patch
-    ``_CODE_DIGEST`` here)."""
-    if _CODE_DIGEST is not None:
-        return _CODE_DIGEST
-    from gatevision.provenance import code_digest as digest
-
-    return digest()
-
-
-_CODE_DIGEST: str | None = None
 
 
 def file_digest(path) -> str | None:
