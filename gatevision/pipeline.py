@@ -12,7 +12,8 @@
 4. students: DAgger distillation into ``bbox`` and ``basic-bb`` (the design card's
    configuration) on their own rollouts with the real detector in the loop; since session 41 by
    the shipped `bbox` controller's recipe (the gated, sweeping servo as teacher, a `unity` +
-   `hard` start mix with detector faults, 96-decision BPTT chunks);
+   `hard` start mix with detector faults, 96-decision BPTT chunks); since session 47 every recorded
+   episode weighs the same in the imitation loss (``distill_loss_weighting``);
 5. evaluation: the students, the teacher and the visual-servo baseline on the same seeded
    episodes with the real detector's box (and the teacher and servo on the oracle box), and
    every detector-box controller on each of ``eval_starts`` (`hard` by default);
@@ -173,9 +174,14 @@ class PipelineConfig:
     """Safety cap per student (a cap that binds would make reruns differ: 90 since session 41, when
     the start mix's longer episodes came in: the main job's `basic-bb` student then took ~60 min
     for its 8 rounds on 2 cores, `bbox` 22.6; 40 before)."""
-    distill_loss_weighting: str = "chunk"
+    distill_loss_weighting: str = "episode"
     """``DistillConfig.loss_weighting``: every ``distill_tbptt``-decision chunk ('chunk') or every
-    recorded episode ('episode') weighs the same in the imitation loss."""
+    recorded episode ('episode') weighs the same in the imitation loss. 'episode' since session 47
+    ('chunk' before): on session 46's fresh main-job run (its data, detector and teacher), the
+    students stage again with 'episode' passed `basic-bb` `unity` 0.98 / `hard` 0.88 (with 'chunk':
+    0.80 / 0.78), `bbox` 1.00 / 0.88 (1.00 / 0.86), and took 32 min (44):
+    the first beta-0 round's few long failures pull the student less (docs/RESULTS.md,
+    "Session 47: the main job's students with episode weighting"; the cause: "Sessions 35-36")."""
     distill_teacher_search: str = "sweep"
     """``DistillConfig.teacher_search`` of the servo teachers: how the teacher looks for a gate it
     cannot see ('spin' on the spot, 'sweep': turn, then drive along the best cue's heading;
@@ -356,11 +362,12 @@ stands for (``PipelineConfig.far_n``: None means ``train_n``), ``detector_object
 CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0,
                                        "distill_teacher_search": "spin", "distill_randomize": (),
                                        "distill_tbptt": 32, "detector_polish_steps": 0,
-                                       "detector_object_n": 0}
+                                       "detector_object_n": 0, "distill_loss_weighting": "chunk"}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
 session 40's far fine-tune, session 41's start mix, session 42's last fine-tune, session 44's framed
-negatives)."""
+negatives; ``distill_loss_weighting`` is older than the saved configs that hold it, but a config
+saved before session 35 lacks it and was made with 'chunk', the default until session 47)."""
 
 
 def check_resume(cfg: PipelineConfig, out: Path) -> None:

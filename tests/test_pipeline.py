@@ -140,6 +140,25 @@ def test_a_run_saved_before_the_stop_rule_keeps_its_students_rule(tmp_path):
         PipelineConfig(distill_stop_min_own_rounds=-1)
 
 
+def test_a_config_saved_before_the_loss_weighting_field_means_chunk(tmp_path):
+    """The default moved to 'episode' in session 47; a students folder whose saved config lacks the
+    field was distilled with 'chunk', so resuming it with today's default is refused with the flag
+    that keeps 'chunk', and a config that holds 'chunk' is compared as it is."""
+    cfg = PipelineConfig()
+    assert cfg.distill_loss_weighting == "episode"
+    saved = asdict(cfg)
+    del saved["distill_loss_weighting"]
+    (tmp_path / "student_basic-bb").mkdir()
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    with pytest.raises(ValueError, match=r"distill_loss_weighting 'chunk' -> 'episode' \(saved before the field "
+                                         r"existed: pass --distill-loss-weighting 'chunk' to keep it"):
+        check_resume(cfg, tmp_path)
+    check_resume(replace(cfg, distill_loss_weighting="chunk"), tmp_path)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps({**saved, "distill_loss_weighting": "chunk"}))
+    with pytest.raises(ValueError, match=r"student_basic-bb \(distill_loss_weighting 'chunk' -> 'episode'\)"):
+        check_resume(cfg, tmp_path)  # saved with the field: the saved value, no legacy advice
+
+
 def distill_configs(cfg: PipelineConfig, tmp_path, monkeypatch) -> list:
     """The DistillConfig that ``stage_students`` builds for each of ``cfg``'s students (the
     distillation itself replaced by a stub that writes a finished summary)."""
