@@ -15,7 +15,9 @@ cd /tmp/s47/ew0
 # seed 1: the same DistillConfig with another training seed, then the pipeline's rows for it
 "$REPO/.venv/bin/gatevision-nav" distill --config runs/main/student_basic-bb/distill_config.json --seed 1 --out runs/bb_s1 --no-progress
 "$REPO/.venv/bin/gatevision-nav" distill --config runs/main/student_bbox/distill_config.json --seed 1 --out runs/bbox_s1 --no-progress
-for f in bb_s1 bbox_s1; do for start in unity hard; do n=$([ $start = unity ] && echo 100 || echo 50)
+# the pair: basic-bb at seed 1 with the old default
+"$REPO/.venv/bin/gatevision-nav" distill --config runs/main/student_basic-bb/distill_config.json --seed 1 --loss-weighting chunk --out runs/bb_chunk_s1 --no-progress
+for f in bb_s1 bbox_s1 bb_chunk_s1; do for start in unity hard; do n=$([ $start = unity ] && echo 100 || echo 50)
   "$REPO/.venv/bin/gatevision-nav" eval --model runs/$f/best_student.zip --detector runs/main/detector/detector.onnx \
     --start $start --episodes $n --seed 100000 --out runs/$f/eval_$start
 done; done
