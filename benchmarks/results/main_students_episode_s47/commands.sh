@@ -21,3 +21,6 @@ for f in bb_s1 bbox_s1 bb_chunk_s1; do for start in unity hard; do n=$([ $start 
   "$REPO/.venv/bin/gatevision-nav" eval --model runs/$f/best_student.zip --detector runs/main/detector/detector.onnx \
     --start $start --episodes $n --seed 100000 --out runs/$f/eval_$start
 done; done
+# check: the CLI's rows are the pipeline's (seed 0's basic-bb on hard 50: the same episodes)
+"$REPO/.venv/bin/gatevision-nav" eval --model runs/main/student_basic-bb/best_student.zip --detector runs/main/detector/detector.onnx \
+  --start hard --episodes 50 --seed 100000 --out runs/verify_hard
