@@ -179,7 +179,8 @@ class PipelineConfig:
     recorded episode ('episode') weighs the same in the imitation loss. 'episode' since session 47
     ('chunk' before): on session 46's fresh main-job run (its data, detector and teacher), the
     students stage again with 'episode' passed `basic-bb` `unity` 0.98 / `hard` 0.88 (with 'chunk':
-    0.80 / 0.78), `bbox` 1.00 / 0.88 (1.00 / 0.86), and took 32 min (44):
+    0.80 / 0.78), `bbox` 1.00 / 0.88 (1.00 / 0.86), and took 32 min (44); over training seeds 0
+    and 1 `basic-bb` 0.99 +- 0.01 / 0.89 +- 0.01 against 0.88 +- 0.11 / 0.81 +- 0.04 with 'chunk':
     the first beta-0 round's few long failures pull the student less (docs/RESULTS.md,
     "Session 47: the main job's students with episode weighting"; the cause: "Sessions 35-36")."""
     distill_teacher_search: str = "sweep"
@@ -366,8 +367,8 @@ CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detect
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
 session 40's far fine-tune, session 41's start mix, session 42's last fine-tune, session 44's framed
-negatives; ``distill_loss_weighting`` is older than the saved configs that hold it, but a config
-saved before session 35 lacks it and was made with 'chunk', the default until session 47)."""
+negatives; ``distill_loss_weighting`` came in with 'chunk' at ``dd279db``, so a config saved before
+that lacks it and was made with 'chunk', the default until session 47)."""
 
 
 def check_resume(cfg: PipelineConfig, out: Path) -> None:
