@@ -182,7 +182,10 @@ class PipelineConfig:
     0.80 / 0.78), `bbox` 1.00 / 0.88 (1.00 / 0.86), and took 32 min (44); over training seeds 0
     and 1 `basic-bb` 0.99 +- 0.01 / 0.89 +- 0.01 against 0.88 +- 0.11 / 0.81 +- 0.04 with 'chunk':
     the first beta-0 round's few long failures pull the student less (docs/RESULTS.md,
-    "Session 47: the main job's students with episode weighting"; the cause: "Sessions 35-36")."""
+    "Session 47: the main job's students with episode weighting"; the cause: "Sessions 35-36").
+    Session 48: a whole fresh-clone main job at this default gave the same episodes as that staged
+    seed 0; a third seed (2) passed 0.95 / 0.90, so seeds 0-2 give 0.977 +- 0.025 / 0.893 +-
+    0.012 ("Session 48: a third training seed of the main job's `basic-bb` student")."""
     distill_teacher_search: str = "sweep"
     """``DistillConfig.teacher_search`` of the servo teachers: how the teacher looks for a gate it
     cannot see ('spin' on the spot, 'sweep': turn, then drive along the best cue's heading;
