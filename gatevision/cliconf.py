@@ -42,6 +42,50 @@ def read_config_file(path: str | Path) -> dict:
     return data
 
 
+def resolve_relative(value, config_file: str | Path, *, kind: str = "file"):
+    """A relative path read from a saved config, as a path that works from here: a run's
+    config names its inputs relative to the folder its command ran in (the pipeline's
+    ``distill_config.json`` says ``runs/main/detector/detector.onnx``), so a path that does
+    not exist from the current folder is looked up against the config file's folder and each
+    folder above it; the first that holds it (a ``kind`` 'file' or 'dir') wins, as an
+    absolute path. Anything else (None, absolute, found from here, found nowhere: the
+    command's own check then names it) comes back unchanged."""
+    if not isinstance(value, str) or not value or Path(value).is_absolute():
+        return value
+    test = Path.is_dir if kind == "dir" else Path.is_file
+    if test(Path(value)):
+        return value
+    for folder in Path(config_file).resolve().parents:
+        if test(folder / value):
+            return str(folder / value)
+    return value
+
+
+def resolve_relative_keys(data: dict, config_file: str | Path, keys: dict[str, str]) -> dict:
+    """``data`` with each of ``keys`` (name -> kind, see ``resolve_relative``) resolved; a
+    note on stderr names each path it moved."""
+    out = dict(data)
+    for key, kind in keys.items():
+        if key in out:
+            new = resolve_relative(out[key], config_file, kind=kind)
+            if new != out[key]:
+                print(f"--config {str(config_file)!r}: {key} {out[key]!r} is not here; using {new!r}", file=sys.stderr)
+                out[key] = new
+    return out
+
+
+def same_path(saved, value, config_file: str | Path, *, kind: str = "file") -> bool:
+    """Whether a path saved in a run's config and the one given now name the same thing
+    (the saved one resolved as ``resolve_relative`` does): a resumed run started from
+    another folder is the same run."""
+    if saved == value:
+        return True
+    if not (isinstance(saved, str) and isinstance(value, str)):
+        return False
+    a, b = Path(resolve_relative(saved, config_file, kind=kind)), Path(value)
+    return a.exists() and b.exists() and a.resolve() == b.resolve()
+
+
 def nested_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
     """Dotted names of the fields where two (nested) config dicts differ."""
     out: list[str] = []

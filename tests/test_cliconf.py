@@ -220,3 +220,52 @@ def test_a_bool_field_flag_alone_means_true():
     assert run(["--norm", "false"]).norm is False and run(["--norm", "yes"]).norm is True
     with pytest.raises(SystemExit):
         run(["--norm", "maybe"])
+
+
+def test_a_saved_configs_relative_paths_are_found_from_another_folder(tmp_path, monkeypatch, capsys):
+    """The pipeline saves its stages' configs with paths relative to the folder it ran in
+    (``runs/main/detector/detector.onnx``): ``--config`` run from elsewhere finds them against
+    the file's folder or one above it; found from here, absolute or found nowhere: unchanged."""
+    from gatevision.nav.cli import load_train_config, parse_distill
+    from gatevision.nav.train import NavTrainConfig
+    from gatevision.tinyyolo.cli import parse_train as yolo_parse
+
+    root = tmp_path / "project"
+    (root / "runs/main/detector").mkdir(parents=True)
+    (root / "runs/main/dataset_combined").mkdir()
+    det = root / "runs/main/detector/detector.onnx"
+    det.write_bytes(b"onnx")
+    student = root / "runs/main/student_bbox"
+    student.mkdir()
+    saved = student / "distill_config.json"
+    saved.write_text(json.dumps({"features": "bbox", "teacher": "servo-gated",
+                                 "detector": "runs/main/detector/detector.onnx"}))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    cfg, _ = parse_distill(["--config", str(saved)])
+    assert cfg.detector == str(det) and cfg.teacher == "servo-gated"
+    assert "detector 'runs/main/detector/detector.onnx' is not here" in capsys.readouterr().err
+    monkeypatch.chdir(root)  # found from here: kept as written
+    assert parse_distill(["--config", str(saved)])[0].detector == "runs/main/detector/detector.onnx"
+    monkeypatch.chdir(elsewhere)
+    assert parse_distill(["--config", str(saved), "--detector", "mine.onnx"])[0].detector == "mine.onnx"  # a flag wins
+    saved.write_text(json.dumps({"features": "bbox", "detector": "runs/main/detector/missing.onnx",
+                                 "teacher": "runs/main/teacher/best.zip"}))
+    cfg, _ = parse_distill(["--config", str(saved)])  # found nowhere: the command's own check names it
+    assert cfg.detector == "runs/main/detector/missing.onnx" and cfg.teacher == "runs/main/teacher/best.zip"
+    (root / "runs/main/teacher").mkdir()  # a folder is not a file
+    assert cliconf.resolve_relative("runs/main/teacher", saved) == "runs/main/teacher"
+    assert cliconf.resolve_relative("runs/main/teacher", saved, kind="dir") == str(root / "runs/main/teacher")
+
+    nav = student / "nav_config.json"
+    nav.write_text(json.dumps({**NavTrainConfig(features="bbox").to_dict(), "detector": "runs/main/detector/detector.onnx"}))
+    assert load_train_config(str(nav)).detector == str(det)
+    yolo = root / "runs/main/detector/train_config.json"
+    yolo.write_text(json.dumps({"steps": 5, "data": "runs/main/dataset_combined", "eval_data": "runs/main/gone",
+                                "init_from": "runs/main/detector/detector.onnx"}))
+    ycfg, args = yolo_parse(["--config", str(yolo)])
+    assert args.data == str(root / "runs/main/dataset_combined") and args.eval_data == "runs/main/gone"
+    assert ycfg.init_from == str(det)
+    assert cliconf.same_path("runs/main/detector/detector.onnx", str(det), saved)
+    assert not cliconf.same_path("runs/main/detector/detector.onnx", str(yolo), saved)

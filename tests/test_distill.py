@@ -137,6 +137,16 @@ def test_resume_gives_the_same_data_and_student(tmp_path, detector):
     with pytest.raises(ValueError, match="other settings"):
         distill(DistillConfig(features="bbox", detector=detector, **{**TINY, "seed": 3}), tmp_path / "a", resume=True,
                 progress=False)
+    # a run saved with the detector relative to the folder it ran in, resumed from another folder with the
+    # same file named absolutely, is the same run, and its config keeps the path as it was written
+    det = Path(detector)
+    saved_path = tmp_path / "a" / "distill_config.json"
+    saved = json.loads(saved_path.read_text())
+    saved_path.write_text(json.dumps({**saved, "detector": f"{det.parent.name}/{det.name}"}))
+    before = (tmp_path / "a" / "rounds.json").read_text()
+    distill(cfg, tmp_path / "a", resume=True, progress=False)  # from the tests' folder: not where it ran
+    assert json.loads(saved_path.read_text())["detector"] == f"{det.parent.name}/{det.name}"
+    assert (tmp_path / "a" / "rounds.json").read_text() == before
 
 
 def test_train_episodes_draws_that_many_recorded_episodes_each_epoch(tmp_path, detector, monkeypatch):

@@ -59,14 +59,17 @@ PPO_FLAGS = (("steps", "total_steps"), ("envs", "n_envs"), ("lstm", "lstm_hidden
 
 def load_train_config(path: str):
     """A saved controller config: a run's ``nav_config.json``, a controller ``.zip`` (its
-    embedded config) or a bare config file."""
+    embedded config) or a bare config file; its relative paths (detector, init_from) are
+    found from here, or else from the file's folder or one above it (``cliconf.resolve_relative``)."""
     from gatevision.nav.train import NavTrainConfig
 
     if str(path).endswith(".zip"):
         from gatevision.nav.sb3 import read_meta
 
-        return NavTrainConfig.from_dict(read_meta(path)["config"])
-    return NavTrainConfig.from_dict(cliconf.read_config_file(path))
+        data = read_meta(path)["config"]
+    else:
+        data = cliconf.read_config_file(path)
+    return NavTrainConfig.from_dict(cliconf.resolve_relative_keys(data, path, {"detector": "file", "init_from": "file"}))
 
 
 def train_parser(base=None) -> argparse.ArgumentParser:
@@ -465,7 +468,11 @@ def parse_distill(argv: list[str]):
     from gatevision.nav.distill import DistillConfig
 
     path = cliconf.config_path(argv)
-    base = cliconf.config_from_dict(DistillConfig, cliconf.read_config_file(path)) if path else DistillConfig()
+    base = DistillConfig()
+    if path:
+        data = cliconf.read_config_file(path)
+        keys = {"detector": "file"} if data.get("teacher") in SERVO_TEACHERS else {"detector": "file", "teacher": "file"}
+        base = cliconf.config_from_dict(DistillConfig, cliconf.resolve_relative_keys(data, path, keys))
     args = distill_parser(base).parse_args(argv)
     detector = detector_for(args.features, args.detector)
     teacher = args.teacher if args.teacher in SERVO_TEACHERS else resolve_model(args.teacher)

@@ -36,6 +36,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from gatevision.cliconf import same_path
 from gatevision.features.adapter import FAULT_DRAWS, BoxNoise, ObservationAdapter
 from gatevision.features.registry import get_feature
 from gatevision.nav.env import GateNavEnv, NavEnvConfig, canonical_start
@@ -744,13 +745,16 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     if cfg_path.exists() and not (resume or overwrite):
         raise FileExistsError(f"{str(out)!r} already holds a distillation run; pass --resume to continue it or "
                               f"--overwrite to start again")
+    as_saved: dict = {}
     if resume and cfg_path.exists():
         saved = json.loads(cfg_path.read_text())
         free = {"rounds", "minutes", "beta_last", "stop_success", "stop_min_own_rounds", "score_last"}
         defaults = {f.name: f.default for f in dataclasses.fields(DistillConfig)}  # keys added since: defaults
         wanted = json.loads(json.dumps(cfg.to_dict()))  # tuples as lists, as they come back from disk
         defaults = json.loads(json.dumps(defaults, default=str))
-        diffs = [k for k, v in wanted.items() if k not in free and saved.get(k, defaults.get(k)) != v]
+        paths = {"detector", "teacher"}  # the same file named from another folder is the same setting
+        diffs = [k for k, v in wanted.items() if k not in free and saved.get(k, defaults.get(k)) != v
+                 and not (k in paths and same_path(saved.get(k), v, cfg_path))]
         if diffs:
             raise ValueError(f"--resume: the run in {str(out)!r} used other settings ({', '.join(diffs)}); resume with "
                              f"its own settings (see distill_config.json) or start a new run")
@@ -764,6 +768,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                                  f"it was rolled out at beta {was:.3f} (beta_rounds={cfg.beta_rounds} spans min(beta_rounds, "
                                  f"rounds) rounds), so the resumed run would not be the straight run of {cfg.rounds} rounds; "
                                  f"start a new run, or resume a run whose rounds >= beta_rounds")
+        as_saved = {k: saved[k] for k in paths if k in saved and saved[k] != getattr(cfg, k)}  # kept in the file
     if cfg.detector is None:
         raise ValueError(f"feature configuration {cfg.features!r} needs a detector (.onnx): pass --detector")
     if teacher is None and cfg.teacher not in SERVO_TEACHERS and not Path(cfg.teacher).is_file():
@@ -775,7 +780,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
                   out / "rounds.json", out / "summary.json"]:
             p.unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
-    cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+    cfg_path.write_text(json.dumps({**cfg.to_dict(), **as_saved}, indent=2) + "\n")
     from gatevision.nav.robust import randomization
 
     env_cfg = NavEnvConfig(image_size=image_size, oracle=True, privileged=True, reward_form=cfg.reward_form,

@@ -307,9 +307,10 @@ def _check_resume(saved: NavTrainConfig, cfg: NavTrainConfig, out: Path) -> None
     """A resumed model keeps its saved network and hyper-parameters: refuse flags that would
     silently not apply (everything but the step budget, time limit and evaluation cadence)."""
     free = {"ppo.total_steps", "ppo.max_minutes", "ppo.eval_every", "ppo.eval_episodes", "init_from"}
-    from gatevision.cliconf import nested_diff
+    from gatevision.cliconf import nested_diff, same_path
 
-    diffs = [k for k in nested_diff(saved.to_dict(), cfg.to_dict()) if k not in free]
+    diffs = [k for k in nested_diff(saved.to_dict(), cfg.to_dict()) if k not in free
+             and not (k == "detector" and same_path(saved.detector, cfg.detector, out / "last.zip"))]
     if diffs:
         raise ValueError(f"--resume: the run in {str(out)!r} was trained with other settings ({', '.join(diffs)}); "
                          f"resume with its own settings (see its nav_config.json) or start a new run")

@@ -20,10 +20,12 @@ RUN_KEYS = ("data", "eval_data", "ddp_processes")
 
 
 def load_config(path: str) -> tuple:
-    """(TrainConfig, run keys) of a saved ``train_config.json`` (or a bare config file)."""
+    """(TrainConfig, run keys) of a saved ``train_config.json`` (or a bare config file); its
+    relative folders and init_from are found as ``cliconf.resolve_relative`` finds them."""
     from gatevision.tinyyolo.train import TrainConfig
 
-    data = cliconf.read_config_file(path)
+    data = cliconf.resolve_relative_keys(cliconf.read_config_file(path), path,
+                                         {"data": "dir", "eval_data": "dir", "init_from": "file"})
     run = {k: data.pop(k) for k in RUN_KEYS if k in data}
     return TrainConfig.from_dict(data), run
 
