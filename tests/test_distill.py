@@ -147,6 +147,25 @@ def test_resume_gives_the_same_data_and_student(tmp_path, detector):
     distill(cfg, tmp_path / "a", resume=True, progress=False)  # from the tests' folder: not where it ran
     assert json.loads(saved_path.read_text())["detector"] == f"{det.parent.name}/{det.name}"
     assert (tmp_path / "a" / "rounds.json").read_text() == before
+    # a student saved with its detector relative to the run's root loads from anywhere
+    import shutil
+    import zipfile
+
+    from gatevision.nav.sb3 import META_NAME
+
+    (tmp_path / "proj/runs/main/detector").mkdir(parents=True)
+    (tmp_path / "proj/runs/main/student").mkdir()
+    shutil.copy(detector, tmp_path / "proj/runs/main/detector/detector.onnx")
+    moved = tmp_path / "proj/runs/main/student/student.zip"
+    with zipfile.ZipFile(tmp_path / "a" / "student.zip") as src, zipfile.ZipFile(moved, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == META_NAME:
+                meta = json.loads(data)
+                meta["config"]["detector"] = "runs/main/detector/detector.onnx"
+                data = json.dumps(meta)
+            dst.writestr(item, data)
+    assert load_controller(moved)[1].detector == str(tmp_path / "proj/runs/main/detector/detector.onnx")
 
 
 def test_train_episodes_draws_that_many_recorded_episodes_each_epoch(tmp_path, detector, monkeypatch):

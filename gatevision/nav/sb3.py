@@ -148,7 +148,9 @@ def read_meta(path: str | Path) -> dict:
 def load_controller(path: str | Path, env=None, device: str = "cpu", **kwargs):
     """Load a controller .zip; returns ``(model, cfg)`` with its NavTrainConfig. A detector
     recorded in the config that no longer exists is looked up beside the .zip by its file
-    name (how shipped weights travel: ``weights/controller_*.zip`` next to ``weights/detector.onnx``)."""
+    name (how shipped weights travel: ``weights/controller_*.zip`` next to ``weights/detector.onnx``),
+    then as a path relative to the .zip's folder or one above it (a main-job student's
+    ``runs/main/detector/detector.onnx``, ``cliconf.resolve_relative``)."""
     from dataclasses import replace
 
     from gatevision.nav.train import NavTrainConfig
@@ -160,9 +162,13 @@ def load_controller(path: str | Path, env=None, device: str = "cpu", **kwargs):
 
         cfg = replace(cfg, detector=str(weights.path(cfg.detector[len(SHIPPED_PREFIX):])))
     elif cfg.detector and not Path(cfg.detector).is_file():
+        from gatevision.cliconf import resolve_relative
+
         beside = Path(path).parent / Path(cfg.detector).name
         if beside.is_file():  # else the features adapter names the missing file (or --detector replaces it)
             cfg = replace(cfg, detector=str(beside))
+        else:  # a path relative to the folder the run's command ran in (the main job's runs/main/...)
+            cfg = replace(cfg, detector=resolve_relative(cfg.detector, path))
     model = RecurrentPPO.load(path, env=env, device=device, **kwargs)
     return model, cfg
 
