@@ -267,5 +267,12 @@ def test_a_saved_configs_relative_paths_are_found_from_another_folder(tmp_path, 
     ycfg, args = yolo_parse(["--config", str(yolo)])
     assert args.data == str(root / "runs/main/dataset_combined") and args.eval_data == "runs/main/gone"
     assert ycfg.init_from == str(det)
+    from gatevision.datagen.cli import load_config as datagen_load
+
+    (root / "meshes").mkdir()
+    (root / "meshes/gate.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    mesh_cfg = root / "runs/main/dataset.json"
+    mesh_cfg.write_text(json.dumps({"n": 4, "gate_mesh": "meshes/gate.obj"}))
+    assert datagen_load(str(mesh_cfg)).gate_mesh == str(root / "meshes/gate.obj")
     assert cliconf.same_path("runs/main/detector/detector.onnx", str(det), saved)
     assert not cliconf.same_path("runs/main/detector/detector.onnx", str(yolo), saved)

@@ -149,11 +149,11 @@ def config_from_args(args: argparse.Namespace, base: DatagenConfig | None = None
 
 def load_config(path: str) -> DatagenConfig:
     """A saved datagen config: a dataset's ``dataset.json`` (its ``config``) or a bare config
-    file (.json or .yaml)."""
+    file (.json or .yaml); a relative ``gate_mesh`` is found as ``cliconf.resolve_relative`` finds it."""
     data = cliconf.read_config_file(path)
     if isinstance(data.get("config"), dict) and "format" in data:
         data = data["config"]
-    return cliconf.config_from_dict(DatagenConfig, data)
+    return cliconf.config_from_dict(DatagenConfig, cliconf.resolve_relative_keys(data, path, {"gate_mesh": "file"}))
 
 
 def parse(argv: list[str] | None) -> tuple[DatagenConfig, argparse.Namespace]:
