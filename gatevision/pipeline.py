@@ -148,7 +148,10 @@ class PipelineConfig:
     Session 5 chose the servo first, when a bbox student of the PPO teacher passed 43% with the
     DAgger settings of then."""
     distill_beta_rounds: int | None = 4
-    """Rounds over which DAgger's beta decays to 0 (None: all rounds)."""
+    """Rounds over which DAgger's beta decays to 0 (None: all rounds). 6 (session 49, basic-bb,
+    seeds 0-2) removes the first beta-0 round's collapse (27, 39, 35 of 40 against 20, 35, 7) but
+    not the final result (unity 0.987 +- 0.015 / hard 0.873 +- 0.031 against 0.977 +- 0.025 /
+    0.893 +- 0.012): 4 stays."""
     distill_batch: int = 4
     """Episodes per distillation minibatch."""
     distill_rounds: int = 8

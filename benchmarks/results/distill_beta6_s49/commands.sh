@@ -5,7 +5,8 @@
 # seeds 0-2 (README: 0.977 +- 0.025 / 0.893 +- 0.012; first beta-0 round scores 20, 35, 7 of 40).
 # Run from the repository, not the run's root: the saved config names the detector relative to the clone
 # (runs/main/detector/detector.onnx) and `distill --config` finds it from the config's folder.
-# Needs /tmp/fresh_s48/runs/main from benchmarks/results/main_job_s48/commands.sh.
+# Needs /tmp/fresh_s48/runs/main from benchmarks/results/main_job_s48/commands.sh. Seeds 0, 1, 2: SEED=0 bash ...;
+# session 49 ran seed 2, then 0, then 1, one at a time (short unit-test runs alongside seeds 2 and 1); then python3 benchmarks/results/distill_beta6_s49/compare.py.
 set -euo pipefail
 REPO=$(git rev-parse --show-toplevel)
 M=${M:-/tmp/fresh_s48/runs/main}
@@ -19,3 +20,10 @@ for start in unity hard; do n=$([ $start = unity ] && echo 100 || echo 50)
   .venv/bin/gatevision-nav eval --model "$OUT/best_student.zip" --detector "$M/detector/detector.onnx" \
     --start $start --episodes $n --seed 100000 --out "$OUT/eval_$start"
 done
+# the files kept in benchmarks/results/distill_beta6_s49/seed$SEED (then: python3 .../compare.py)
+D="$REPO/benchmarks/results/distill_beta6_s49/seed$SEED"
+mkdir -p "$D"
+cp "$OUT/rounds.json" "$OUT/summary.json" "$OUT/distill_config.json" "$D/"
+cp "$OUT/eval_unity/eval_model_basic-bb_unity-start.json" "$D/eval_unity.json"
+cp "$OUT/eval_hard/eval_model_basic-bb_hard-start.json" "$D/eval_hard.json"
+(cd "$OUT" && md5sum best_student.zip) > "$D/md5.txt"
