@@ -151,7 +151,8 @@ class PipelineConfig:
     """Rounds over which DAgger's beta decays to 0 (None: all rounds). 6 (session 49, basic-bb,
     seeds 0-2) removes the first beta-0 round's collapse (27, 39, 35 of 40 against 20, 35, 7) but
     not the final result (unity 0.987 +- 0.015 / hard 0.873 +- 0.031 against 0.977 +- 0.025 /
-    0.893 +- 0.012): 4 stays."""
+    0.893 +- 0.012); bbox seeds 0-1: smoother at one of the two, unity 0.98, 0.99 / hard 0.86,
+    0.90 against 1.00, 1.00 / 0.88, 0.84 (docs/RESULTS.md, "Session 49"): 4 stays."""
     distill_batch: int = 4
     """Episodes per distillation minibatch."""
     distill_rounds: int = 8
