@@ -471,7 +471,7 @@ def parse_distill(argv: list[str]):
     base = DistillConfig()
     if path:
         data = cliconf.read_config_file(path)
-        keys = {"detector": "file"} if data.get("teacher") in SERVO_TEACHERS else {"detector": "file", "teacher": "file"}
+        keys = {"detector": "file", "teacher": "file"}  # a servo teacher's name is no file: it stays
         base = cliconf.config_from_dict(DistillConfig, cliconf.resolve_relative_keys(data, path, keys))
     args = distill_parser(base).parse_args(argv)
     detector = detector_for(args.features, args.detector)

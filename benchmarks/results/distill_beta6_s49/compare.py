@@ -18,7 +18,7 @@ DEFAULT = {("basic-bb", 0): {s: HERE / f"default_seed0_eval_{s}.json" for s in S
            ("bbox", 0): {s: HERE / f"default_bbox_seed0_eval_{s}.json" for s in STARTS},  # the s48 main job's rows
            ("bbox", 1): {s: B / f"main_students_episode_s47/bbox_s1/eval_model_bbox_{s}-start.json" for s in STARTS}}
 MINE = {"basic-bb": "seed{}", "bbox": "bbox_seed{}"}
-"""This session's folders (commands.sh, bbox_commands.sh)."""
+"""This session's folders (commands.sh with STUDENT=basic-bb / bbox)."""
 
 
 def outcomes(path: Path) -> dict[int, bool]:
