@@ -61,17 +61,25 @@ def resolve_relative(value, config_file: str | Path, *, kind: str = "file"):
     return value
 
 
-def resolve_relative_keys(data: dict, config_file: str | Path, keys: dict[str, str]) -> dict:
+def resolve_relative_keys(data: dict, config_file: str | Path, keys: dict[str, str], argv=()) -> dict:
     """``data`` with each of ``keys`` (name -> kind, see ``resolve_relative``) resolved; a
-    note on stderr names each path it moved."""
+    note on stderr names each path it moved. A key whose flag (``--eval-data`` for
+    ``eval_data``) is in the command line ``argv`` is left as saved: the flag replaces it."""
     out = dict(data)
     for key, kind in keys.items():
-        if key in out:
+        if key in out and not flag_given(argv, key):
             new = resolve_relative(out[key], config_file, kind=kind)
             if new != out[key]:
                 print(f"--config {str(config_file)!r}: {key} {out[key]!r} is not here; using {new!r}", file=sys.stderr)
                 out[key] = new
     return out
+
+
+def flag_given(argv, field: str) -> bool:
+    """Whether the command line ``argv`` sets the flag of the config field ``field``
+    (``--init-from X`` or ``--init-from=X`` for ``init_from``)."""
+    flag = "--" + field.replace("_", "-")
+    return any(a == flag or str(a).startswith(flag + "=") for a in argv)
 
 
 def same_path(saved, value, config_file: str | Path, *, kind: str = "file") -> bool:

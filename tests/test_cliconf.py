@@ -267,6 +267,11 @@ def test_a_saved_configs_relative_paths_are_found_from_another_folder(tmp_path, 
     ycfg, args = yolo_parse(["--config", str(yolo)])
     assert args.data == str(root / "runs/main/dataset_combined") and args.eval_data == "runs/main/gone"
     assert ycfg.init_from == str(det)
+    capsys.readouterr()
+    ycfg, args = yolo_parse(["--config", str(yolo), "--data", str(elsewhere), "--init-from=mine.pt"])
+    assert args.data == str(elsewhere) and ycfg.init_from == "mine.pt"  # flags win, and no note names the saved paths
+    err = capsys.readouterr().err
+    assert "data 'runs/main/dataset_combined'" not in err and "init_from" not in err
     from gatevision.datagen.cli import load_config as datagen_load
 
     (root / "meshes").mkdir()

@@ -147,20 +147,20 @@ def config_from_args(args: argparse.Namespace, base: DatagenConfig | None = None
     return cliconf.apply_config_flags(cfg, args)
 
 
-def load_config(path: str) -> DatagenConfig:
+def load_config(path: str, argv=()) -> DatagenConfig:
     """A saved datagen config: a dataset's ``dataset.json`` (its ``config``) or a bare config
     file (.json or .yaml); a relative ``gate_mesh`` is found as ``cliconf.resolve_relative`` finds it."""
     data = cliconf.read_config_file(path)
     if isinstance(data.get("config"), dict) and "format" in data:
         data = data["config"]
-    return cliconf.config_from_dict(DatagenConfig, cliconf.resolve_relative_keys(data, path, {"gate_mesh": "file"}))
+    return cliconf.config_from_dict(DatagenConfig, cliconf.resolve_relative_keys(data, path, {"gate_mesh": "file"}, argv))
 
 
 def parse(argv: list[str] | None) -> tuple[DatagenConfig, argparse.Namespace]:
     """(config, parsed flags) of a command line."""
     argv = list(sys.argv[1:] if argv is None else argv)
     path = cliconf.config_path(argv)
-    base = load_config(path) if path else DatagenConfig()
+    base = load_config(path, argv) if path else DatagenConfig()
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--look", choices=LOOKS, default=None)
     look = pre.parse_known_args(argv)[0].look

@@ -57,10 +57,11 @@ PPO_FLAGS = (("steps", "total_steps"), ("envs", "n_envs"), ("lstm", "lstm_hidden
 """``gatevision-nav train`` flags of PPOConfig fields (flag dest, field)."""
 
 
-def load_train_config(path: str):
+def load_train_config(path: str, argv=()):
     """A saved controller config: a run's ``nav_config.json``, a controller ``.zip`` (its
     embedded config) or a bare config file; its relative paths (detector, init_from) are
-    found from here, or else from the file's folder or one above it (``cliconf.resolve_relative``)."""
+    found from here, or else from the file's folder or one above it (``cliconf.resolve_relative``;
+    those not replaced by a flag in ``argv``)."""
     from gatevision.nav.train import NavTrainConfig
 
     if str(path).endswith(".zip"):
@@ -69,7 +70,7 @@ def load_train_config(path: str):
         data = read_meta(path)["config"]
     else:
         data = cliconf.read_config_file(path)
-    return NavTrainConfig.from_dict(cliconf.resolve_relative_keys(data, path, {"detector": "file", "init_from": "file"}))
+    return NavTrainConfig.from_dict(cliconf.resolve_relative_keys(data, path, {"detector": "file", "init_from": "file"}, argv))
 
 
 def train_parser(base=None) -> argparse.ArgumentParser:
@@ -163,7 +164,7 @@ def config_from_args(args, base=None, given: set[str] | None = None):
 def parse_train(argv: list[str]):
     """(NavTrainConfig, parsed flags) of a ``gatevision-nav train`` command line."""
     path = cliconf.config_path(argv)
-    base = load_train_config(path) if path else None
+    base = load_train_config(path, argv) if path else None
     parser = train_parser(base)
     args = parser.parse_args(argv)
     cfg = config_from_args(args, base, cliconf.given_dests(parser, argv))
@@ -472,7 +473,7 @@ def parse_distill(argv: list[str]):
     if path:
         data = cliconf.read_config_file(path)
         keys = {"detector": "file", "teacher": "file"}  # a servo teacher's name is no file: it stays
-        base = cliconf.config_from_dict(DistillConfig, cliconf.resolve_relative_keys(data, path, keys))
+        base = cliconf.config_from_dict(DistillConfig, cliconf.resolve_relative_keys(data, path, keys, argv))
     args = distill_parser(base).parse_args(argv)
     detector = detector_for(args.features, args.detector)
     teacher = args.teacher if args.teacher in SERVO_TEACHERS else resolve_model(args.teacher)

@@ -19,13 +19,14 @@ RUN_KEYS = ("data", "eval_data", "ddp_processes")
 """Keys of a run's ``train_config.json`` beside the config's own fields."""
 
 
-def load_config(path: str) -> tuple:
+def load_config(path: str, argv=()) -> tuple:
     """(TrainConfig, run keys) of a saved ``train_config.json`` (or a bare config file); its
-    relative folders and init_from are found as ``cliconf.resolve_relative`` finds them."""
+    relative folders and init_from are found as ``cliconf.resolve_relative`` finds them (those
+    not replaced by a flag in ``argv``)."""
     from gatevision.tinyyolo.train import TrainConfig
 
     data = cliconf.resolve_relative_keys(cliconf.read_config_file(path), path,
-                                         {"data": "dir", "eval_data": "dir", "init_from": "file"})
+                                         {"data": "dir", "eval_data": "dir", "init_from": "file"}, argv)
     run = {k: data.pop(k) for k in RUN_KEYS if k in data}
     return TrainConfig.from_dict(data), run
 
@@ -97,7 +98,7 @@ def config_from_args(args, base=None):
 def parse_train(argv: list[str]):
     """(TrainConfig, parsed flags) of a ``gatevision-train-yolo`` training command line."""
     path = cliconf.config_path(argv)
-    base, run = load_config(path) if path else (None, {})
+    base, run = load_config(path, argv) if path else (None, {})
     args = train_parser(base, run).parse_args(argv)
     return config_from_args(args, base), args
 
