@@ -118,6 +118,16 @@ class PipelineConfig:
     framed on other objects"): 15.5% +- 2.1 boxed over 2 training seeds, paper-look seed-1 mean IoU
     0.818 +- 0.001 (0.804), the sim-to-real ablation's randomized split AP@0.5 0.620 +- 0.032 (0.604);
     adding them to the last fine-tune alone did nothing (25%)."""
+    detector_far_paper_n: int | None = 0
+    """Images of the paper's look (the look the navigation env renders) at ``detector_far_distance``
+    added to the far fine-tune's training data (and so to the last fine-tune's), seed ``seed + 7``,
+    in ``dataset_far_paper/`` (None: ``train_n``; 0: none, the main job before session 50; moot
+    without a far fine-tune or with ``look='paper'``, whose far images are in that look already).
+    Why: the env's `hard` start puts the gate up to 15 m away, and the far images of the mixed look
+    are only half in the paper's look: with the main job's detector in the loop the servo timed out on
+    5 of 50 `hard` starts whose gate it never saw (confidence <= 0.3 with the gate in view for
+    78-93 decisions; ``scripts/hard_start_confidence.py``), where the shipped paper-look far
+    detector saw each (0.63-1.00); docs/RESULTS.md "Session 50"."""
     teacher_steps: int = 300_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
     passed 1.00 from 400k of its 700k steps; 400k until session 26, when the main job had to
@@ -303,6 +313,13 @@ class PipelineConfig:
                                                    or self.detector_object_n < 0):
             raise ValueError(f"PipelineConfig.detector_object_n must be an integer >= 0 (0: none; None: train_n), "
                              f"got {self.detector_object_n!r}")
+        if self.detector_far_paper_n is not None and (not isinstance(self.detector_far_paper_n, int)
+                                                      or self.detector_far_paper_n < 0):
+            raise ValueError(f"PipelineConfig.detector_far_paper_n must be an integer >= 0 (0: none; None: train_n), "
+                             f"got {self.detector_far_paper_n!r}")
+        if self.far_paper_n and self.far_paper_seed == self.eval_seed:
+            raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 7, the far paper-look images' seed: "
+                             f"pick another eval_seed (or detector_far_paper_n 0)")
         if self.object_n and self.object_seed == self.eval_seed:  # object_n is 0 without a far fine-tune
             raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 5, the framed negatives' data "
                              f"seed: pick another eval_seed (or detector_object_n 0)")
@@ -346,10 +363,24 @@ class PipelineConfig:
         return self.train_n if self.detector_object_n is None else self.detector_object_n
 
 
+    @property
+    def far_paper_seed(self) -> int:
+        """Seed of the far paper-look images (``seed + 7``: none of the other data's seeds)."""
+        return self.seed + 7
+
+    @property
+    def far_paper_n(self) -> int:
+        """Images in ``dataset_far_paper/`` (0 without a far fine-tune or with the paper's look)."""
+        if not self.detector_far_steps or self.look == "paper":
+            return 0
+        return self.train_n if self.detector_far_paper_n is None else self.detector_far_paper_n
+
+
 STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "dataset": ("train_n", "test_n", "seed", "eval_seed", "camera", "look"),
     "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
     "object data": ("detector_object_n", "seed", "camera", "look"),
+    "far paper data": ("detector_far_paper_n", "detector_far_distance", "seed", "camera", "look"),
     "detector base": ("detector_steps",),
     "detector far": ("detector_steps", "detector_far_steps"),
     "detector": ("detector_steps", "detector_far_steps", "detector_polish_steps", "detector_polish_lr"),
@@ -363,18 +394,19 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
 ``detector_steps`` it starts from; students <- detector, and the teacher when they imitate it). The time
 caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
 rows carry their own key (``eval_key``). ``detector_far_n`` is compared as the number it
-stands for (``PipelineConfig.far_n``: None means ``train_n``), ``detector_object_n`` likewise
-(``object_n``)."""
+stands for (``PipelineConfig.far_n``: None means ``train_n``), ``detector_object_n`` and
+``detector_far_paper_n`` likewise (``object_n``, ``far_paper_n``)."""
 
 
 CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detector_far_steps": 0,
                                        "distill_teacher_search": "spin", "distill_randomize": (),
                                        "distill_tbptt": 32, "detector_polish_steps": 0,
-                                       "detector_object_n": 0, "distill_loss_weighting": "chunk"}
+                                       "detector_object_n": 0, "distill_loss_weighting": "chunk",
+                                       "detector_far_paper_n": 0}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
 session 40's far fine-tune, session 41's start mix, session 42's last fine-tune, session 44's framed
-negatives; ``distill_loss_weighting`` came in with 'chunk' at ``dd279db``, so a config saved before
+negatives, session 50's far paper-look images; ``distill_loss_weighting`` came in with 'chunk' at ``dd279db``, so a config saved before
 that lacks it and was made with 'chunk', the default until session 47)."""
 
 
@@ -396,7 +428,8 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
                          f"use another --out or remove {saved}") from exc
 
     def as_saved(c: PipelineConfig) -> dict:  # tuples -> lists; the far images' count as the number it means
-        return {**json.loads(json.dumps(asdict(c))), "detector_far_n": c.far_n, "detector_object_n": c.object_n}
+        return {**json.loads(json.dumps(asdict(c))), "detector_far_n": c.far_n, "detector_object_n": c.object_n,
+                "detector_far_paper_n": c.far_paper_n}
 
     then, now = as_saved(old), as_saved(cfg)
     changed = {f.name for f in fields(cfg) if then.get(f.name) != now.get(f.name)}
@@ -406,10 +439,11 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         return
     far = bool(old.detector_far_steps or cfg.detector_far_steps)
     polish = bool(old.detector_polish_steps or cfg.detector_polish_steps)
-    before = (("far data", "object data", "detector base", "detector far") if far and polish
-              else ("far data", "object data", "detector base") if far else ("detector base",) if polish else ())
-    reads = {"dataset": (), "far data": (), "object data": (), "detector base": ("dataset",),
-             "detector far": ("dataset", "far data", "object data", "detector base"), "detector": ("dataset", *before),
+    far_inputs = ("far data", "object data", "far paper data")
+    before = ((*far_inputs, "detector base", "detector far") if far and polish
+              else (*far_inputs, "detector base") if far else ("detector base",) if polish else ())
+    reads = {"dataset": (), "far data": (), "object data": (), "far paper data": (), "detector base": ("dataset",),
+             "detector far": ("dataset", *far_inputs, "detector base"), "detector": ("dataset", *before),
              "teacher": (),
              "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
 
@@ -419,6 +453,7 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
     folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
                "far data": ["dataset_far", "dataset_eval_far"] if far else [],  # dataset_combined: rebuilt each run
                "object data": ["dataset_object"] if far else [],
+               "far paper data": ["dataset_far_paper"] if far else [],
                "detector base": ["detector_base"], "detector far": ["detector_far"],  # checked whenever present:
                "detector": ["detector"],  # a run that finds one reuses it
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
@@ -493,6 +528,10 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
             framed = replace(base, n=cfg.object_n, test_n=0, seed=cfg.object_seed, object_negatives=1.0)
             generate(framed, out / "dataset_object", workers=cfg.workers, progress=progress)
             train.append(("obj", out / "dataset_object"))
+        if cfg.far_paper_n:
+            paper = with_look(replace(far, n=cfg.far_paper_n, test_n=0, seed=cfg.far_paper_seed), "paper")
+            generate(paper, out / "dataset_far_paper", workers=cfg.workers, progress=progress)
+            train.append(("farpaper", out / "dataset_far_paper"))
         combine_datasets(out / "dataset_combined", train=train, test=[("far", out / "dataset_far")])
     write_preview(data_dir, out / "dataset_preview.png")
     return summary

@@ -61,11 +61,17 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
 
 
 def _object_words(cfg) -> str:
-    """The far fine-tune's framed negatives (``PipelineConfig.detector_object_n``) in words, '' for none."""
-    if not cfg.object_n:
-        return ""
-    return (f" and {cfg.object_n} of the training look with every 'gate removed' negative framed on another of the "
-            f"pool's objects (seed {cfg.object_seed}, `dataset_object/`)")
+    """The far fine-tune's framed negatives (``PipelineConfig.detector_object_n``) and far paper-look
+    images (``detector_far_paper_n``) in words, '' for none."""
+    words = ""
+    if cfg.object_n:
+        words += (f" and {cfg.object_n} of the training look with every 'gate removed' negative framed on another of "
+                  f"the pool's objects (seed {cfg.object_seed}, `dataset_object/`)")
+    if cfg.far_paper_n:
+        low, high = cfg.detector_far_distance
+        words += (f" and {cfg.far_paper_n} in the paper's look (the env's) at {low:g}-{high:g} m (seed "
+                  f"{cfg.far_paper_seed}, `dataset_far_paper/`)")
+    return words
 
 
 def _polish_lines(cfg, det_eval: dict) -> list[str]:

@@ -17,7 +17,7 @@ from gatevision.pipeline import PipelineConfig, check_resume, row_tag, run, star
 def test_pipeline_tiny(tmp_path):
     cfg = PipelineConfig(train_n=8, test_n=4, workers=1, detector_steps=2, teacher_steps=64, selection_episodes=2,
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
-                         look="transfer", detector_far_steps=2, detector_far_n=6, detector_object_n=3,  # the transfer look's extra
+                         look="transfer", detector_far_steps=2, detector_far_n=6, detector_object_n=3, detector_far_paper_n=2,  # the transfer look's extra
                          detector_polish_steps=2,  # paper-look split is covered too, both fine-tunes, the hard rows
                          eval_start_episodes=1)
     out = tmp_path / "main"
@@ -46,8 +46,9 @@ def test_pipeline_tiny(tmp_path):
     assert (out / "detector" / "eval_other_seed_paper_look.json").is_file() and "Dataset look `transfer`" in text
     # the far fine-tune: the first detector's best.pt fine-tuned on its images plus the far ones, chosen on far ones
     combined = out / "dataset_combined"
-    assert len(list((combined / "images" / "train").iterdir())) == 8 + 6 + 3
+    assert len(list((combined / "images" / "train").iterdir())) == 8 + 6 + 3 + 2
     assert len(list((combined / "images" / "train").glob("obj_*"))) == 3
+    assert len(list((combined / "images" / "train").glob("farpaper_*"))) == 2
     assert len(list((combined / "labels" / "test").iterdir())) == 4
     link = next((combined / "images" / "train").glob("far_*"))
     assert link.is_symlink() and not Path(os.readlink(link)).is_absolute() and link.resolve().is_file()
@@ -57,6 +58,10 @@ def test_pipeline_tiny(tmp_path):
     assert (obj_cfg["object_negatives"], obj_cfg["seed"], obj_cfg["n"], obj_cfg["test_n"]) == (1.0, 5, 3, 0)
     assert obj_cfg["distance"] == far_cfg["distance"][:1] + [9.0] and obj_cfg["gate_family"] == "robosub"
     assert "and 3 of the training look with every 'gate removed' negative framed" in text
+    paper_far = json.loads((out / "dataset_far_paper" / "dataset.json").read_text())["config"]
+    assert (paper_far["seed"], paper_far["n"], paper_far["test_n"], paper_far["distance"]) == (7, 2, 0, [3.0, 16.0])
+    assert "randomization" not in paper_far and "gate_family" not in paper_far  # the paper's look: groups at defaults
+    assert "and 2 in the paper's look (the env's) at 3-16 m (seed 7, `dataset_far_paper/`)" in text
     assert "threshold chosen on a 3-16 m test split" in text and ":g}" not in text  # every field filled in
     far_run = json.loads((out / "detector_far" / "train_config.json").read_text())
     assert far_run["init_from"] == str(out / "detector_base" / "best.pt") and far_run["steps"] == 2
@@ -244,6 +249,37 @@ def test_a_run_saved_before_the_framed_negatives_keeps_its_detector(tmp_path):
     for name in ("detector_far", "dataset_object", "dataset_far"):
         (tmp_path / name).rmdir()
     check_resume(replace(off, detector_object_n=10), tmp_path)  # no far fine-tune: its data is moot
+
+
+def test_the_far_paper_look_images_are_a_far_fine_tune_input(tmp_path):
+    """``detector_far_paper_n``: a folder made without them (saved before the field, or with 0) keeps its
+    data and base detector when they are asked for, but not the fine-tunes and what reads them; the
+    count is moot without a far fine-tune or in the paper's look, and a bad one is refused."""
+    cfg = PipelineConfig(detector_far_paper_n=None)
+    assert (cfg.far_paper_n, cfg.far_paper_seed) == (4000, 7)
+    assert replace(cfg, look="paper").far_paper_n == 0 and replace(cfg, detector_far_steps=0).far_paper_n == 0
+    saved = asdict(cfg)
+    del saved["detector_far_paper_n"]
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    for name in ("dataset", "dataset_far", "dataset_object", "detector_base", "teacher"):
+        (tmp_path / name).mkdir()
+    check_resume(cfg, tmp_path)  # none of these reads them
+    for name in ("detector_far", "detector", "student_bbox"):
+        (tmp_path / name).mkdir()
+    with pytest.raises(ValueError, match=r"detector_far \(detector_far_paper_n 0 -> 4000 \(saved before the field "
+                                         r"existed: pass --detector-far-paper-n 0 to keep it\)\); .*student_bbox"):
+        check_resume(cfg, tmp_path)
+    check_resume(replace(cfg, detector_far_paper_n=0), tmp_path)
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))
+    (tmp_path / "dataset_far_paper").mkdir()
+    with pytest.raises(ValueError, match=r"dataset_far_paper \(detector_far_paper_n 4000 -> 10\)"):
+        check_resume(replace(cfg, detector_far_paper_n=10), tmp_path)
+    check_resume(replace(cfg, detector_far_paper_n=4000), tmp_path)  # None means train_n: the same images
+    for value in (-1, 2.5):
+        with pytest.raises(ValueError, match="detector_far_paper_n must be an integer >= 0"):
+            PipelineConfig(detector_far_paper_n=value)
+    with pytest.raises(ValueError, match="eval_seed 7 is seed \\+ 7"):
+        PipelineConfig(detector_far_paper_n=1, eval_seed=7)
 
 
 @pytest.mark.parametrize("value", [-1, 2.5])
