@@ -451,7 +451,7 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
         return set(STAGE_FIELDS[stage]).union(*(depends(up) for up in reads[stage]))
 
     folders = {"dataset": ["dataset", "dataset_eval", "dataset_eval_paper"],
-               "far data": ["dataset_far", "dataset_eval_far"] if far else [],  # dataset_combined: rebuilt each run
+               "far data": ["dataset_far", "dataset_eval_far", "dataset_eval_far_paper"] if far else [],  # dataset_combined: rebuilt each run
                "object data": ["dataset_object"] if far else [],
                "far paper data": ["dataset_far_paper"] if far else [],
                "detector base": ["detector_base"], "detector far": ["detector_far"],  # checked whenever present:
@@ -523,6 +523,9 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
         generate(far, out / "dataset_far", workers=cfg.workers, progress=progress)
         generate(replace(far, n=1, seed=cfg.eval_seed), out / "dataset_eval_far", workers=cfg.workers,
                  progress=progress)
+        if cfg.look != "paper":  # the far gates in the env's look: what the `hard` start's servo and students see
+            generate(with_look(replace(far, n=1, seed=cfg.eval_seed), "paper"), out / "dataset_eval_far_paper",
+                     workers=cfg.workers, progress=progress)
         train = [("near", data_dir), ("far", out / "dataset_far")]
         if cfg.object_n:
             framed = replace(base, n=cfg.object_n, test_n=0, seed=cfg.object_seed, object_negatives=1.0)
@@ -645,6 +648,8 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
         splits["paper_look"] = out / "dataset_eval_paper"
     if cfg.detector_far_steps:
         splits["far"] = out / "dataset_eval_far"
+        if cfg.look != "paper":
+            splits["far_paper_look"] = out / "dataset_eval_far_paper"
     data = out / ("dataset_combined" if cfg.detector_far_steps else "dataset")
     runs = [("detector_base", out / "dataset", det_cfg)]
     if cfg.detector_far_steps:
@@ -668,7 +673,8 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
     scores = _score(onnx_path, splits)
     for name, metrics in scores.items():
-        suffix = "" if name == "other_seed" else f"_{name}"  # eval_other_seed.json, ..._paper_look.json, ..._far.json
+        suffix = "" if name == "other_seed" else f"_{name}"  # eval_other_seed.json, ..._paper_look.json, ..._far.json,
+        # ..._far_paper_look.json
         (det_dir / f"eval_other_seed{suffix}.json").write_text(json.dumps(metrics, indent=2) + "\n")
     det_eval = {**scores["other_seed"], **{k: v for k, v in scores.items() if k != "other_seed"}}
     if cfg.detector_far_steps and before.get("detector_base") is not None:

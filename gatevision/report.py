@@ -28,7 +28,8 @@ def _split_names(cfg) -> dict[str, str]:
     low, high = cfg.detector_far_distance
     near = _near()
     return {"other_seed": f"dataset look `{cfg.look}`, {near} m", "paper_look": f"paper look, {near} m (the env's look)",
-            "far": f"dataset look `{cfg.look}`, {low:g}-{high:g} m"}
+            "far": f"dataset look `{cfg.look}`, {low:g}-{high:g} m",
+            "far_paper_look": f"paper look, {low:g}-{high:g} m (the `hard` start's range)"}
 
 
 def _side_by_side(before: dict, after: dict, names: dict[str, str]) -> list[str]:

@@ -73,8 +73,11 @@ def test_pipeline_tiny(tmp_path):
     assert json.loads((out / "detector_base" / "train_config.json").read_text())["data"] == str(out / "dataset")
     for name in ("detector_base", "detector_far"):
         base_eval = json.loads((out / name / "eval.json").read_text())
-        assert set(base_eval) == {"best_pt", "summary", "other_seed", "paper_look", "far"}
+        assert set(base_eval) == {"best_pt", "summary", "other_seed", "paper_look", "far", "far_paper_look"}
     assert (out / "detector" / "eval_other_seed_far.json").is_file()
+    assert (out / "detector" / "eval_other_seed_far_paper_look.json").is_file()  # the far gates in the env's look
+    assert "randomization" not in json.loads((out / "dataset_eval_far_paper" / "dataset.json").read_text())["config"]
+    assert "| paper look, 3-16 m (the `hard` start's range) |" in text
     assert "**Far fine-tune**" in text and "| dataset look `transfer`, 3-16 m |" in text
     assert "fine-tuned (`detector_far/`) |" in text and "**Last fine-tune**" in text
     assert "| split | before (`detector_far/`) | after (`detector/`, used below) |" in text
