@@ -121,13 +121,16 @@ class PipelineConfig:
     detector_far_paper_n: int | None = 0
     """Images of the paper's look (the look the navigation env renders) at ``detector_far_distance``
     added to the far fine-tune's training data (and so to the last fine-tune's), seed ``seed + 7``,
-    in ``dataset_far_paper/`` (None: ``train_n``; 0: none, the main job before session 50; moot
-    without a far fine-tune or with ``look='paper'``, whose far images are in that look already).
-    Why: the env's `hard` start puts the gate up to 15 m away, and the far images of the mixed look
-    are only half in the paper's look: with the main job's detector in the loop the servo timed out on
-    5 of 50 `hard` starts whose gate it never saw (confidence <= 0.3 with the gate in view for
-    78-93 decisions; ``scripts/hard_start_confidence.py``), where the shipped paper-look far
-    detector saw each (0.63-1.00); docs/RESULTS.md "Session 50"."""
+    in ``dataset_far_paper/`` (None: ``train_n``; 0: none, the default; moot without a far fine-tune
+    or with ``look='paper'``, whose far images are in that look already). Why it was tried: the servo
+    with the main job's detector times out on 5 of the 50 `hard` starts, each a far gate the detector
+    never boxes (confidence <= 0.3 with the gate in view for 78-93 decisions), where the shipped
+    paper-look far detector boxes it. Measured with 4000 of them on session 48's run (docs/RESULTS.md,
+    "Session 50"): the paper-look scores rise (seed-1 3-9 m mean IoU 0.808 -> 0.823, 3-16 m AP 0.791 ->
+    0.843), the randomized split's AP holds (0.591 -> 0.582), and at the higher threshold it picks
+    (0.60, was 0.40) fewer negatives get a box (framed ones 22% -> 14%); but the servo still fails the
+    same 5 `hard` starts (0.90) and the students move within their seed noise (`bbox` 0.88 -> 0.92,
+    `basic-bb` 0.88 -> 0.76 on `hard`), so it stays off."""
     teacher_steps: int = 300_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
     passed 1.00 from 400k of its 700k steps; 400k until session 26, when the main job had to

@@ -7,11 +7,12 @@ R = Path(__file__).parent
 SPLITS = [("dataset_eval_paper", "paper seed 1, 3-9 m"), ("eval_far_paper", "paper seed 1, 3-16 m"),
           ("dataset_eval", "mixed seed 1, 3-9 m"), ("dataset_eval_far", "mixed seed 1, 3-16 m"),
           ("randomized", "randomized (200)"), ("framed", "framed negatives (100) with a box")]
-NAMES = {"main": "session 48's main job (004694ba)", "farpaper": "+ 4000 paper-look far images"}
+NAMES = {"main": "session 48's main job (004694ba)", "farpaper": "the same + 4000 paper-look far images (4039ad4a)",
+         "shipped": "shipped `detector.onnx` (paper look only, 3-16 m fine-tune)"}
 
 
 def main() -> None:
-    head = "| detector (threshold) | " + " | ".join(s for _, s in SPLITS) + " | servo, 50 `hard`: success (SPL, timeouts) |"
+    head = "| detector (threshold) | " + " | ".join(s for _, s in SPLITS) + " | servo, 50 `hard`: success (SPL, timeouts: the failed seeds) |"
     rows = [head, "|" + "---|" * (len(SPLITS) + 2)]
     for tag, name in NAMES.items():
         cells = []
@@ -20,9 +21,11 @@ def main() -> None:
             cells.append(f"{100 * m['fpr_negatives']:.0f}%" if split == "framed" else
                          f"{m['mean_iou']:.3f} / {m['recall_50']:.3f} / {m['ap_50']:.3f} / {100 * m['fpr_negatives']:.1f}%")
         s = json.loads((R / f"servo_hard_{tag}.json").read_text())["summary"]
+        fails = [e["seed"] for e in json.loads((R / f"servo_hard_{tag}.json").read_text())["episodes"]
+                 if e["outcome"] != "success"]
         thr = json.loads((R / f"{tag}__dataset_eval.json").read_text())["threshold"]
         rows.append(f"| {name} ({thr:.3f}) | " + " | ".join(cells) + f" | {s['success_rate']:.2f} ({s['spl']:.2f}, "
-                    f"{s.get('timeouts', '?')}) |")
+                    f"{s.get('timeouts', '?')}: {', '.join(map(str, fails)) or 'none'}) |")
     text = "mean IoU / recall@0.5 / AP@0.5 / negatives with a box, each detector at its own threshold\n\n" + "\n".join(rows) + "\n"
     (R / "table.md").write_text(text)
     print(text)
