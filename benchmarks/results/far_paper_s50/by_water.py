@@ -9,7 +9,7 @@ from pathlib import Path
 from gatevision.nav.env import GateNavEnv, NavEnvConfig
 
 R = Path(__file__).parent
-TAGS = ("main", "farpaper", "shipped")
+TAGS = ("main", "farpaper", "shipped", "turbid")
 
 
 def main() -> None:

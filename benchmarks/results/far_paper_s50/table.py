@@ -8,13 +8,16 @@ SPLITS = [("dataset_eval_paper", "paper seed 1, 3-9 m"), ("eval_far_paper", "pap
           ("dataset_eval", "mixed seed 1, 3-9 m"), ("dataset_eval_far", "mixed seed 1, 3-16 m"),
           ("randomized", "randomized (200)"), ("framed", "framed negatives (100) with a box")]
 NAMES = {"main": "session 48's main job (004694ba)", "farpaper": "the same + 4000 paper-look far images (4039ad4a)",
-         "shipped": "shipped `detector.onnx` (paper look only, 3-16 m fine-tune)"}
+         "shipped": "shipped `detector.onnx` (paper look only, 3-16 m fine-tune)",
+         "turbid": "session 48's + 4000 paper-look images in williamson2022:II at 10-16 m (turbid.sh)"}
 
 
 def main() -> None:
     head = "| detector (threshold) | " + " | ".join(s for _, s in SPLITS) + " | servo, 50 `hard`: success (SPL, timeouts: the failed seeds) |"
     rows = [head, "|" + "---|" * (len(SPLITS) + 2)]
     for tag, name in NAMES.items():
+        if not (R / f"servo_hard_{tag}.json").exists():
+            continue  # turbid.sh not run yet
         cells = []
         for split, _ in SPLITS:
             m = json.loads((R / f"{tag}__{split}.json").read_text())
