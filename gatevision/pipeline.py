@@ -365,7 +365,6 @@ class PipelineConfig:
             return 0
         return self.train_n if self.detector_object_n is None else self.detector_object_n
 
-
     @property
     def far_paper_seed(self) -> int:
         """Seed of the far paper-look images (``seed + 7``: none of the other data's seeds)."""
