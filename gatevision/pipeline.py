@@ -523,11 +523,11 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
     if cfg.detector_far_steps:
         far = replace(base, n=cfg.far_n, seed=cfg.far_seed, distance=cfg.detector_far_distance)
         generate(far, out / "dataset_far", workers=cfg.workers, progress=progress)
-        generate(replace(far, n=1, seed=cfg.eval_seed), out / "dataset_eval_far", workers=cfg.workers,
-                 progress=progress)
+        far_held_out = replace(far, n=1, seed=cfg.eval_seed)
+        generate(far_held_out, out / "dataset_eval_far", workers=cfg.workers, progress=progress)
         if cfg.look != "paper":  # the far gates in the env's look: what the `hard` start's servo and students see
-            generate(with_look(replace(far, n=1, seed=cfg.eval_seed), "paper"), out / "dataset_eval_far_paper",
-                     workers=cfg.workers, progress=progress)
+            generate(with_look(far_held_out, "paper"), out / "dataset_eval_far_paper", workers=cfg.workers,
+                     progress=progress)
         train = [("near", data_dir), ("far", out / "dataset_far")]
         if cfg.object_n:
             framed = replace(base, n=cfg.object_n, test_n=0, seed=cfg.object_seed, object_negatives=1.0)

@@ -54,16 +54,16 @@ def _far_lines(cfg, det_eval: dict) -> list[str]:
     return [f"**Far fine-tune** (issue 9): the best checkpoint (step {b['best_step']}) of "
             f"a first {b['steps']}-step run on the {near} m training images (`detector_base/`, {b['minutes']:.1f} min) "
             f"fine-tuned for {cfg.detector_far_steps} steps on those images plus {cfg.far_n} more at {low:g}-{high:g} m "
-            f"(seed {cfg.far_seed})" + _object_words(cfg) + f"; `dataset_combined/`), its checkpoint and threshold chosen on a {low:g}-{high:g} m "
+            f"(seed {cfg.far_seed})" + _extra_far_words(cfg) + f"; `dataset_combined/`), its checkpoint and threshold chosen on a {low:g}-{high:g} m "
             f"test split. Both on the seed-{cfg.eval_seed} splits (mean IoU / recall@0.5 / AP@0.5 / false positives on "
             "negatives, each at its own threshold):", "",
             f"| split | first detector (`detector_base/`) | fine-tuned ({where}) |", "|---|---|---|",
             *_side_by_side(base, after, names), ""]
 
 
-def _object_words(cfg) -> str:
-    """The far fine-tune's framed negatives (``PipelineConfig.detector_object_n``) and far paper-look
-    images (``detector_far_paper_n``) in words, '' for none."""
+def _extra_far_words(cfg) -> str:
+    """The far fine-tune's images beside the near and far ones, in words ('' for none): the framed
+    negatives (``PipelineConfig.detector_object_n``) and the far paper-look images (``detector_far_paper_n``)."""
     words = ""
     if cfg.object_n:
         words += (f" and {cfg.object_n} of the training look with every 'gate removed' negative framed on another of "
