@@ -74,6 +74,13 @@ class PipelineConfig:
     """Processes for data generation and rollouts."""
     detector_steps: int = 3000
     """Detector training steps (the ``cpu`` preset's budget)."""
+    detector_width: float = 0.25
+    """Channel multiplier of the detector (``TinyYoloConfig.width``; the ``cpu`` preset's 0.25, the
+    paper's network is 1.0), for all of its runs. Why a field: session 37 measured width 0.5 as the
+    cheaper lever per training minute on the randomized look (AP@0.5 0.582 at 3000 steps against
+    0.505, 2.1x the training time, 2.4x the inference); session 51 measured it on the main job's
+    data (docs/RESULTS.md, "Session 51"). The students read the detector's maps, so a wider one
+    also widens the ``basic`` input of ``basic-bb``."""
     detector_minutes: float = 45.0
     """Safety cap on the detector training's wall time (each of the two runs)."""
     detector_far_steps: int = 1500
@@ -270,6 +277,10 @@ class PipelineConfig:
         if len(set(self.eval_starts)) != len(self.eval_starts):
             raise ValueError(f"PipelineConfig.eval_starts names a start twice: {self.eval_starts}")
         camera_aspect(self.camera)
+        if isinstance(self.detector_width, bool) or not isinstance(self.detector_width, (int, float)) \
+                or not 0.05 <= self.detector_width <= 4.0:
+            raise ValueError(f"PipelineConfig.detector_width must be a channel multiplier in [0.05, 4] "
+                             f"(the cpu preset's 0.25), got {self.detector_width!r}")
         from gatevision.datagen.config import LOOKS
 
         if self.look not in LOOKS:
@@ -383,9 +394,9 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
     "object data": ("detector_object_n", "seed", "camera", "look"),
     "far paper data": ("detector_far_paper_n", "detector_far_distance", "seed", "camera", "look"),
-    "detector base": ("detector_steps",),
-    "detector far": ("detector_steps", "detector_far_steps"),
-    "detector": ("detector_steps", "detector_far_steps", "detector_polish_steps", "detector_polish_lr"),
+    "detector base": ("detector_steps", "detector_width"),
+    "detector far": ("detector_steps", "detector_far_steps", "detector_width"),
+    "detector": ("detector_steps", "detector_far_steps", "detector_polish_steps", "detector_polish_lr", "detector_width"),
     "teacher": ("teacher_steps", "selection_episodes", "seed", "start", "episode_steps", "camera"),
     "students": ("distill_teacher", "distill_beta_rounds", "distill_batch", "distill_rounds", "distill_episodes",
                  "distill_epochs", "distill_stop_success", "distill_stop_min_own_rounds", "distill_loss_weighting", "seed", "start",
@@ -644,7 +655,9 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
     from gatevision.tinyyolo.train import PRESETS
 
     det_dir = out / "detector"
-    det_cfg = replace(PRESETS["cpu"], steps=cfg.detector_steps, max_minutes=cfg.detector_minutes, seed=cfg.seed)
+    cpu = PRESETS["cpu"]
+    det_cfg = replace(cpu, model=replace(cpu.model, width=cfg.detector_width), steps=cfg.detector_steps,
+                      max_minutes=cfg.detector_minutes, seed=cfg.seed)
     splits = {"other_seed": out / "dataset_eval"}
     if cfg.look != "paper":  # the look the controllers see in the env
         splits["paper_look"] = out / "dataset_eval_paper"

@@ -171,7 +171,8 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"{cfg.test_n} test images with seed {cfg.eval_seed}, YOLO layout (`dataset/data.yaml`).", "",
         "![dataset preview](dataset_preview.png)", "",
         "## 2. TinyYOLO detector", "",
-        "`cpu` preset (width 0.25, 256 input, 8x8 grid)"
+        f"`cpu` preset (width {cfg.detector_width:g}{'' if cfg.detector_width == 0.25 else ', the preset: 0.25'}, "
+        "256 input, 8x8 grid)"
         + (", its last run (`detector/`, after the runs below)" if cfg.detector_far_steps or cfg.detector_polish_steps
            else "") + f": {det_summary['steps']} steps in "
         f"{det_summary['minutes']:.1f} min; best checkpoint at step {det_summary['best_step']} "

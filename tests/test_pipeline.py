@@ -19,7 +19,7 @@ def test_pipeline_tiny(tmp_path):
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
                          look="transfer", detector_far_steps=2, detector_far_n=6, detector_object_n=3, detector_far_paper_n=2,  # the transfer look's extra
                          detector_polish_steps=2,  # paper-look split is covered too, both fine-tunes, the hard rows
-                         eval_start_episodes=1)
+                         eval_start_episodes=1, detector_width=0.125)  # another width than the preset's, every run
     out = tmp_path / "main"
     report = run(cfg, out, progress=False)
     text = report.read_text()
@@ -41,6 +41,9 @@ def test_pipeline_tiny(tmp_path):
               "student_basic-bb/student.zip", "pipeline_config.json"):
         assert (out / f).is_file(), f
     assert json.loads((out / "pipeline_config.json").read_text())["students"] == ["bbox", "basic-bb"]
+    for run_dir in ("detector_base", "detector_far", "detector"):
+        assert json.loads((out / run_dir / "train_config.json").read_text())["model"]["width"] == 0.125, run_dir
+    assert "`cpu` preset (width 0.125, the preset: 0.25, 256 input, 8x8 grid)" in text
     assert json.loads((out / "dataset" / "dataset.json").read_text())["config"]["gate_family"] == "robosub"
     assert "randomization" not in json.loads((out / "dataset_eval_paper" / "dataset.json").read_text())["config"]
     assert (out / "detector" / "eval_other_seed_paper_look.json").is_file() and "Dataset look `transfer`" in text
@@ -283,6 +286,28 @@ def test_the_far_paper_look_images_are_a_far_fine_tune_input(tmp_path):
             PipelineConfig(detector_far_paper_n=value)
     with pytest.raises(ValueError, match="eval_seed 7 is seed \\+ 7"):
         PipelineConfig(detector_far_paper_n=1, eval_seed=7)
+
+
+def test_the_detector_width_is_a_detector_setting(tmp_path):
+    """``detector_width``: a folder saved before the field was made at the preset's 0.25 and is resumed as
+    it is; another width keeps the data and the teacher but not the detector runs and what reads them; a
+    width the network cannot take is refused."""
+    cfg = PipelineConfig()
+    assert cfg.detector_width == 0.25
+    saved = asdict(cfg)
+    del saved["detector_width"]
+    (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
+    for name in ("dataset", "dataset_far", "dataset_object", "teacher", "detector_base", "detector_far", "detector",
+                 "student_basic-bb"):
+        (tmp_path / name).mkdir()
+    check_resume(cfg, tmp_path)
+    with pytest.raises(ValueError, match=r"detector_base \(detector_width 0.25 -> 0.5\).*student_basic-bb") as err:
+        check_resume(replace(cfg, detector_width=0.5), tmp_path)
+    assert "dataset " not in str(err.value) and "teacher" not in str(err.value)
+    for value in (0.0, -0.25, 5.0, True, "0.5"):
+        with pytest.raises(ValueError, match=r"PipelineConfig.detector_width must be a channel multiplier in "
+                                             r"\[0.05, 4\]"):
+            PipelineConfig(detector_width=value)
 
 
 @pytest.mark.parametrize("value", [-1, 2.5])
