@@ -3,10 +3,12 @@
 # shipped paper-look detector on the session-50 splits (benchmarks/results/far_paper_s50/commands.sh makes them in S)
 # plus 400 framed negatives (seed 1, 1600 images with every negative framed on another object; its first 400 are
 # S's eval_obj), each at its own saved threshold; then the servo on the pipeline's 50 `hard` episodes with W (M's row
-# is its own run's eval/servo_detector_box__hard.json, the shipped one far_paper_s50's).
+# is its own run's eval/servo_detector_box__hard.json, the shipped one far_paper_s50's). The second training seed
+# (SEED=1 X=/tmp/s51/w05_s1 bash .../train.sh; X1 here) is scored the same way once it is there (tag w05s1).
 set -euo pipefail
 M=${M:-/tmp/fresh_s48/runs/main}
 X=${X:-/tmp/s51/w05}
+X1=${X1:-/tmp/s51/w05_s1}
 S=${S:-/tmp/s50/splits}
 F=${F:-/tmp/s51/eval_obj1600}
 R=benchmarks/results/width05_s51
@@ -31,9 +33,12 @@ if not dst.exists():
             os.link(src / "labels/test" / f"{stem}.txt", dst / "labels/test" / f"{stem}.txt")
     (dst / "data.yaml").write_text("train: images/test\nval: images/test\nnc: 1\nnames: ['gate']\n")
 PY
-md5sum "$M/detector/detector.onnx" "$X/detector/detector.onnx" weights/detector.onnx | tee "$R/md5.txt"
-for TAG in w05 main shipped; do
+TAGS="w05 main shipped"; [ -f "$X1/detector/detector.onnx" ] && TAGS="w05 w05s1 main shipped"
+md5sum "$M/detector/detector.onnx" "$X/detector/detector.onnx" $([ -f "$X1/detector/detector.onnx" ] && echo "$X1/detector/detector.onnx") \
+  weights/detector.onnx | tee "$R/md5.txt"
+for TAG in $TAGS; do
   DET=$M/detector/detector.onnx; [ $TAG = w05 ] && DET=$X/detector/detector.onnx
+  [ $TAG = w05s1 ] && DET=$X1/detector/detector.onnx
   [ $TAG = shipped ] && DET=weights/detector.onnx
   for S_ in dataset_eval_paper dataset_eval dataset_eval_far; do
     [ -f "$R/${TAG}__$S_.json" ] || $Y eval --weights "$DET" --data "$M/$S_" --json "$R/${TAG}__$S_.json" > /dev/null
@@ -50,4 +55,10 @@ strip() { python3 -c "import json,sys; d=json.load(open(sys.argv[1])); d.pop('ke
 [ -f "$R/servo_hard_w05.json" ] || { .venv/bin/gatevision-nav eval --policy servo --features bbox \
   --detector "$X/detector/detector.onnx" --start hard --episodes 50 --seed 100000 --out "$X/servo_hard" > /dev/null &&
   strip "$(ls "$X"/servo_hard/eval_*.json)" "$R/servo_hard_w05.json"; }
+[ ! -f "$X1/detector/detector.onnx" ] || [ -f "$R/servo_hard_w05s1.json" ] || { .venv/bin/gatevision-nav eval --policy servo \
+  --features bbox --detector "$X1/detector/detector.onnx" --start hard --episodes 50 --seed 100000 --out "$X1/servo_hard" \
+  > /dev/null && strip "$(ls "$X1"/servo_hard/eval_*.json)" "$R/servo_hard_w05s1.json"; }
 python3 "$R/table.py"
+[ -f "$R/tradeoff.json" ] || .venv/bin/python "$R/tradeoff.py" "$M/detector/detector.onnx" "$X/detector/detector.onnx" \
+  $([ -f "$X1/detector/detector.onnx" ] && echo "$X1/detector/detector.onnx") --run "$M" --framed "${F}_framed" \
+  --json "$R/tradeoff.json" > "$R/tradeoff.txt"
