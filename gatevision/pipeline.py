@@ -79,7 +79,10 @@ class PipelineConfig:
     paper's network is 1.0), for all of its runs. Why a field: session 37 measured width 0.5 as the
     cheaper lever per training minute on the randomized look (AP@0.5 0.582 at 3000 steps against
     0.505, 2.1x the training time, 2.4x the inference); session 51 measured it on the main job's
-    data (docs/RESULTS.md, "Session 51"). The students read the detector's maps, so a wider one
+    data (docs/RESULTS.md, "Session 51"; two seeds: mixed 3-9 m AP@0.5 0.815 +- 0.003 against
+    0.754, randomized 0.652 +- 0.021 against 0.591, about 1.8x the training time, servo ``hard``
+    unchanged at 0.90). The default stays 0.25 until the whole main job is measured at 0.5 from a
+    fresh clone (students included). The students read the detector's maps, so a wider one
     also widens the ``basic`` input of ``basic-bb``."""
     detector_minutes: float = 45.0
     """Safety cap on the detector training's wall time (each of the two runs)."""
