@@ -129,7 +129,10 @@ def test_tiny_network_overfits_its_training_images(tiny_data, tmp_path):
     from gatevision.tinyyolo.checkpoint import load_model
 
     cfg = replace(PRESETS["tiny"], model=TinyYoloConfig(input_size=128, width=0.25), steps=250, batch_size=8,
-                  lr=3e-3, buffer_size=16, checkpoint_every=250, augment=False, seed=0)
+                  lr=3e-3, buffer_size=16, checkpoint_every=250, augment=False, seed=0,
+                  threads=1)
+    # one thread: the same float sums whatever ran before. Session 51: this file alone at torch's
+    # default 2 threads ranked one negative over a positive (AP 0.959); in the full suite it passed
     summary = train(cfg, tiny_data, tmp_path / "fit", progress=False)
     assert summary["steps"] == 250
     model, _ = load_model(tmp_path / "fit" / "last.pt")
