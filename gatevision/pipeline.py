@@ -280,10 +280,12 @@ class PipelineConfig:
         if len(set(self.eval_starts)) != len(self.eval_starts):
             raise ValueError(f"PipelineConfig.eval_starts names a start twice: {self.eval_starts}")
         camera_aspect(self.camera)
+        from gatevision.tinyyolo.model import WIDTHS
+
         if isinstance(self.detector_width, bool) or not isinstance(self.detector_width, (int, float)) \
-                or not 0.05 <= self.detector_width <= 4.0:
-            raise ValueError(f"PipelineConfig.detector_width must be a channel multiplier in [0.05, 4] "
-                             f"(the cpu preset's 0.25), got {self.detector_width!r}")
+                or not WIDTHS[0] <= self.detector_width <= WIDTHS[1]:
+            raise ValueError(f"PipelineConfig.detector_width must be a channel multiplier in [{WIDTHS[0]:g}, "
+                             f"{WIDTHS[1]:g}] (the cpu preset's 0.25), got {self.detector_width!r}")
         from gatevision.datagen.config import LOOKS
 
         if self.look not in LOOKS:

@@ -28,6 +28,8 @@ from torch import nn
 BASE_CHANNELS = (16, 32, 64, 128, 256, 512, 1024, 1024)
 TAPS = ("bbox", "grid", "basic", "raw")
 ACTIVATIONS = ("relu", "leaky")
+WIDTHS = (0.05, 4.0)
+"""The channel multipliers a network can take, (lowest, highest)."""
 
 
 @dataclass(frozen=True)
@@ -48,8 +50,8 @@ class TinyYoloConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.input_size, int) or self.input_size < 64 or self.input_size % 32:
             raise ValueError(f"input_size must be a multiple of 32 and >= 64, got {self.input_size!r}")
-        if not 0.05 <= self.width <= 4.0:
-            raise ValueError(f"width must lie in [0.05, 4], got {self.width}")
+        if not WIDTHS[0] <= self.width <= WIDTHS[1]:
+            raise ValueError(f"width must lie in [{WIDTHS[0]:g}, {WIDTHS[1]:g}], got {self.width}")
         if not isinstance(self.camera, str) or not self.camera:
             raise ValueError(f"camera must be a camera name, got {self.camera!r}")
         if self.activation not in ACTIVATIONS:
