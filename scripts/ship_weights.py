@@ -13,7 +13,8 @@ another run) are shipped with the given `gatevision-nav eval` JSON (100 seeded e
 
 Writes weights/detector.onnx, detector.pt, teacher_oracle-bb.zip, controller_<features>.zip,
 pilot_<features>.onnx, metrics.json, MODEL_CARD.md, SHA256SUMS. The commit and the
-pipeline config of the run are recorded in metrics.json. A run whose detector was trained on
+pipeline config of the run are recorded in metrics.json, and each shipped detector's network as its
+ONNX file holds it (width, input size, parameter count; the card's words for it). A run whose detector was trained on
 another look than the paper's (the main job's default since session 38 is `mixed`) is refused
 as a whole: the plain shipped controllers read the paper-look detector.onnx (the refusal prints the
 --update command that ships the run's detector and students as the mixed pair instead).
@@ -149,10 +150,46 @@ def _digests(record: dict) -> tuple[str | None, str | None]:
     return key.get("detector") or summary.get("detector_digest"), key.get("model") or summary.get("model_digest")
 
 
+PRESET_NETWORK = {"width": 0.25, "input_size": 256, "parameters": 985_101}
+"""The ``cpu`` preset's network: what a metrics.json written before the card read the network from the file
+(``_network``) shipped."""
+
+
+def _network(parser, onnx_path: Path, what: str) -> dict:
+    """Width, input size and parameter count of the detector network in an exported ``onnx_path`` (its
+    ``model_config`` metadata, ``tinyyolo.export``); an argparse error naming the file if it is unreadable."""
+    import ast
+
+    import numpy as np
+    import onnx
+
+    try:
+        proto = onnx.load(str(onnx_path))
+        config = ast.literal_eval({p.key: p.value for p in proto.metadata_props}.get("model_config", "{}"))
+        return {"width": float(config["width"]), "input_size": int(config["input_size"]),
+                "parameters": int(sum(int(np.prod(t.dims)) for t in proto.graph.initializer))}
+    except Exception as exc:  # a corrupt file, or one exported without the metadata
+        parser.error(f"{what}: {str(onnx_path)!r} is not a gatevision detector export with its model_config "
+                     f"({type(exc).__name__}: {exc})")
+
+
+def _network_words(net: dict | None) -> str:
+    net = net or PRESET_NETWORK
+    size = net["input_size"]
+    return (f"width {net['width']:g}, {size}x{size} input, {size // 32}x{size // 32} grid, "
+            f"{net['parameters'] / 1e6:.1f} M parameters")
+
+
 def _mixed_readers(m: dict) -> str:
     names = [f"`controller_{f}-mixed.zip`" for f in m.get("controllers_mixed", {})]
     return (f"read by {', '.join(names)} and their pilots" if names else
             "no shipped controller was trained with it (the shipped `bbox` runs with it: `--detector`)")
+
+
+def _mixed_network(m: dict) -> str:
+    """The card's words for detector_mixed.onnx's network: 'the same network' as detector.onnx's, or its own."""
+    own, plain = m["detector_mixed"].get("network") or PRESET_NETWORK, m.get("detector_network") or PRESET_NETWORK
+    return "the same network" if own == plain else f"a TinyYOLO of its own size ({_network_words(own)})"
 
 
 def model_card(m: dict) -> str:
@@ -162,7 +199,7 @@ def model_card(m: dict) -> str:
                         for k, v in m.get("controllers_mixed", {}).items()])
     mixed = m.get("detector_mixed")
     mixed_row = "" if mixed is None else (
-        f"| `detector_mixed.onnx` | the same network trained on the `mixed` look ({mixed['source']}"
+        f"| `detector_mixed.onnx` | {_mixed_network(m)} trained on the `mixed` look ({mixed['source']}"
         f"{'; fine-tuned from ' + mixed['init_from'] if mixed.get('init_from') else ''}), for real cameras; "
         f"operating threshold {mixed['own_look']['threshold']:.3f} stored in the file; paper-look seed-1 split mean IoU "
         f"{mixed['paper_look']['mean_iou']:.3f}, AP@0.5 {mixed['paper_look']['ap_50']:.3f}; {_mixed_readers(m)} |\n")
@@ -175,7 +212,7 @@ this project's synthetic data on a 2-core CPU, no GPU, no pretrained weights.
 ## Models
 | file | what |
 |---|---|
-| `detector.onnx`, `detector.pt` | TinyYOLO gate detector, `cpu` preset (width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters); outputs `bbox` [C, x, y, w, h], `grid`, `basic`, `raw`; operating threshold {det['threshold']:.3f} stored in the file |
+| `detector.onnx`, `detector.pt` | TinyYOLO gate detector, `cpu` preset ({_network_words(m.get('detector_network'))}); outputs `bbox` [C, x, y, w, h], `grid`, `basic`, `raw`; operating threshold {det['threshold']:.3f} stored in the file |
 {mixed_row}| `teacher_oracle-bb.zip` | RecurrentPPO (LSTM 64) on the privileged box + the measured detector-error model: {"the distillation teacher" if cfg.get('distill_teacher') == 'ppo' else "the main job's PPO teacher (the students imitate the servo)"}, not deployable |
 | `controller_<features>.zip`, `pilot_<features>.onnx` | controllers reading this detector (`bbox`: its box + IMU + depth -> velocity commands); where each comes from is in the metrics table below (source); the pilot is its ONNX export (LSTM state explicit, `gatevision.pilot.GatePilot`) |
 
@@ -365,6 +402,7 @@ def main(argv: list[str]) -> int:
     if files is not None:
         _require(p, files, "detector")
         det_records = (_read_json(p, files[2], "detector"), _read_json(p, files[3], "detector"))
+        det_network = _network(p, files[0], "detector")
     if args.mixed_detector is not None:
         parts = args.mixed_detector.split("=")
         if len(parts) != 3:
@@ -374,7 +412,8 @@ def main(argv: list[str]) -> int:
         _require(p, mixed_files, "--mixed-detector")
         mixed_record = {"source": str(mixed_dir), "training": _read_json(p, mixed_files[1], "--mixed-detector"),
                         "own_look": _read_json(p, mixed_eval, "--mixed-detector"),
-                        "paper_look": _read_json(p, paper_eval, "--mixed-detector")}
+                        "paper_look": _read_json(p, paper_eval, "--mixed-detector"),
+                        "network": _network(p, mixed_files[0], "--mixed-detector")}
         train_cfg = mixed_dir / "train_config.json"  # a fine-tune names its start (the card says so)
         init_from = _read_json(p, train_cfg, "--mixed-detector").get("init_from") if train_cfg.is_file() else None
         if init_from:
@@ -387,6 +426,7 @@ def main(argv: list[str]) -> int:
         shutil.copy(files[0], out / "detector.onnx")
         shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
         metrics["detector_training"], metrics["detector"] = det_records
+        metrics["detector_network"] = det_network
     if args.mixed_detector is not None:
         shutil.copy(mixed_files[0], out / "detector_mixed.onnx")
         metrics["detector_mixed"] = mixed_record

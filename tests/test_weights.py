@@ -216,6 +216,34 @@ def test_ship_weights_refuses_a_mixed_controller_measured_with_another_detector(
     assert not (root / "controller_bbox-mixed.zip").exists() and not (root / "detector.onnx").exists()
 
 
+def test_the_model_card_reads_each_detectors_network_from_its_file(tmp_path, capsys):
+    """The card's network words come from the shipped ONNX file (a width-0.5 mixed detector is not 'the same
+    network' as a width-0.25 detector.onnx); a metrics.json from before the field reads as the cpu preset's."""
+    import argparse
+
+    from conftest import load_script
+
+    ship = load_script("ship_weights")
+    parser = argparse.ArgumentParser()
+    net = ship._network(parser, weights.root() / "detector.onnx", "detector")
+    assert net["input_size"] == 256 and 0.05 <= net["width"] <= 4 and net["parameters"] > 10_000
+    assert ship._network_words(ship.PRESET_NETWORK) == "width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters"
+    assert ship._network_words({"width": 0.5, "input_size": 416, "parameters": 3_912_000}) == (
+        "width 0.5, 416x416 input, 13x13 grid, 3.9 M parameters")
+    metrics = json.loads((weights.root() / "metrics.json").read_text())
+    same = {**metrics, "detector_network": net, "detector_mixed": {**metrics["detector_mixed"], "network": net}}
+    assert "| `detector_mixed.onnx` | the same network trained on" in ship.model_card(same)
+    wide = {**net, "width": 0.5, "parameters": 3_912_000}
+    card = ship.model_card({**same, "detector_mixed": {**metrics["detector_mixed"], "network": wide}})
+    assert "| `detector_mixed.onnx` | a TinyYOLO of its own size (width 0.5, 256x256 input, 8x8 grid, 3.9 M " in card
+    assert f"`cpu` preset ({ship._network_words(net)})" in card
+    (tmp_path / "corrupt.onnx").write_bytes(b"not onnx")
+    with pytest.raises(SystemExit):
+        ship._network(parser, tmp_path / "corrupt.onnx", "--mixed-detector")
+    err = capsys.readouterr().err
+    assert "--mixed-detector: " in err and "corrupt.onnx' is not a gatevision detector export" in err
+
+
 def test_the_model_card_names_the_main_jobs_far_fine_tune():
     from conftest import load_script
 
