@@ -57,9 +57,10 @@ def _read_json(path: Path) -> dict:
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The CPU preset of the whole pipeline (99.9 minutes on a 2-core machine, timed from a
-    fresh clone at f08dde6 with the far fine-tune, setup included; 70.9 at fa800cd without it,
-    on another 2-core machine; 38.2 at a402e30 on session 20's faster one; docs/RESULTS.md)."""
+    """The CPU preset of the whole pipeline (109 minutes on a 2-core machine, timed from a fresh
+    clone at 72840a7, setup included, session 48; 99.9 at f08dde6 with the far fine-tune only; 70.9
+    at fa800cd without it, on another 2-core machine; 38.2 at a402e30 on session 20's faster one;
+    docs/RESULTS.md)."""
 
     train_n: int = 4000
     """Training images (the paper's 4000)."""
@@ -84,8 +85,11 @@ class PipelineConfig:
     unchanged at 0.90). The default stays 0.25 until the whole main job is measured at 0.5 from a
     fresh clone (students included). The students read the detector's maps, so a wider one
     also widens the ``basic`` input of ``basic-bb``."""
-    detector_minutes: float = 45.0
-    """Safety cap on the detector training's wall time (each of the two runs)."""
+    detector_minutes: float = 90.0
+    """Safety cap on the detector training's wall time (each of its runs). 90 since session 52 (45 before): at
+    ``detector_width`` 0.5 the 3000-step base run ran at ~1.1-1.4 steps/s on that session's 2-core machine, close
+    to 45 minutes (29 in session 51); at 0.25 it takes ~15. A cap that binds stops a run short of its step
+    budget, so a rerun would no longer repeat it."""
     detector_far_steps: int = 1500
     """Steps of the far fine-tune (0: none, the main job before session 40). The detector of
     ``detector_steps`` (in ``detector_base/``) is fine-tuned, fresh Adam, on the training images
