@@ -23,8 +23,9 @@ def collect(run: Path) -> None:
     (HERE / "eval_rows.json").write_text(json.dumps(rows, indent=1) + "\n")
     det = {name: json.loads((run / name).read_text()) for name in DETECTOR_FILES if (run / name).is_file()}
     (HERE / "detector_teacher.json").write_text(json.dumps(det, indent=1) + "\n")
-    for name in ("pipeline_config.json", "report.md"):
-        shutil.copy(run / name, HERE / name)
+    for name in ("pipeline_config.json", "report.md"):  # the report comes last: a run still going has none
+        if (run / name).is_file():
+            shutil.copy(run / name, HERE / name)
     for student in json.loads((run / "pipeline_config.json").read_text())["students"]:
         for part in ("rounds", "summary"):
             src = run / f"student_{student}" / f"{part}.json"
@@ -34,6 +35,8 @@ def collect(run: Path) -> None:
 
 def table() -> str:
     old, new = (json.loads((d / "eval_rows.json").read_text()) for d in (BASE, HERE))
+    if not new:
+        old = {}
     lines = ["| row | width 0.25 (session 48) | width 0.5 (session 52) |", "|---|---|---|"]
     for name in sorted(set(old) | set(new)):
         cell = [f"{r[name]['summary']['success_rate']:.2f} ({r[name]['summary']['timeouts']} timeouts)"
