@@ -75,15 +75,15 @@ class PipelineConfig:
     """Processes for data generation and rollouts."""
     detector_steps: int = 3000
     """Detector training steps (the ``cpu`` preset's budget)."""
-    detector_width: float = 0.25
-    """Channel multiplier of the detector (``TinyYoloConfig.width``; the ``cpu`` preset's 0.25, the
-    paper's network is 1.0), for all of its runs. Why a field: session 37 measured width 0.5 as the
+    detector_width: float = 0.5
+    """Channel multiplier of the detector (``TinyYoloConfig.width``; the ``cpu`` preset's is 0.25, the
+    paper's network is 1.0), for all of its runs; 0.5 since session 52 (0.25 before). Why a field: session 37 measured width 0.5 as the
     cheaper lever per training minute on the randomized look (AP@0.5 0.582 at 3000 steps against
     0.505, 2.1x the training time, 2.4x the inference); session 51 measured it on the main job's
     data (docs/RESULTS.md, "Session 51"; two seeds: mixed 3-9 m AP@0.5 0.815 +- 0.003 against
     0.754, randomized 0.652 +- 0.021 against 0.591, about 1.8x the training time, servo ``hard``
-    unchanged at 0.90). The default stays 0.25 until the whole main job is measured at 0.5 from a
-    fresh clone (students included). The students read the detector's maps, so a wider one
+    unchanged at 0.90); session 52 ran the whole main job at 0.5 from a fresh clone (docs/RESULTS.md,
+    "Session 52"): the students read the detector's maps, so a wider one
     also widens the ``basic`` input of ``basic-bb``."""
     detector_minutes: float = 90.0
     """Safety cap on the detector training's wall time (each of its runs). 90 since session 52 (45 before): at
@@ -424,11 +424,12 @@ CHANGED_DEFAULTS: dict[str, object] = {"distill_stop_min_own_rounds": 0, "detect
                                        "distill_teacher_search": "spin", "distill_randomize": (),
                                        "distill_tbptt": 32, "detector_polish_steps": 0,
                                        "detector_object_n": 0, "distill_loss_weighting": "chunk",
-                                       "detector_far_paper_n": 0}
+                                       "detector_far_paper_n": 0, "detector_width": 0.25}
 """Fields added with a default other than the behaviour before them: a run folder whose saved
 ``pipeline_config.json`` lacks the key was made with this value (session 25's stop rule,
 session 40's far fine-tune, session 41's start mix, session 42's last fine-tune, session 44's framed
-negatives, session 50's far paper-look images; ``distill_loss_weighting`` came in with 'chunk' at ``dd279db``, so a config saved before
+negatives, session 50's far paper-look images, session 51's detector width (0.25 then, 0.5 since session 52);
+``distill_loss_weighting`` came in with 'chunk' at ``dd279db``, so a config saved before
 that lacks it and was made with 'chunk', the default until session 47)."""
 
 

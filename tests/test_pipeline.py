@@ -11,7 +11,7 @@ import pytest
 
 from pathlib import Path
 
-from gatevision.pipeline import PipelineConfig, check_resume, row_tag, run, start_rows
+from gatevision.pipeline import PipelineConfig, check_resume, load_config, row_tag, run, start_rows
 
 
 def test_pipeline_tiny(tmp_path):
@@ -288,22 +288,25 @@ def test_the_far_paper_look_images_are_a_far_fine_tune_input(tmp_path):
         PipelineConfig(detector_far_paper_n=1, eval_seed=7)
 
 
-def test_the_detector_width_is_a_detector_setting(tmp_path):
-    """``detector_width``: a folder saved before the field was made at the preset's 0.25 and is resumed as
-    it is; another width keeps the data and the teacher but not the detector runs and what reads them; a
-    width the network cannot take is refused."""
+def test_the_detector_width_is_a_detector_setting(tmp_path, capsys):
+    """``detector_width``: a folder saved before the field was made at the preset's 0.25 (session 52 made
+    0.5 the default) and is resumed at 0.25 only; another width keeps the data and the teacher but not the
+    detector runs and what reads them; a width the network cannot take is refused."""
     cfg = PipelineConfig()
-    assert cfg.detector_width == 0.25
+    assert cfg.detector_width == 0.5
     saved = asdict(cfg)
     del saved["detector_width"]
     (tmp_path / "pipeline_config.json").write_text(json.dumps(saved))
     for name in ("dataset", "dataset_far", "dataset_object", "teacher", "detector_base", "detector_far", "detector",
                  "student_basic-bb"):
         (tmp_path / name).mkdir()
-    check_resume(cfg, tmp_path)
-    with pytest.raises(ValueError, match=r"detector_base \(detector_width 0.25 -> 0.5\).*student_basic-bb") as err:
-        check_resume(replace(cfg, detector_width=0.5), tmp_path)
+    check_resume(replace(cfg, detector_width=0.25), tmp_path)
+    with pytest.raises(ValueError, match=r"detector_base \(detector_width 0.25 -> 0.5 \(saved before the field "
+                                         r"existed: pass --detector-width 0.25 to keep it\)\).*student_basic-bb") as err:
+        check_resume(cfg, tmp_path)
     assert "dataset " not in str(err.value) and "teacher" not in str(err.value)
+    assert load_config(saved).detector_width == 0.5  # a loaded config takes today's default, and says so
+    assert "--detector-width 0.25" in capsys.readouterr().err
     for value in (0.0, -0.25, 5.0, True, "0.5"):
         with pytest.raises(ValueError, match=r"PipelineConfig.detector_width must be a channel multiplier in "
                                              r"\[0.05, 4\]"):
