@@ -77,14 +77,15 @@ class PipelineConfig:
     """Detector training steps (the ``cpu`` preset's budget)."""
     detector_width: float = 0.5
     """Channel multiplier of the detector (``TinyYoloConfig.width``; the ``cpu`` preset's is 0.25, the
-    paper's network is 1.0), for all of its runs; 0.5 since session 52 (0.25 before). Why a field: session 37 measured width 0.5 as the
-    cheaper lever per training minute on the randomized look (AP@0.5 0.582 at 3000 steps against
-    0.505, 2.1x the training time, 2.4x the inference); session 51 measured it on the main job's
-    data (docs/RESULTS.md, "Session 51"; two seeds: mixed 3-9 m AP@0.5 0.815 +- 0.003 against
-    0.754, randomized 0.652 +- 0.021 against 0.591, about 1.8x the training time, servo ``hard``
-    unchanged at 0.90); session 52 ran the whole main job at 0.5 from a fresh clone (docs/RESULTS.md,
-    "Session 52"): the students read the detector's maps, so a wider one
-    also widens the ``basic`` input of ``basic-bb``."""
+    paper's network is 1.0), for all of its runs; 0.5 since session 52, 0.25 before. Session 37 measured
+    0.5 as the cheaper lever per training minute on the randomized look (AP@0.5 0.582 at 3000 steps
+    against 0.505, 2.1x the training time, 2.4x the inference); session 51 on the main job's data (two
+    seeds: mixed 3-9 m AP@0.5 0.815 +- 0.003 against 0.754, randomized 0.652 +- 0.021 against 0.591,
+    fewer framed negatives boxed at every threshold, about 1.8x the training time); session 52 ran the
+    whole main job at 0.5 from a fresh clone (one seed; its detector md5 for md5 session 51's seed 0):
+    ``unity`` / ``hard`` ``bbox`` 1.00 / 0.92, ``basic-bb`` 1.00 / 0.86 against 1.00 / 0.88 and 0.98 /
+    0.88 at 0.25 (docs/RESULTS.md, "Session 51", "Session 52"). The students read the detector's maps,
+    so a wider one also widens the ``basic`` input of ``basic-bb``."""
     detector_minutes: float = 90.0
     """Safety cap on the detector training's wall time (each of its runs). 90 since session 52 (45 before): at
     ``detector_width`` 0.5 the 3000-step base run ran at ~1.1-1.4 steps/s on that session's 2-core machine, close
