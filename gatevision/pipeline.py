@@ -57,7 +57,8 @@ def _read_json(path: Path) -> dict:
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """The CPU preset of the whole pipeline (109 minutes on a 2-core machine, timed from a fresh
+    """The CPU preset of the whole pipeline (about 135 minutes on a 2-core machine at
+    ``detector_width`` 0.5, session 52's stitched fresh-clone run; 109 at 0.25, timed from a fresh
     clone at 72840a7, setup included, session 48; 99.9 at f08dde6 with the far fine-tune only; 70.9
     at fa800cd without it, on another 2-core machine; 38.2 at a402e30 on session 20's faster one;
     docs/RESULTS.md)."""
