@@ -158,14 +158,14 @@ PRESET_NETWORK = {"width": 0.25, "input_size": 256, "parameters": 985_101}
 def _network(parser, onnx_path: Path, what: str) -> dict:
     """Width, input size and parameter count of the detector network in an exported ``onnx_path`` (its
     ``model_config`` metadata, ``tinyyolo.export``); an argparse error naming the file if it is unreadable."""
-    import ast
-
     import numpy as np
     import onnx
 
+    from gatevision.tinyyolo.export import onnx_model_config
+
     try:
         proto = onnx.load(str(onnx_path))
-        config = ast.literal_eval({p.key: p.value for p in proto.metadata_props}.get("model_config", "{}"))
+        config = onnx_model_config({p.key: p.value for p in proto.metadata_props}, str(onnx_path))
         return {"width": float(config["width"]), "input_size": int(config["input_size"]),
                 "parameters": int(sum(int(np.prod(t.dims)) for t in proto.graph.initializer))}
     except Exception as exc:  # a corrupt file, or one exported without the metadata

@@ -227,6 +227,7 @@ def test_the_model_card_reads_each_detectors_network_from_its_file(tmp_path, cap
     parser = argparse.ArgumentParser()
     net = ship._network(parser, weights.root() / "detector.onnx", "detector")
     assert net["input_size"] == 256 and 0.05 <= net["width"] <= 4 and net["parameters"] > 10_000
+    assert net == ship.PRESET_NETWORK  # the shipped detector.onnx is the cpu preset's network, as the fallback says
     assert ship._network_words(ship.PRESET_NETWORK) == "width 0.25, 256x256 input, 8x8 grid, 1.0 M parameters"
     assert ship._network_words({"width": 0.5, "input_size": 416, "parameters": 3_912_000}) == (
         "width 0.5, 416x416 input, 13x13 grid, 3.9 M parameters")

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import ast
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from gatevision.tinyyolo.checkpoint import load_model
+from gatevision.tinyyolo.checkpoint import CheckpointError, load_model
 from gatevision.tinyyolo.metrics import DEFAULT_THRESHOLD, saved_threshold
 from gatevision.tinyyolo.model import TAPS, TapOutputs, TinyYolo
 
@@ -33,6 +34,19 @@ def export_onnx(model: TinyYolo, path: str | Path, threshold: float = DEFAULT_TH
         entry.key, entry.value = key, value
     onnx.save(proto, str(path))
     return path
+
+
+def onnx_model_config(meta: dict[str, str], source: str) -> dict:
+    """The network config ``export_onnx`` wrote into an ONNX file's metadata (``meta``: its
+    ``metadata_props`` as a dict); {} for a file exported before it was written. A CheckpointError
+    naming ``source`` when it cannot be read."""
+    try:
+        config = ast.literal_eval(meta.get("model_config", "{}"))
+    except (ValueError, SyntaxError) as exc:
+        raise CheckpointError(f"{source!r}: unreadable model_config metadata: {exc}") from exc
+    if not isinstance(config, dict):
+        raise CheckpointError(f"{source!r}: model_config metadata is a {type(config).__name__}, not a dict")
+    return config
 
 
 def parity(model: TinyYolo, onnx_path: str | Path, batch: int = 3, seed: int = 0) -> dict[str, float]:

@@ -6,7 +6,6 @@ RGB, [0, 1]), so a torch checkpoint and its ONNX export give the same numbers.
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ import torch
 
 from gatevision.tinyyolo.checkpoint import CheckpointError, load_model
 from gatevision.tinyyolo.data import preprocess
+from gatevision.tinyyolo.export import onnx_model_config
 from gatevision.tinyyolo.metrics import saved_threshold
 from gatevision.tinyyolo.model import TAPS, TinyYolo
 
@@ -108,10 +108,8 @@ class GateDetector:
         dims = proto.graph.input[0].type.tensor_type.shape.dim
         self.input_size = int(dims[2].dim_value)
         self.threshold = saved_threshold(meta, str(self.path))
-        try:  # written by export_onnx as str(dict); files from before the camera option: square
-            self.camera = str(ast.literal_eval(meta.get("model_config", "{}")).get("camera", "square"))
-        except (ValueError, SyntaxError) as exc:
-            raise CheckpointError(f"{str(self.path)!r}: unreadable model_config metadata: {exc}") from exc
+        # files from before the camera option: square
+        self.camera = str(onnx_model_config(meta, str(self.path)).get("camera", "square"))
         options = ort.SessionOptions()
         if threads:
             options.intra_op_num_threads = threads
