@@ -547,6 +547,31 @@ def test_every_servo_entry_point_reads_the_paper_camera(tmp_path):
         env.close()
 
 
+def test_eval_renders_at_the_detectors_size_where_the_run_has_no_camera_size_of_its_own(tmp_path):
+    """The servo, and a controller trained on the oracle box read through the detector, render at
+    the detector's input size without --image-size (as the pipeline's rows and the suite's servo);
+    a controller trained on images keeps its own size; a given --image-size wins."""
+    import torch
+
+    from gatevision import weights
+    from gatevision.nav.evalrun import EvalRequest, resolve, suite_controllers
+    from gatevision.nav.sb3 import load_controller
+    from gatevision.tinyyolo.export import export_onnx
+    from gatevision.tinyyolo.model import TinyYolo, TinyYoloConfig
+
+    torch.manual_seed(0)
+    det = str(export_onnx(TinyYolo(TinyYoloConfig(input_size=96, width=0.125)), tmp_path / "d96.onnx"))
+    assert resolve(EvalRequest(policy="servo", features="bbox", detector=det)).cfg.env.image_size == 96
+    assert resolve(EvalRequest(policy="servo", features="bbox", detector=det, image_size=128)).cfg.env.image_size == 128
+    assert suite_controllers(["servo"], det, None)["servo"][1].env.image_size == 96
+    teacher = resolve(EvalRequest(model="teacher", features="bbox", detector=det))
+    assert teacher.cfg.features == "bbox" and teacher.cfg.env.image_size == 96
+    own = load_controller(weights.path("bbox"), device="cpu")[1].env.image_size
+    assert own != 96 and resolve(EvalRequest(model="bbox", detector=det)).cfg.env.image_size == own
+    oracle = resolve(EvalRequest(policy="servo", features="oracle-bb")).cfg
+    assert oracle.detector is None and oracle.env_config().image_size is None  # no camera at all
+
+
 def test_eval_refuses_a_controller_on_another_camera():
     """eval --model trained on the square camera with --camera paper: refused by name."""
     from gatevision import weights

@@ -38,13 +38,12 @@ def _features(argv) -> int:
     return 0
 
 
-def _add_common(p: argparse.ArgumentParser, base=None) -> None:
+def _add_common(p: argparse.ArgumentParser, base=None, image_size_help: str = "camera image size when images are needed") -> None:
     p.add_argument("--features", default=base and base.features, help=f"feature configuration: {', '.join(FEATURES)}")
     p.add_argument("--detector", default=base and base.detector, help="detector file (.onnx or .pt) for "
                    "detector-based features (default: the shipped weights/detector.onnx)")
     p.add_argument("--start", choices=START_CHOICES, default=base and base.start, help="start preset")
-    p.add_argument("--image-size", type=int, default=base and base.image_size,
-                   help="camera image size when images are needed")
+    p.add_argument("--image-size", type=int, default=base and base.image_size, help=image_size_help)
     p.add_argument("--camera", choices=("square", "paper"), default=base and base.camera,
                    help="square: a square 62-deg view (default); paper: the paper's 16:9 sensor squeezed into the "
                         "square image (93.8 deg horizontal); the detector must have been trained on the same camera")
@@ -185,7 +184,9 @@ def eval_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="gatevision-nav eval", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                                 description="Evaluate a trained controller (--model) or the visual-servo baseline "
                                             "(--policy servo) on seeded episodes: q_S, q_E, q_M, q_C, rewards, SPL.")
-    _add_common(p)
+    _add_common(p, image_size_help="camera image size (default: a controller trained on images keeps its own; the "
+                                   "servo, or a controller trained on the oracle box read through --features bbox, "
+                                   "renders at the detector's input size, as the pipeline's evaluation rows do)")
     p.add_argument("--model", default=None, help="controller .zip (it carries its own features configuration) or a "
                    "shipped name: bbox, basic-bb, teacher")
     p.add_argument("--pilot", default=None, help="an exported pilot .onnx (gatevision-nav export) instead of --model")

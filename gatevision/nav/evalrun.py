@@ -69,7 +69,11 @@ class EvalRequest:
     image_size: int | None = None
     camera: str | None = None
     """Env overrides (None: the controller's own); a camera other than the one it was trained
-    with is refused."""
+    with is refused. Without ``image_size``, a run that reads the detector but has no camera size of
+    its own (the servo, or a controller trained on the oracle box evaluated with ``features``
+    'bbox') renders at the detector's input size, as the pipeline's evaluation rows and the suite
+    do (before session 53 it rendered at NavEnvConfig's 416 here: other episodes than the
+    pipeline's rows of the same seeds)."""
     episodes: int = DEFAULT_EPISODES
     seed: int = DEFAULT_SEED
     envs: int = 2
@@ -138,17 +142,20 @@ def resolve(req: EvalRequest) -> Resolved:
     if req.policy in SERVO_POLICIES or req.features:
         detector = detector_for(req.features or "oracle-bb", detector)
     pilot = None
+    trained_on_images = False  # a controller trained on camera images keeps its own image size
     if req.pilot:
         from gatevision.pilot import PilotPolicy
 
         pilot = PilotPolicy(req.pilot)
         cfg = NavTrainConfig.from_dict(pilot.config)
+        trained_on_images = cfg.spec.needs_image
     elif req.policy == "model":
         from gatevision.nav.sb3 import load_controller
 
         if not model_path:
             raise ValueError("--model is required with --policy model")
         model, cfg = load_controller(model_path, device="cpu")
+        trained_on_images = cfg.spec.needs_image
         if req.features:
             trained, wanted = cfg.spec, get_feature(req.features)
             if trained.dp_fc != wanted.dp_fc or trained.vision_fc != wanted.vision_fc or (
@@ -161,7 +168,10 @@ def resolve(req: EvalRequest) -> Resolved:
         _check_camera(req.pilot or model_path, cfg, req.camera)
     if detector is not None:  # the one given, or the shipped one for --features / the servo
         cfg = replace(cfg, detector=detector)
-    cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", req.image_size),
+    image_size = req.image_size
+    if image_size is None and cfg.spec.needs_detector and not trained_on_images:
+        image_size = detector_input_size(cfg.detector)  # as the pipeline's rows and the suite's servos render
+    cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", image_size),
                                             ("camera", req.camera)) if v is not None})
     if pilot is not None:
         def make_policy(n):
@@ -259,6 +269,15 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
     write_video(frames, path)
 
 
+def detector_input_size(detector: str | Path) -> int:
+    """The square input size of a detector file (.onnx or .pt): the camera size at which the
+    pipeline's evaluation rows, the suite's servos and ``gatevision-nav eval`` (without
+    ``--image-size``) render for a run that reads the detector's box with no camera size of its own."""
+    from gatevision.tinyyolo.runtime import GateDetector
+
+    return GateDetector(detector).input_size
+
+
 def _check_camera(name: str, cfg, camera: str | None) -> None:
     """A learned controller runs with the camera it was trained with: refuse another one."""
     if camera is not None and cfg.camera != camera:
@@ -289,9 +308,7 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             if det is None:
                 raise ValueError("the servo needs a detector: pass --detector (no shipped detector found)")
             if image_size is None:
-                from gatevision.tinyyolo.runtime import GateDetector
-
-                image_size = GateDetector(det).input_size
+                image_size = detector_input_size(det)
             servo_cfg, threshold = servo_config(name, servo_threshold, det)
             servo_cfg = for_camera(servo_cfg, camera)
             out[servo_label(name, threshold)] = (lambda n, c=servo_cfg: servo_policy(n, c),
