@@ -147,6 +147,23 @@ class PipelineConfig:
     (0.60, was 0.40) fewer negatives get a box (framed ones 22% -> 14%); but the servo still fails the
     same 5 `hard` starts (0.90) and the students move within their seed noise (`bbox` 0.88 -> 0.92,
     `basic-bb` 0.88 -> 0.76 on `hard`), so it stays off."""
+    detector_max_fpr: float | None = None
+    """The saved operating threshold of ``detector/detector.onnx`` (the one every box-returning
+    call and issue 9's outside measurement use; the controllers read the raw confidence and the
+    servo its own 0.5, so no controller changes): None (the default), the last training run's pick,
+    max F1 at IoU 0.5 on its own test split, whose negatives are 'gate removed' and 'gate away' views;
+    a share in [0, 1): max F1 among the thresholds that box at most this share of the negatives of a
+    held-out calibration split framed like issue 9's real ones (``dataset_calibration/``: ``2 x
+    test_n`` images of the training look at its distances, seed ``seed + 6``, every 'gate removed'
+    negative framed on one of the pool's other objects; its gates and framed negatives are scored,
+    the 'gate away' views left out; ``tinyyolo.calibrate.recalibrate``, ``gatevision-train-yolo
+    threshold --kinds positive negative_object``). The curve and both thresholds' metrics are in
+    ``detector/calibration.json`` and ``calibration.png`` and the report. Changing it on a resumed
+    run re-thresholds the file only (no retraining). Why: the pick on the training split moves with
+    the seed (session 51, width 0.5: 0.51 at seed 0 boxed 10.2% of 400 framed negatives, 0.29 at
+    seed 1 17.5%), while issue 9 wants at most 5% of real negatives boxed; a cap fixes that share on
+    synthetic framed negatives at a price in recall (seed 0 at 0.7: 5.8% boxed, mixed 3-9 m recall
+    0.700 against 0.790 at 0.5; docs/RESULTS.md "Session 51" and "Session 53")."""
     teacher_steps: int = 300_000
     """Teacher (oracle-bb) PPO environment steps (the session-9 run's 40-episode selection
     passed 1.00 from 400k of its 700k steps; 400k until session 26, when the main job had to
@@ -345,6 +362,14 @@ class PipelineConfig:
         if self.far_paper_n and self.far_paper_seed == self.eval_seed:
             raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 7, the far paper-look images' seed: "
                              f"pick another eval_seed (or detector_far_paper_n 0)")
+        if self.detector_max_fpr is not None and (isinstance(self.detector_max_fpr, bool)
+                                                  or not isinstance(self.detector_max_fpr, (int, float))
+                                                  or not 0.0 <= self.detector_max_fpr < 1.0):
+            raise ValueError(f"PipelineConfig.detector_max_fpr must be a share of negatives in [0, 1) (e.g. 0.05) or "
+                             f"None (the training run's own threshold), got {self.detector_max_fpr!r}")
+        if self.detector_max_fpr is not None and self.calibration_seed == self.eval_seed:
+            raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 6, the calibration split's seed: "
+                             f"pick another eval_seed (or detector_max_fpr None)")
         if self.object_n and self.object_seed == self.eval_seed:  # object_n is 0 without a far fine-tune
             raise ValueError(f"PipelineConfig.eval_seed {self.eval_seed} is seed + 5, the framed negatives' data "
                              f"seed: pick another eval_seed (or detector_object_n 0)")
@@ -388,6 +413,11 @@ class PipelineConfig:
         return self.train_n if self.detector_object_n is None else self.detector_object_n
 
     @property
+    def calibration_seed(self) -> int:
+        """Seed of ``dataset_calibration/`` (``seed + 6``: none of the other data's seeds)."""
+        return self.seed + 6
+
+    @property
     def far_paper_seed(self) -> int:
         """Seed of the far paper-look images (``seed + 7``: none of the other data's seeds)."""
         return self.seed + 7
@@ -405,6 +435,7 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
     "far data": ("detector_far_n", "detector_far_distance", "test_n", "seed", "eval_seed", "camera", "look"),
     "object data": ("detector_object_n", "seed", "camera", "look"),
     "far paper data": ("detector_far_paper_n", "detector_far_distance", "seed", "camera", "look"),
+    "calibration data": ("test_n", "seed", "camera", "look"),
     "detector base": ("detector_steps", "detector_width"),
     "detector far": ("detector_steps", "detector_far_steps", "detector_width"),
     "detector": ("detector_steps", "detector_far_steps", "detector_polish_steps", "detector_polish_lr", "detector_width"),
@@ -417,7 +448,8 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
 (detector <- dataset and, with a far fine-tune, the far data and the base detector of
 ``detector_steps`` it starts from; students <- detector, and the teacher when they imitate it). The time
 caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
-rows carry their own key (``eval_key``). ``detector_far_n`` is compared as the number it
+rows carry their own key (``eval_key``); so is ``detector_max_fpr``: it sets the exported file's
+threshold, chosen again on every run, and no stage reads it (the rows' key has the file's digest). ``detector_far_n`` is compared as the number it
 stands for (``PipelineConfig.far_n``: None means ``train_n``), ``detector_object_n`` and
 ``detector_far_paper_n`` likewise (``object_n``, ``far_paper_n``)."""
 
@@ -467,7 +499,8 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
     far_inputs = ("far data", "object data", "far paper data")
     before = ((*far_inputs, "detector base", "detector far") if far and polish
               else (*far_inputs, "detector base") if far else ("detector base",) if polish else ())
-    reads = {"dataset": (), "far data": (), "object data": (), "far paper data": (), "detector base": ("dataset",),
+    reads = {"dataset": (), "far data": (), "object data": (), "far paper data": (), "calibration data": (),
+             "detector base": ("dataset",),
              "detector far": ("dataset", *far_inputs, "detector base"), "detector": ("dataset", *before),
              "teacher": (),
              "students": ("detector", "teacher") if old.distill_teacher == "ppo" else ("detector",)}
@@ -479,6 +512,7 @@ def check_resume(cfg: PipelineConfig, out: Path) -> None:
                "far data": ["dataset_far", "dataset_eval_far", "dataset_eval_far_paper"] if far else [],  # dataset_combined: rebuilt each run
                "object data": ["dataset_object"] if far else [],
                "far paper data": ["dataset_far_paper"] if far else [],
+               "calibration data": ["dataset_calibration"],
                "detector base": ["detector_base"], "detector far": ["detector_far"],  # checked whenever present:
                "detector": ["detector"],  # a run that finds one reuses it
                "teacher": ["teacher"], "students": [f"student_{f}" for f in cfg.students]}
@@ -561,6 +595,9 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
             generate(paper, out / "dataset_far_paper", workers=cfg.workers, progress=progress)
             train.append(("farpaper", out / "dataset_far_paper"))
         combine_datasets(out / "dataset_combined", train=train, test=[("far", out / "dataset_far")])
+    if cfg.detector_max_fpr is not None:  # the saved threshold's held-out split (PipelineConfig.detector_max_fpr)
+        calibration = replace(base, n=1, test_n=2 * cfg.test_n, seed=cfg.calibration_seed, object_negatives=1.0)
+        generate(calibration, out / "dataset_calibration", workers=cfg.workers, progress=progress)
     write_preview(data_dir, out / "dataset_preview.png")
     return summary
 
@@ -698,6 +735,12 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
             before[name] = _base_scores(dirs[i], splits)
     onnx_path = det_dir / "detector.onnx"
     export = export_checkpoint(det_dir / "best.pt", onnx_path)
+    calibration = None
+    if cfg.detector_max_fpr is not None:
+        calibration = calibrate_threshold(onnx_path, out / "dataset_calibration", cfg.detector_max_fpr)
+    else:
+        for name in ("calibration.json", "calibration.png"):  # of an earlier run with a cap: not this file's
+            (det_dir / name).unlink(missing_ok=True)
     scores = _score(onnx_path, splits)
     for name, metrics in scores.items():
         suffix = "" if name == "other_seed" else f"_{name}"  # eval_other_seed.json, ..._paper_look.json, ..._far.json,
@@ -708,7 +751,33 @@ def stage_detector(cfg: PipelineConfig, out: Path, progress: bool) -> tuple[dict
         det_eval["base"] = before["detector_base"]  # the report's table of the far fine-tune
     if cfg.detector_polish_steps and before.get(runs[-2][0]) is not None:
         det_eval["before_polish"] = before[runs[-2][0]]  # ... and of the last one
+    if calibration is not None:
+        det_eval["calibration"] = calibration
     return det_summary, det_eval, export
+
+
+CALIBRATION_KINDS = ("positive", "negative_object")
+"""The images of ``dataset_calibration/`` that choose a capped threshold: its gates and the negatives
+framed on the pool's other objects (the 'gate away' views are left out: issue 9's real negatives are
+photos of other objects)."""
+
+
+def calibrate_threshold(onnx: Path, data: Path, max_fpr: float) -> dict:
+    """Re-choose the saved threshold of the exported ``onnx`` in place on ``data``'s test split
+    (``CALIBRATION_KINDS``): max F1 at IoU 0.5 among the thresholds at which at most ``max_fpr`` of
+    its framed negatives get a box (``tinyyolo.calibrate.recalibrate``; the weights are untouched).
+    Writes ``calibration.json`` (both thresholds, the metrics at each, the curve) and
+    ``calibration.png`` beside it; returns the JSON without the curve."""
+    from gatevision.tinyyolo.calibrate import plot_curve, recalibrate
+
+    tmp = onnx.with_name(onnx.stem + ".calibrated.onnx")
+    tmp.unlink(missing_ok=True)  # left by a killed run
+    result = recalibrate(onnx, data, tmp, split="test", max_fpr=max_fpr, kinds=CALIBRATION_KINDS)
+    os.replace(tmp, onnx)  # the exported file (its training threshold) -> the same weights, the chosen threshold
+    result["out"] = str(onnx)
+    atomic_write(onnx.with_name("calibration.json"), (json.dumps(result, indent=2) + "\n").encode())
+    plot_curve(result, onnx.with_name("calibration.png"))
+    return {k: v for k, v in result.items() if k != "curve"}
 
 
 def teacher_config(cfg: PipelineConfig):

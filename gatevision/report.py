@@ -140,6 +140,22 @@ def _start_lines(by_start: dict, out: Path, rel) -> list[str]:
               if (out_png := out / "eval" / f"outcomes_{s}.png").exists()]]
 
 
+def _calibration_lines(cfg, det_eval: dict) -> list[str]:
+    """The saved threshold re-chosen under ``detector_max_fpr`` (``pipeline.calibrate_threshold``), if it was."""
+    c = det_eval.get("calibration")
+    if not c:
+        return []
+    s, old, new = c["source"], c["at_old"], c["at_new"]
+    return [f"**Saved threshold under a false-positive cap** (`--detector-max-fpr {cfg.detector_max_fpr:g}`): on the "
+            f"held-out calibration split (`dataset_calibration/`, seed {cfg.calibration_seed}: {s['positives']} gates "
+            f"and {s['negatives']} negatives framed on the pool's other objects), the training's threshold "
+            f"{c['old_threshold']:.3f} boxed {old['fpr_negatives']:.1%} of those negatives at recall@0.5 "
+            f"{old['recall_50']:.3f}; `detector/detector.onnx` keeps the weights with threshold **{c['threshold']:.3f}**: "
+            f"{new['fpr_negatives']:.1%} boxed, recall@0.5 {new['recall_50']:.3f}, precision {new['precision_50']:.3f} "
+            f"(max F1 under the cap; `detector/calibration.json`). The metrics below are at it.", "",
+            "![threshold curve on the calibration split](detector/calibration.png)", ""]
+
+
 def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_summary: dict, det_eval: dict,
                           export: dict, teacher: dict, students: dict, results: dict, figures: list[Path],
                           by_start: dict | None = None) -> Path:
@@ -178,6 +194,7 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"{det_summary['minutes']:.1f} min; best checkpoint at step {det_summary['best_step']} "
         f"(test mean IoU {best['mean_iou']:.3f}), operating threshold {best['threshold']:.2f} chosen on that split.", "",
         *far_lines,
+        *_calibration_lines(cfg, det_eval),
         f"On the **independent seed-{cfg.eval_seed} test split** (threshold fixed beforehand), ONNX Runtime:", "",
         "```", format_metrics(det_eval), "```", "",
         *([f"Dataset look `{cfg.look}`; on the same seed's split in the paper's look (what the controllers see in "

@@ -134,6 +134,36 @@ def test_threshold_command_writes_a_recalibrated_copy_of_onnx_and_pt(tmp_path, c
         write_threshold(onnx_path, tmp_path / "x.onnx", 1.5, {})
 
 
+def test_threshold_command_scores_only_the_named_kinds_of_a_generated_dataset(tmp_path, capsys):
+    """--kinds keeps the manifest's images of those kinds (the gates and the framed negatives, as the
+    pipeline's --detector-max-fpr does); a folder without a manifest, a kind it lacks, or an image without a
+    record is an error, never a silently smaller split."""
+    torch.manual_seed(0)
+    onnx_path = export_onnx(TinyYolo(TinyYoloConfig(input_size=64, width=0.125)).eval(), tmp_path / "d.onnx",
+                            threshold=0.42)
+    data = _photos(tmp_path / "gen", np.random.default_rng(1), n_gates=3, n_negatives=5)
+    kinds = ["positive"] * 3 + ["negative_object"] * 2 + ["negative_away"] * 3
+    (data / "manifest.jsonl").write_text("".join(json.dumps({"image": f"images/test/{i}.png", "index": i, "kind": k})
+                                                 + "\n" for i, k in enumerate(kinds)))
+    base = ["threshold", "--weights", str(onnx_path), "--data", str(data), "--unlabelled-negative"]
+    assert yolo_main([*base, "--kinds", "positive", "negative_object", "--json", str(tmp_path / "k.json")]) == 0
+    source = json.loads((tmp_path / "k.json").read_text())["source"]
+    assert (source["images"], source["positives"], source["negatives"]) == (5, 3, 2)
+    assert source["kinds"] == ["positive", "negative_object"]
+    assert yolo_main([*base, "--json", str(tmp_path / "all.json")]) == 0  # no --kinds: every image
+    assert json.loads((tmp_path / "all.json").read_text())["source"]["negatives"] == 5
+    capsys.readouterr()
+    assert yolo_main([*base, "--kinds", "positive", "buoy"]) == 2
+    assert "no images of kind 'buoy'" in capsys.readouterr().err
+    bare = _photos(tmp_path / "photos", np.random.default_rng(2), n_gates=1, n_negatives=1)
+    assert yolo_main(["threshold", "--weights", str(onnx_path), "--data", str(bare), "--unlabelled-negative",
+                      "--kinds", "positive"]) == 2
+    assert "no manifest.jsonl" in capsys.readouterr().err
+    (data / "manifest.jsonl").write_text("".join(json.dumps({"image": f"images/test/{i}.png", "kind": k}) + "\n"
+                                                 for i, k in enumerate(kinds[:-1])))  # the last image unrecorded
+    assert yolo_main([*base, "--kinds", "positive"]) == 2 and "7.png' has no record" in capsys.readouterr().err
+
+
 def test_training_evaluation_chooses_its_threshold_under_the_cap():
     """``TrainConfig.max_fpr`` reaches the threshold each checkpoint saves (``evaluate_model``)."""
     from dataclasses import replace

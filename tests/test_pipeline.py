@@ -19,7 +19,8 @@ def test_pipeline_tiny(tmp_path):
                          distill_rounds=1, distill_episodes=2, distill_epochs=1, eval_episodes=2, episode_steps=150,
                          look="transfer", detector_far_steps=2, detector_far_n=6, detector_object_n=3, detector_far_paper_n=2,  # the transfer look's extra
                          detector_polish_steps=2,  # paper-look split is covered too, both fine-tunes, the hard rows
-                         eval_start_episodes=1, detector_width=0.125)  # another width than the preset's, every run
+                         eval_start_episodes=1, detector_width=0.125,  # another width than the preset's, every run
+                         detector_max_fpr=0.5)  # the saved threshold chosen on the framed calibration split
     out = tmp_path / "main"
     report = run(cfg, out, progress=False)
     text = report.read_text()
@@ -84,6 +85,25 @@ def test_pipeline_tiny(tmp_path):
     assert "**Far fine-tune**" in text and "| dataset look `transfer`, 3-16 m |" in text
     assert "fine-tuned (`detector_far/`) |" in text and "**Last fine-tune**" in text
     assert "| split | before (`detector_far/`) | after (`detector/`, used below) |" in text
+    # the saved threshold: chosen on the calibration split's gates and framed negatives under the cap, weights kept
+    from gatevision.tinyyolo import GateDetector
+
+    cal_cfg = json.loads((out / "dataset_calibration" / "dataset.json").read_text())["config"]
+    assert (cal_cfg["object_negatives"], cal_cfg["seed"], cal_cfg["test_n"], cal_cfg["n"]) == (1.0, 6, 8, 1)
+    calibration = json.loads((out / "detector" / "calibration.json").read_text())
+    records = [json.loads(line) for line in (out / "dataset_calibration" / "manifest.jsonl").read_text().splitlines()]
+    kinds = [r["kind"] for r in records if r["image"].startswith("images/test/")]
+    assert calibration["source"]["kinds"] == ["positive", "negative_object"] and calibration["source"]["max_fpr"] == 0.5
+    assert calibration["source"]["images"] == kinds.count("positive") + kinds.count("negative_object") < 8
+    assert calibration["source"]["negatives"] == kinds.count("negative_object") > 0
+    assert calibration["at_new"]["fpr_negatives"] <= 0.5 + 1e-9 and calibration["at_new"]["threshold"] == calibration["threshold"]
+    trained_threshold = json.loads((out / "detector" / "summary.json").read_text())["best_metrics"]["threshold"]
+    assert calibration["old_threshold"] == pytest.approx(trained_threshold)
+    assert GateDetector(out / "detector" / "detector.onnx").threshold == pytest.approx(calibration["threshold"])
+    assert json.loads((out / "detector" / "eval_other_seed.json").read_text())["threshold"] == pytest.approx(
+        calibration["threshold"])  # the report's metrics are at the saved threshold
+    assert (out / "detector" / "calibration.png").is_file() and "(`--detector-max-fpr 0.5`)" in text
+    assert not (out / "detector" / "detector.calibrated.onnx").exists()
     distilled = json.loads((out / "student_bbox" / "distill_config.json").read_text())
     assert distilled["loss_weighting"] == cfg.distill_loss_weighting and distilled["rounds"] == 1
     assert (distilled["teacher"], distilled["teacher_search"], distilled["tbptt"]) == ("servo-gated", "sweep", 96)
@@ -114,6 +134,13 @@ def test_pipeline_tiny(tmp_path):
     assert json.loads(teacher_row.read_text())["summary"]["episodes"] == 2
     assert teacher_row.stat().st_mtime_ns == teacher_mtime
     assert "the row 'oracle-bb teacher, detector box': the first 2 of them" in text
+    # no cap on the same folder: not refused, the file takes the training's threshold again, nothing is retrained
+    # (the rows run again: their key holds the detector file's digest)
+    text = run(replace(cfg, detector_max_fpr=None), out, progress=False).read_text()
+    assert GateDetector(out / "detector" / "detector.onnx").threshold == pytest.approx(trained_threshold)
+    assert not (out / "detector" / "calibration.json").exists() and "--detector-max-fpr" not in text
+    assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before
+    assert (out / "detector_base" / "best.pt").stat().st_mtime_ns == base_mtime
 
 
 def test_resume_check_names_only_the_stages_that_are_there(tmp_path):
@@ -494,6 +521,26 @@ def test_pipeline_config_refuses_bad_far_settings():
 def test_pipeline_config_refuses_an_unknown_loss_weighting():
     with pytest.raises(ValueError, match="distill_loss_weighting must be 'chunk' or 'episode'"):
         PipelineConfig(distill_loss_weighting="frames")
+
+
+@pytest.mark.parametrize("value", [1.0, -0.05, True, "0.05", float("nan")])
+def test_pipeline_config_refuses_a_bad_false_positive_cap(value):
+    with pytest.raises(ValueError, match="detector_max_fpr must be a share of negatives in"):
+        PipelineConfig(detector_max_fpr=value)
+
+
+def test_the_calibration_split_has_a_seed_of_its_own_and_a_cap_retrains_nothing(tmp_path):
+    with pytest.raises(ValueError, match="seed \\+ 6, the calibration split's seed"):
+        PipelineConfig(detector_max_fpr=0.05, eval_seed=6)
+    assert PipelineConfig(eval_seed=6, detector_object_n=0).calibration_seed == 6  # no cap: no such split
+    cfg = PipelineConfig()
+    out = tmp_path / "run"
+    for name in ("dataset", "detector", "student_bbox", "dataset_calibration"):
+        (out / name).mkdir(parents=True)
+    (out / "pipeline_config.json").write_text(json.dumps(asdict(cfg)))
+    check_resume(replace(cfg, detector_max_fpr=0.05), out)  # only the saved threshold moves
+    with pytest.raises(ValueError, match=r"dataset_calibration \(test_n 400 -> 300\)"):
+        check_resume(replace(cfg, detector_max_fpr=0.05, test_n=300), out)
 
 
 def test_pipeline_config_refuses_an_unknown_look():

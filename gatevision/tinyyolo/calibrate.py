@@ -80,10 +80,13 @@ def write_threshold(weights: str | Path, out: str | Path, threshold: float, sour
 
 
 def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, split: str = "test",
-                max_fpr: float | None = None, missing_labels: str = "error", batch: int = 32) -> dict:
+                max_fpr: float | None = None, missing_labels: str = "error", batch: int = 32,
+                kinds: tuple[str, ...] | None = None) -> dict:
     """Choose ``weights``' threshold on ``data``'s ``split`` (F1 at IoU 0.5, at most ``max_fpr`` of
-    the negatives with a box) and, with ``out``, write the re-thresholded copy. Returns the old and
-    new thresholds, the metrics at each, and the whole threshold curve (for ``plot_curve``)."""
+    the negatives with a box) and, with ``out``, write the re-thresholded copy. ``kinds``: only the
+    images of these manifest kinds of a gatevision-datagen dataset (``YoloDataset.of_kinds``; None:
+    all). Returns the old and new thresholds, the metrics at each, and the whole threshold curve
+    (for ``plot_curve``)."""
     if not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch size must be an integer >= 1, got {batch!r}")
     check_max_fpr(max_fpr)  # the arguments before any inference
@@ -91,6 +94,8 @@ def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, s
         check_out(weights, out)
     det = GateDetector(weights)
     ds = YoloDataset.load(data, split, missing_labels=missing_labels)
+    if kinds is not None:
+        ds = ds.of_kinds(kinds)
     if len(ds) == 0:
         raise ValueError(f"{str(data)!r} split {split!r} holds no images to choose a threshold on")
     pred = predict_split(det, ds, batch)
@@ -100,6 +105,7 @@ def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, s
     new = pick_threshold(curve, max_fpr)
     source = {"data": str(data), "split": split, "images": len(ds), "positives": int(positive.sum()),
               "negatives": int((~positive).sum()), "rule": "max F1 at IoU 0.5", "max_fpr": max_fpr,
+              **({"kinds": list(kinds)} if kinds is not None else {}),
               "previous_threshold": det.threshold}
     result = {"weights": str(weights), "old_threshold": det.threshold, "threshold": new, "source": source,
               "at_old": detection_metrics(pred, ds.boxes, threshold=det.threshold),

@@ -159,6 +159,10 @@ def threshold_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, help="also plot recall, precision and false positives against the threshold")
     p.add_argument("--unlabelled-negative", action="store_true",
                    help="an image without a label file is a negative; default: a missing label file is an error")
+    p.add_argument("--kinds", nargs="+", default=None, metavar="KIND",
+                   help="a gatevision-datagen dataset: only its images of these manifest kinds, e.g. 'positive "
+                        "negative_object' (the gates and the negatives framed on the pool's other objects, like "
+                        "photos of buoys and boards); default: every image")
     p.add_argument("--batch-size", type=int, default=32)
     return p
 
@@ -173,7 +177,8 @@ def run_threshold(argv) -> int:
         if path and any(Path(path).resolve() == Path(p).resolve() for p in (args.weights, args.out) if p):
             raise ValueError(f"{flag} {path!r} is the detector or its copy: name another file")
     result = recalibrate(args.weights, args.data, args.out, split=args.split, max_fpr=args.max_fpr,
-                         missing_labels="negative" if args.unlabelled_negative else "error", batch=args.batch_size)
+                         missing_labels="negative" if args.unlabelled_negative else "error", batch=args.batch_size,
+                         kinds=args.kinds)
     for name, key in (("saved", "at_old"), ("chosen", "at_new")):
         print(f"--- at the {name} threshold ---")
         print(format_metrics(result[key]))

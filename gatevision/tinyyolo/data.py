@@ -148,6 +148,39 @@ class YoloDataset:
                  else np.zeros((0, 4), np.float32) for p in images]
         return cls(root=root, split=split, images=images, boxes=boxes)
 
+    def of_kinds(self, kinds) -> "YoloDataset":
+        """The images of a gatevision-datagen dataset whose ``manifest.jsonl`` kind is one of
+        ``kinds`` (e.g. 'positive' and 'negative_object': the gates and the negatives framed on the
+        pool's other objects, without the 'gate away' views). A folder without a manifest, a kind
+        that none of the manifest's records has, or an image of this split without a record is a
+        DatasetError: a filter that matches nothing never turns into a silently smaller split."""
+        kinds = tuple(kinds)
+        manifest = self.root / "manifest.jsonl"
+        if not manifest.is_file():
+            raise DatasetError(f"{str(self.root)!r} has no manifest.jsonl: only a gatevision-datagen dataset can be "
+                               f"filtered by image kind")
+        kind_of = {}
+        try:
+            for line in manifest.read_text().splitlines():
+                if line.strip():
+                    record = json.loads(line)
+                    kind_of[Path(record["image"]).as_posix()] = record["kind"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise DatasetError(f"{str(manifest)!r} is unreadable: {exc}") from exc
+        unknown = sorted(set(kinds) - set(kind_of.values()))
+        if unknown or not kinds:
+            raise DatasetError(f"{str(manifest)!r} has no images of kind {', '.join(map(repr, unknown)) or '(none named)'}"
+                               f" (its kinds: {', '.join(sorted(set(kind_of.values())))})")
+        keep = []
+        for i, image in enumerate(self.images):
+            key = Path(*image.parts[-3:]).as_posix()  # the manifest's 'images/<split>/<name>'
+            if key not in kind_of:
+                raise DatasetError(f"{str(image)!r} has no record in {str(manifest)!r}")
+            if kind_of[key] in kinds:
+                keep.append(i)
+        return YoloDataset(root=self.root, split=self.split, images=[self.images[i] for i in keep],
+                           boxes=[self.boxes[i] for i in keep])
+
     def __len__(self) -> int:
         return len(self.images)
 
