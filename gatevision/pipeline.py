@@ -568,10 +568,23 @@ def _stage(name: str) -> None:
     print(f"\n=== {name} ===", flush=True)
 
 
+def training_data(cfg: PipelineConfig) -> DatagenConfig:
+    """The DatagenConfig of ``dataset/``, the detector's first training images (the other datasets vary it)."""
+    camera = CameraConfig(sensor_aspect=camera_aspect(cfg.camera))
+    return with_look(DatagenConfig(n=cfg.train_n, test_n=cfg.test_n, seed=cfg.seed, camera=camera), cfg.look)
+
+
+def calibration_data(cfg: PipelineConfig, base: DatagenConfig | None = None) -> DatagenConfig:
+    """The DatagenConfig of ``dataset_calibration/`` (``PipelineConfig.detector_max_fpr``): ``2 x
+    test_n`` test images of the training data's look and distances, seed ``seed + 6``, every 'gate
+    removed' negative framed on one of the pool's other objects."""
+    base = training_data(cfg) if base is None else base
+    return replace(base, n=1, test_n=2 * cfg.test_n, seed=cfg.calibration_seed, object_negatives=1.0)
+
+
 def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
     data_dir, eval_dir = out / "dataset", out / "dataset_eval"
-    camera = CameraConfig(sensor_aspect=camera_aspect(cfg.camera))
-    base = with_look(DatagenConfig(n=cfg.train_n, test_n=cfg.test_n, seed=cfg.seed, camera=camera), cfg.look)
+    base = training_data(cfg)
     summary = generate(base, data_dir, workers=cfg.workers, progress=progress)
     held_out = replace(base, n=1, seed=cfg.eval_seed)
     generate(held_out, eval_dir, workers=cfg.workers, progress=progress)
@@ -596,8 +609,7 @@ def stage_dataset(cfg: PipelineConfig, out: Path, progress: bool) -> dict:
             train.append(("farpaper", out / "dataset_far_paper"))
         combine_datasets(out / "dataset_combined", train=train, test=[("far", out / "dataset_far")])
     if cfg.detector_max_fpr is not None:  # the saved threshold's held-out split (PipelineConfig.detector_max_fpr)
-        calibration = replace(base, n=1, test_n=2 * cfg.test_n, seed=cfg.calibration_seed, object_negatives=1.0)
-        generate(calibration, out / "dataset_calibration", workers=cfg.workers, progress=progress)
+        generate(calibration_data(cfg, base), out / "dataset_calibration", workers=cfg.workers, progress=progress)
     write_preview(data_dir, out / "dataset_preview.png")
     return summary
 

@@ -150,6 +150,10 @@ def test_threshold_command_scores_only_the_named_kinds_of_a_generated_dataset(tm
     source = json.loads((tmp_path / "k.json").read_text())["source"]
     assert (source["images"], source["positives"], source["negatives"]) == (5, 3, 2)
     assert source["kinds"] == ["positive", "negative_object"]
+    framed = tmp_path / "framed.json"  # eval takes the same filter: the framed negatives alone
+    assert yolo_main(["eval", "--weights", str(onnx_path), "--data", str(data), "--unlabelled-negative", "--kinds",
+                      "negative_object", "--json", str(framed)]) == 0
+    assert (json.loads(framed.read_text())["images"], json.loads(framed.read_text())["negatives"]) == (2, 2)
     assert yolo_main([*base, "--json", str(tmp_path / "all.json")]) == 0  # no --kinds: every image
     assert json.loads((tmp_path / "all.json").read_text())["source"]["negatives"] == 5
     capsys.readouterr()

@@ -117,6 +117,9 @@ def eval_parser() -> argparse.ArgumentParser:
     p.add_argument("--unlabelled-negative", action="store_true",
                    help="an image without a label file is a negative (e.g. real photos of other pool objects); "
                         "default: a missing label file is an error")
+    p.add_argument("--kinds", nargs="+", default=None, metavar="KIND",
+                   help="a gatevision-datagen dataset: only its images of these manifest kinds, e.g. "
+                        "'negative_object' (the negatives framed on the pool's other objects); default: every image")
     p.add_argument("--tta", choices=TTA_MODES, default="none",
                    help="test-time augmentation: 'flip' also runs each image mirrored and averages the two boxes "
                         "(twice the inference; GateDetector(tta='flip'))")
@@ -130,9 +133,9 @@ def run_eval(argv) -> int:
     args = eval_parser().parse_args(argv)
     detector = GateDetector(args.weights, tta=args.tta)
     metrics = evaluate_detector(detector, args.data, args.split, threshold=args.threshold, batch=args.batch_size,
-                                missing_labels="negative" if args.unlabelled_negative else "error")
+                                missing_labels="negative" if args.unlabelled_negative else "error", kinds=args.kinds)
     metrics.update(weights=str(args.weights), data=str(args.data), split=args.split, backend=detector.backend,
-                   tta=args.tta)
+                   tta=args.tta, **({"kinds": args.kinds} if args.kinds else {}))
     print(format_metrics(metrics))
     if args.json:
         with open(args.json, "w") as fh:

@@ -20,15 +20,19 @@ def predict_split(detector: GateDetector, ds: YoloDataset, batch: int = 32) -> n
 
 
 def evaluate_detector(weights: str | Path | GateDetector, data: str | Path, split: str = "test",
-                      threshold: float | None = None, batch: int = 32, missing_labels: str = "error") -> dict:
+                      threshold: float | None = None, batch: int = 32, missing_labels: str = "error",
+                      kinds: tuple[str, ...] | None = None) -> dict:
     """Metrics of ``weights`` on ``data``'s ``split``; ``threshold`` None: the model's own;
     ``missing_labels`` 'negative' reads an image without a label file as a negative (real
-    photos of other pool objects), 'error' (default) refuses it."""
+    photos of other pool objects), 'error' (default) refuses it; ``kinds``: only the images of
+    these manifest kinds of a gatevision-datagen dataset (``YoloDataset.of_kinds``; None: all)."""
     if not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch size must be an integer >= 1, got {batch!r}")
     if threshold is not None and not 0.0 <= threshold <= 1.0:
         raise ValueError(f"threshold must be a box confidence in [0, 1], got {threshold!r}")
     det = weights if isinstance(weights, GateDetector) else GateDetector(weights)
     ds = YoloDataset.load(data, split, missing_labels=missing_labels)
+    if kinds is not None:
+        ds = ds.of_kinds(kinds)
     return detection_metrics(predict_split(det, ds, batch), ds.boxes,
                              threshold=det.threshold if threshold is None else threshold)
