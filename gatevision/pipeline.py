@@ -448,8 +448,10 @@ STAGE_FIELDS: dict[str, tuple[str, ...]] = {
 (detector <- dataset and, with a far fine-tune, the far data and the base detector of
 ``detector_steps`` it starts from; students <- detector, and the teacher when they imitate it). The time
 caps and ``eval_episodes`` are left out: a cap only stops a stage early, and the evaluation
-rows carry their own key (``eval_key``); so is ``detector_max_fpr``: it sets the exported file's
-threshold, chosen again on every run, and no stage reads it (the rows' key has the file's digest). ``detector_far_n`` is compared as the number it
+rows carry their own key (``eval_key``); so is ``detector_max_fpr``: the dataset stage renders the
+calibration split when it is set, and it sets only the exported file's threshold, chosen again on
+every run, which no training reads (the rows' key has the file's digest, so they run again when the
+threshold moves: the same episodes, since no controller reads it). ``detector_far_n`` is compared as the number it
 stands for (``PipelineConfig.far_n``: None means ``train_n``), ``detector_object_n`` and
 ``detector_far_paper_n`` likewise (``object_n``, ``far_paper_n``)."""
 
@@ -783,8 +785,14 @@ def calibrate_threshold(onnx: Path, data: Path, max_fpr: float) -> dict:
     from gatevision.tinyyolo.calibrate import plot_curve, recalibrate
 
     tmp = onnx.with_name(onnx.stem + ".calibrated.onnx")
-    tmp.unlink(missing_ok=True)  # left by a killed run
-    result = recalibrate(onnx, data, tmp, split="test", max_fpr=max_fpr, kinds=CALIBRATION_KINDS)
+    for left in (tmp, *onnx.parent.glob(f".tmp-{tmp.name}-*")):  # left by a killed run (write_threshold's temp too)
+        left.unlink(missing_ok=True)
+    # the file names its data by folder name: its bytes (the evaluation rows' key) do not move with --out's spelling
+    result = recalibrate(onnx, data, tmp, split="test", max_fpr=max_fpr, kinds=CALIBRATION_KINDS, data_name=data.name)
+    if result["source"]["negatives"] == 0:
+        tmp.unlink()
+        raise ValueError(f"{data}: no framed negatives in its test split, so no cap can be met: the calibration "
+                         f"split needs more images (--test-n)")
     os.replace(tmp, onnx)  # the exported file (its training threshold) -> the same weights, the chosen threshold
     result["out"] = str(onnx)
     atomic_write(onnx.with_name("calibration.json"), (json.dumps(result, indent=2) + "\n").encode())
@@ -846,10 +854,10 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     from gatevision.features.registry import get_feature
     from gatevision.reflex import escape_key
     from gatevision.nav.servo import ServoConfig, for_camera
+    from gatevision.nav.evalrun import detector_input_size
     from gatevision.nav.sb3 import load_controller
-    from gatevision.tinyyolo.runtime import GateDetector
 
-    size = GateDetector(detector).input_size
+    size = detector_input_size(detector)
     teacher, tcfg = load_controller(out / "teacher" / "best.zip")
     with_detector = replace(tcfg, features="bbox", detector=str(detector)).with_env(image_size=size)
     servo = for_camera(ServoConfig(), cfg.camera)  # the servo reads boxes in the camera's terms

@@ -311,6 +311,27 @@ def _mixed_controllers(p, args, metrics: dict, out: Path, file_digest, read_meta
     return chosen
 
 
+def _copy_checkpoint(pt: Path, onnx: Path, dest: Path) -> None:
+    """``pt`` copied to ``dest`` with the saved threshold of its export ``onnx``: a run with
+    ``--detector-max-fpr`` re-chose the threshold of ``detector.onnx`` alone (``pipeline.calibrate_threshold``),
+    so both shipped files box at the same confidence."""
+    import json
+
+    import onnx as onnx_lib
+
+    from gatevision.tinyyolo import GateDetector
+    from gatevision.tinyyolo.calibrate import write_threshold
+
+    threshold = GateDetector(onnx).threshold
+    if abs(GateDetector(pt).threshold - threshold) < 1e-9:
+        shutil.copy(pt, dest)
+        return
+    meta = {m.key: m.value for m in onnx_lib.load(str(onnx), load_external_data=False).metadata_props}
+    source = json.loads(meta["threshold_source"]) if "threshold_source" in meta else {"from": str(onnx)}
+    dest.unlink(missing_ok=True)  # an earlier shipped file: replaced, as shutil.copy does
+    write_threshold(pt, dest, threshold, source)
+
+
 def main(argv: list[str]) -> int:
     from gatevision import weights
     from gatevision.nav.distill import chosen_student
@@ -424,7 +445,7 @@ def main(argv: list[str]) -> int:
         metrics["pipeline_rows"] = pipeline_rows
     if files is not None:
         shutil.copy(files[0], out / "detector.onnx")
-        shutil.copy(files[1], out / "detector.pt")  # weights, config, threshold (no optimizer)
+        _copy_checkpoint(files[1], files[0], out / "detector.pt")  # weights, config, threshold (no optimizer)
         metrics["detector_training"], metrics["detector"] = det_records
         metrics["detector_network"] = det_network
     if args.mixed_detector is not None:

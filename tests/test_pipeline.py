@@ -136,7 +136,10 @@ def test_pipeline_tiny(tmp_path):
     assert "the row 'oracle-bb teacher, detector box': the first 2 of them" in text
     # no cap on the same folder: not refused, the file takes the training's threshold again, nothing is retrained
     # (the rows run again: their key holds the detector file's digest)
+    kept = {f: (out / f).stat().st_mtime_ns for f in ("detector/best.pt", "student_bbox/student.zip",
+                                                        "student_basic-bb/student.zip")}
     text = run(replace(cfg, detector_max_fpr=None), out, progress=False).read_text()
+    assert kept == {f: (out / f).stat().st_mtime_ns for f in kept}
     assert GateDetector(out / "detector" / "detector.onnx").threshold == pytest.approx(trained_threshold)
     assert not (out / "detector" / "calibration.json").exists() and "--detector-max-fpr" not in text
     assert (out / "teacher" / "best.zip").stat().st_mtime_ns == before

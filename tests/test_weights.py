@@ -88,6 +88,28 @@ def test_shipped_controller_reaches_its_recorded_success(features):
     assert result["success_rate"] >= row["success_rate"] - 0.3, result["success_rate"]
 
 
+def test_ship_weights_gives_the_checkpoint_the_threshold_of_its_export(tmp_path):
+    """A run with --detector-max-fpr re-chose detector.onnx's threshold alone; the shipped .pt boxes at the same."""
+    import torch
+
+    from gatevision.tinyyolo import GateDetector, TinyYolo, TinyYoloConfig, save_checkpoint
+    from gatevision.tinyyolo.calibrate import write_threshold
+    from gatevision.tinyyolo.export import export_onnx
+    from conftest import load_script
+
+    ship = load_script("ship_weights")
+    torch.manual_seed(0)
+    model = TinyYolo(TinyYoloConfig(input_size=64, width=0.125)).eval()
+    save_checkpoint(tmp_path / "best.pt", model, threshold=0.42)
+    export_onnx(model, tmp_path / "trained.onnx", threshold=0.42)
+    write_threshold(tmp_path / "trained.onnx", tmp_path / "detector.onnx", 0.7, {"max_fpr": 0.05})
+    ship._copy_checkpoint(tmp_path / "best.pt", tmp_path / "detector.onnx", tmp_path / "shipped.pt")
+    assert GateDetector(tmp_path / "shipped.pt").threshold == pytest.approx(0.7)
+    assert GateDetector(tmp_path / "best.pt").threshold == pytest.approx(0.42)  # the run's own file is kept
+    ship._copy_checkpoint(tmp_path / "best.pt", tmp_path / "trained.onnx", tmp_path / "shipped.pt")  # same: a copy
+    assert (tmp_path / "shipped.pt").read_bytes() == (tmp_path / "best.pt").read_bytes()
+
+
 def test_ship_weights_refuses_a_run_of_another_look_and_cards_the_mixed_detector(tmp_path, capsys):
     from conftest import load_script
 

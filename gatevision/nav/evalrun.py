@@ -169,7 +169,7 @@ def resolve(req: EvalRequest) -> Resolved:
     if detector is not None:  # the one given, or the shipped one for --features / the servo
         cfg = replace(cfg, detector=detector)
     image_size = req.image_size
-    if image_size is None and cfg.spec.needs_detector and not trained_on_images:
+    if image_size is None and cfg.spec.needs_detector and not trained_on_images and cfg.detector is not None:
         image_size = detector_input_size(cfg.detector)  # as the pipeline's rows and the suite's servos render
     cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", image_size),
                                             ("camera", req.camera)) if v is not None})

@@ -81,11 +81,12 @@ def write_threshold(weights: str | Path, out: str | Path, threshold: float, sour
 
 def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, split: str = "test",
                 max_fpr: float | None = None, missing_labels: str = "error", batch: int = 32,
-                kinds: tuple[str, ...] | None = None) -> dict:
+                kinds: tuple[str, ...] | None = None, data_name: str | None = None) -> dict:
     """Choose ``weights``' threshold on ``data``'s ``split`` (F1 at IoU 0.5, at most ``max_fpr`` of
     the negatives with a box) and, with ``out``, write the re-thresholded copy. ``kinds``: only the
     images of these manifest kinds of a gatevision-datagen dataset (``YoloDataset.of_kinds``; None:
-    all). Returns the old and new thresholds, the metrics at each, and the whole threshold curve
+    all). ``data_name``: how the written file's ``threshold_source`` names ``data`` (None: its path as
+    given). Returns the old and new thresholds, the metrics at each, and the whole threshold curve
     (for ``plot_curve``)."""
     if not isinstance(batch, int) or batch < 1:
         raise ValueError(f"batch size must be an integer >= 1, got {batch!r}")
@@ -103,7 +104,7 @@ def recalibrate(weights: str | Path, data: str | Path, out: str | Path | None, s
     ious = best_ious(pred, ds.boxes)
     curve = threshold_curve(pred[:, 0], ious, positive)
     new = pick_threshold(curve, max_fpr)
-    source = {"data": str(data), "split": split, "images": len(ds), "positives": int(positive.sum()),
+    source = {"data": str(data) if data_name is None else data_name, "split": split, "images": len(ds), "positives": int(positive.sum()),
               "negatives": int((~positive).sum()), "rule": "max F1 at IoU 0.5", "max_fpr": max_fpr,
               **({"kinds": list(kinds)} if kinds is not None else {}),
               "previous_threshold": det.threshold}

@@ -151,9 +151,11 @@ class YoloDataset:
     def of_kinds(self, kinds) -> "YoloDataset":
         """The images of a gatevision-datagen dataset whose ``manifest.jsonl`` kind is one of
         ``kinds`` (e.g. 'positive' and 'negative_object': the gates and the negatives framed on the
-        pool's other objects, without the 'gate away' views). A folder without a manifest, a kind
-        that none of the manifest's records has, or an image of this split without a record is a
-        DatasetError: a filter that matches nothing never turns into a silently smaller split."""
+        pool's other objects, without the 'gate away' views). Whether an image is a gate stays its
+        label's business (a drawn gate written as a negative under ``invisible_gates`` keeps the
+        kind 'positive' and counts as a negative). A folder without a manifest, an image of this split
+        outside the folder or without a record, a kind that none of this split's images has, or no
+        image left is a DatasetError: a filter never turns into a silently smaller split."""
         kinds = tuple(kinds)
         manifest = self.root / "manifest.jsonl"
         if not manifest.is_file():
@@ -167,17 +169,21 @@ class YoloDataset:
                     kind_of[Path(record["image"]).as_posix()] = record["kind"]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise DatasetError(f"{str(manifest)!r} is unreadable: {exc}") from exc
-        unknown = sorted(set(kinds) - set(kind_of.values()))
-        if unknown or not kinds:
-            raise DatasetError(f"{str(manifest)!r} has no images of kind {', '.join(map(repr, unknown)) or '(none named)'}"
-                               f" (its kinds: {', '.join(sorted(set(kind_of.values())))})")
-        keep = []
-        for i, image in enumerate(self.images):
-            key = Path(*image.parts[-3:]).as_posix()  # the manifest's 'images/<split>/<name>'
+        root = self.root.resolve()
+        found = []
+        for image in self.images:
+            if not image.resolve().is_relative_to(root):
+                raise DatasetError(f"{str(image)!r} is outside {str(self.root)!r}, whose manifest names its images")
+            key = image.resolve().relative_to(root).as_posix()
             if key not in kind_of:
                 raise DatasetError(f"{str(image)!r} has no record in {str(manifest)!r}")
-            if kind_of[key] in kinds:
-                keep.append(i)
+            found.append(kind_of[key])
+        missing = sorted(set(kinds) - set(found))
+        if missing or not kinds:
+            raise DatasetError(f"split {self.split!r} of {str(self.root)!r} has no images of kind "
+                               f"{', '.join(map(repr, missing)) or '(none named)'} (its kinds: "
+                               f"{', '.join(sorted(set(found)))})")
+        keep = [i for i, kind in enumerate(found) if kind in kinds]
         return YoloDataset(root=self.root, split=self.split, images=[self.images[i] for i in keep],
                            boxes=[self.boxes[i] for i in keep])
 
