@@ -54,8 +54,8 @@ def main() -> None:
             flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "measure.json").write_text(json.dumps(rows, indent=2) + "\n")
-    head = "| saved threshold | " + " | ".join(SPLITS) + " |"
-    lines = [head, "|" + "---|" * (len(SPLITS) + 1)]
+    head = "| saved threshold | " + " | ".join(SPLITS) + " | paper 3-9 m mean IoU / precision |"
+    lines = [head, "|" + "---|" * (len(SPLITS) + 2)]
     for row in rows:
         c = row["calibration"]
         rule = ("training's pick (max F1 on its own test split)" if c is None else
@@ -63,7 +63,11 @@ def main() -> None:
                 f"recall {c['at_new']['recall_50']:.3f}")
         cells = [f"{m['recall_50']:.3f} / {m['fpr_negatives']:.1%}" if m["positives"] else f"{m['fpr_negatives']:.1%}"
                  for m in row["splits"].values()]
+        paper = row["splits"]["paper 3-9 m"]
+        cells.append(f"{paper['mean_iou']:.3f} / {paper['precision_50']:.3f}")
         lines.append(f"| {row['threshold']:.3f} ({rule}) | " + " | ".join(cells) + " |")
+    ap = ", ".join(f"{k} {m['ap_50']:.3f}" for k, m in rows[0]["splits"].items() if m["positives"])
+    lines.append(f"\nAP@0.5, the same at every threshold: {ap}")
     (args.out / "table.md").write_text("recall@0.5 / negatives with a box, at each file's saved threshold\n\n"
                                        + "\n".join(lines) + "\n")
     print("\n".join(lines))

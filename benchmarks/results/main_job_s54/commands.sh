@@ -3,7 +3,7 @@
 # detector width 0.5 since session 52), timed from the clone with the setup included. Session 52's run of the
 # same configuration was stitched from two stops/resumes (benchmarks/results/main_job_w05_s52).
 set -euo pipefail
-COMMIT=${COMMIT:-94321ff}
+COMMIT=${COMMIT:-04eddb1}
 X=${X:-/tmp/fresh_s54}
 rm -rf "$X" && git clone -q "$(git rev-parse --show-toplevel)" "$X"
 cd "$X" && git checkout -q "$COMMIT"
