@@ -1,61 +1,23 @@
 """Session 54: copy the records of the uninterrupted main job's run folder (commands.sh's runs/main) beside this
 script, and print its rows next to session 52's run of the same configuration, stitched from two stops and resumes
-(benchmarks/results/main_job_w05_s52).
+(benchmarks/results/main_job_w05_s52, whose collect.py does the work).
 
     python3 benchmarks/results/main_job_s54/collect.py [/tmp/fresh_s54/runs/main]
 """
 
-import json
-import shutil
+import importlib.util
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BASE = HERE.parent / "main_job_w05_s52"
-DETECTOR_FILES = ("detector/eval_other_seed.json", "detector/eval_other_seed_far.json",
-                  "detector/eval_other_seed_paper_look.json", "detector/eval_other_seed_far_paper_look.json",
-                  "detector/summary.json", "detector_base/summary.json", "detector_far/summary.json",
-                  "teacher/summary.json")
-
-
-def collect(run: Path) -> None:
-    rows = {f.name: {k: json.loads(f.read_text()).get(k) for k in ("summary", "key")}
-            for f in sorted((run / "eval").glob("*.json"))}
-    (HERE / "eval_rows.json").write_text(json.dumps(rows, indent=1) + "\n")
-    det = {name: json.loads((run / name).read_text()) for name in DETECTOR_FILES if (run / name).is_file()}
-    (HERE / "detector_teacher.json").write_text(json.dumps(det, indent=1) + "\n")
-    for name in ("pipeline_config.json", "report.md"):  # the report comes last: a run still going has none
-        if (run / name).is_file():
-            shutil.copy(run / name, HERE / name)
-    for student in json.loads((run / "pipeline_config.json").read_text())["students"]:
-        for part in ("rounds", "summary"):
-            src = run / f"student_{student}" / f"{part}.json"
-            if src.is_file():
-                shutil.copy(src, HERE / f"student_{student}_{part}.json")
-
-
-def table() -> str:
-    old, new = (json.loads((d / "eval_rows.json").read_text()) for d in (BASE, HERE))
-    if not new:
-        old = {}
-    lines = ["| row | session 52 (stitched) | session 54 (uninterrupted) |", "|---|---|---|"]
-    for name in sorted(set(old) | set(new)):
-        cell = [f"{r[name]['summary']['success_rate']:.2f} ({r[name]['summary']['timeouts']} timeouts)"
-                if name in r else "-" for r in (old, new)]
-        lines.append(f"| {name[:-5]} | {cell[0]} | {cell[1]} |")
-    dold, dnew = (json.loads((d / "detector_teacher.json").read_text()) for d in (BASE, HERE))
-    lines += ["", "| detector split | session 52 mean IoU / recall / AP@0.5 / FP | session 54 |", "|---|---|---|"]
-    for name in sorted(k for k in set(dold) | set(dnew) if "eval_other_seed" in k):
-        cell = [f"{r[name]['mean_iou']:.3f} / {r[name]['recall_50']:.3f} / {r[name]['ap_50']:.3f} / "
-                f"{100 * r[name]['fpr_negatives']:.1f}% (thr {r[name]['threshold']:.3f})" if name in r else "-"
-                for r in (dold, dnew)]
-        lines.append(f"| {name} | {cell[0]} | {cell[1]} |")
-    return "\n".join(lines)
-
+_spec = importlib.util.spec_from_file_location("collect_s52", BASE / "collect.py")
+s52 = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(s52)
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 or not (HERE / "eval_rows.json").is_file():
-        collect(Path(sys.argv[1] if len(sys.argv) > 1 else "/tmp/fresh_s54/runs/main"))
-    text = table()
+        s52.collect(Path(sys.argv[1] if len(sys.argv) > 1 else "/tmp/fresh_s54/runs/main"), here=HERE)
+    text = s52.table(BASE, HERE, labels=("session 52 (stitched)", "session 54 (uninterrupted)"))
     (HERE / "table.md").write_text(text + "\n")
     print(text)

@@ -17,33 +17,33 @@ DETECTOR_FILES = ("detector/eval_other_seed.json", "detector/eval_other_seed_far
                   "teacher/summary.json")
 
 
-def collect(run: Path) -> None:
+def collect(run: Path, here: Path = HERE) -> None:
     rows = {f.name: {k: json.loads(f.read_text()).get(k) for k in ("summary", "key")}
             for f in sorted((run / "eval").glob("*.json"))}
-    (HERE / "eval_rows.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (here / "eval_rows.json").write_text(json.dumps(rows, indent=1) + "\n")
     det = {name: json.loads((run / name).read_text()) for name in DETECTOR_FILES if (run / name).is_file()}
-    (HERE / "detector_teacher.json").write_text(json.dumps(det, indent=1) + "\n")
+    (here / "detector_teacher.json").write_text(json.dumps(det, indent=1) + "\n")
     for name in ("pipeline_config.json", "report.md"):  # the report comes last: a run still going has none
         if (run / name).is_file():
-            shutil.copy(run / name, HERE / name)
+            shutil.copy(run / name, here / name)
     for student in json.loads((run / "pipeline_config.json").read_text())["students"]:
         for part in ("rounds", "summary"):
             src = run / f"student_{student}" / f"{part}.json"
             if src.is_file():
-                shutil.copy(src, HERE / f"student_{student}_{part}.json")
+                shutil.copy(src, here / f"student_{student}_{part}.json")
 
 
-def table() -> str:
-    old, new = (json.loads((d / "eval_rows.json").read_text()) for d in (BASE, HERE))
+def table(base: Path = BASE, here: Path = HERE, labels=("width 0.25 (session 48)", "width 0.5 (session 52)")) -> str:
+    old, new = (json.loads((d / "eval_rows.json").read_text()) for d in (base, here))
     if not new:
         old = {}
-    lines = ["| row | width 0.25 (session 48) | width 0.5 (session 52) |", "|---|---|---|"]
+    lines = [f"| row | {labels[0]} | {labels[1]} |", "|---|---|---|"]
     for name in sorted(set(old) | set(new)):
         cell = [f"{r[name]['summary']['success_rate']:.2f} ({r[name]['summary']['timeouts']} timeouts)"
                 if name in r else "-" for r in (old, new)]
         lines.append(f"| {name[:-5]} | {cell[0]} | {cell[1]} |")
-    dold, dnew = (json.loads((d / "detector_teacher.json").read_text()) for d in (BASE, HERE))
-    lines += ["", "| detector split | width 0.25 mean IoU / recall / AP@0.5 / FP | width 0.5 |", "|---|---|---|"]
+    dold, dnew = (json.loads((d / "detector_teacher.json").read_text()) for d in (base, here))
+    lines += ["", f"| detector split | {labels[0]} mean IoU / recall / AP@0.5 / FP | {labels[1]} |", "|---|---|---|"]
     for name in sorted(k for k in set(dold) | set(dnew) if "eval_other_seed" in k):
         cell = [f"{r[name]['mean_iou']:.3f} / {r[name]['recall_50']:.3f} / {r[name]['ap_50']:.3f} / "
                 f"{100 * r[name]['fpr_negatives']:.1f}% (thr {r[name]['threshold']:.3f})" if name in r else "-"
