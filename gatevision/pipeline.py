@@ -265,7 +265,7 @@ class PipelineConfig:
     """Seeded episodes per row on each of ``eval_starts`` (the same seeds as the main rows)."""
     teacher_detector_episodes: int | None = 50
     """Episodes of the row 'oracle-bb teacher, detector box', at most ``eval_episodes``: the first
-    ones of the same seeds (None: ``eval_episodes``). That row is no student's teacher with the servo default, and its
+    ones of the same seeds (None: ``eval_episodes``; 0: no such row, the report says so). That row is no student's teacher with the servo default, and its
     episodes mostly time out: 100 of them took 9 of the 77.5 minutes of session 22's fresh-clone
     main job on a slow machine (0.04 success). 50 still tells 0.04 from the oracle box's 0.95."""
     eval_escape: bool = True
@@ -387,8 +387,9 @@ class PipelineConfig:
         if not isinstance(self.distill_stop_min_own_rounds, int) or self.distill_stop_min_own_rounds < 0:
             raise ValueError(f"PipelineConfig.distill_stop_min_own_rounds must be an integer >= 0, "
                              f"got {self.distill_stop_min_own_rounds!r}")
-        if self.teacher_detector_episodes is not None and self.teacher_detector_episodes < 1:
-            raise ValueError(f"PipelineConfig.teacher_detector_episodes must be >= 1 (or None: eval_episodes), "
+        if self.teacher_detector_episodes is not None and self.teacher_detector_episodes < 0:
+            raise ValueError(f"PipelineConfig.teacher_detector_episodes must be >= 0 (0: no such row; None: "
+                             f"eval_episodes), "
                              f"got {self.teacher_detector_episodes}")
 
     @property
@@ -873,7 +874,8 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
             model, scfg, student_file = loaded[features]
             runs[f"{features} (DAgger student) + escape, detector"] = (
                 lambda m=model: escape_policy(model_policy(m), cfg.workers), scfg, student_file)
-    runs[TEACHER_DETECTOR_ROW] = (lambda: model_policy(teacher), with_detector, teacher_file)
+    if row_episodes(cfg, TEACHER_DETECTOR_ROW):  # 0: the row is left out (teacher_detector_episodes)
+        runs[TEACHER_DETECTOR_ROW] = (lambda: model_policy(teacher), with_detector, teacher_file)
     runs["servo, detector box"] = (lambda: servo_policy(cfg.workers, servo), with_detector, None)
     runs["oracle-bb teacher, oracle box"] = (lambda: model_policy(teacher), tcfg, teacher_file)
     runs["servo, oracle box"] = (lambda: servo_policy(cfg.workers, servo), tcfg, None)

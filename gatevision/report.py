@@ -221,6 +221,8 @@ def write_pipeline_report(cfg, out: Path, *, times: dict, dataset: dict, det_sum
         f"{cfg.eval_episodes} seeded episodes per row (the same seeds for every row, `{cfg.start}` start"
         + "".join(f"; the row '{name}': the first {r['episodes']} of them" for name, r in results.items()
                   if r.get("episodes", cfg.eval_episodes) != cfg.eval_episodes)
+        + ("; the row 'oracle-bb teacher, detector box' left out (`--teacher-detector-episodes 0`)"
+           if cfg.teacher_detector_episodes == 0 else "")
         + "). "
         "success_rate = successes / all episodes; q_S, q_E, q_M are the paper's, over |T| = |S| + |E| + |M| "
         "(Eq. 25-27, timeouts left out); q_C = episodes of T with a collision over |T| (collision_share: over all episodes); SPL = success weighted by path "

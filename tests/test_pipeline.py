@@ -138,7 +138,10 @@ def test_pipeline_tiny(tmp_path):
     # (the rows run again: their key holds the detector file's digest)
     kept = {f: (out / f).stat().st_mtime_ns for f in ("detector/best.pt", "student_bbox/student.zip",
                                                         "student_basic-bb/student.zip")}
-    text = run(replace(cfg, detector_max_fpr=None), out, progress=False).read_text()
+    # (and --teacher-detector-episodes 0: that row is left out, the report says so)
+    text = run(replace(cfg, detector_max_fpr=None, teacher_detector_episodes=0), out, progress=False).read_text()
+    assert "| oracle-bb teacher, detector box |" not in text and "| servo, detector box |" in text
+    assert "the row 'oracle-bb teacher, detector box' left out (`--teacher-detector-episodes 0`)" in text
     assert kept == {f: (out / f).stat().st_mtime_ns for f in kept}
     assert GateDetector(out / "detector" / "detector.onnx").threshold == pytest.approx(trained_threshold)
     assert not (out / "detector" / "calibration.json").exists() and "--detector-max-fpr" not in text
@@ -560,9 +563,11 @@ def test_pipeline_config_refuses_a_held_out_split_of_the_training_seed():
 
 
 def test_pipeline_config_refuses_a_negative_teacher_row():
-    with pytest.raises(ValueError, match="teacher_detector_episodes must be >= 1"):
+    with pytest.raises(ValueError, match="teacher_detector_episodes must be >= 0"):
         PipelineConfig(teacher_detector_episodes=-5)
     from gatevision.pipeline import TEACHER_DETECTOR_ROW, row_episodes
+
+    assert row_episodes(PipelineConfig(teacher_detector_episodes=0), TEACHER_DETECTOR_ROW) == 0  # no such row
 
     cfg = PipelineConfig(eval_episodes=100, teacher_detector_episodes=50)
     assert (row_episodes(cfg, TEACHER_DETECTOR_ROW), row_episodes(cfg, "servo, detector box")) == (50, 100)
