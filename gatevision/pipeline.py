@@ -855,7 +855,7 @@ def stage_evaluation(cfg: PipelineConfig, out: Path, detector: Path) -> tuple[di
     from gatevision.features.registry import get_feature
     from gatevision.reflex import escape_key
     from gatevision.nav.servo import ServoConfig, for_camera
-    from gatevision.nav.evalrun import detector_input_size
+    from gatevision.tinyyolo.runtime import detector_input_size
     from gatevision.nav.sb3 import load_controller
 
     size = detector_input_size(detector)

@@ -738,7 +738,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     replaces ``cfg.teacher`` from Python. Writes ``student.zip`` (after the last finished round), ``student_round_NNN.zip``,
     ``data/``, ``rounds.json``, ``distill_config.json``, ``tb/``, ``summary.json``."""
     from gatevision.nav import sb3
-    from gatevision.tinyyolo.runtime import GateDetector
+    from gatevision.tinyyolo.runtime import detector_input_size
 
     out = Path(out)
     cfg_path = out / "distill_config.json"
@@ -774,7 +774,7 @@ def distill(cfg: DistillConfig, out: str | Path, *, resume: bool = False, overwr
     if teacher is None and cfg.teacher not in SERVO_TEACHERS and not Path(cfg.teacher).is_file():
         raise FileNotFoundError(f"teacher {cfg.teacher!r} does not exist (a controller .zip, or one of "
                                 f"{', '.join(SERVO_TEACHERS)})")
-    image_size = cfg.image_size or GateDetector(cfg.detector).input_size
+    image_size = cfg.image_size or detector_input_size(cfg.detector)
     if overwrite and not resume:  # only once the teacher and detector are checked: a mistyped flag removes nothing
         for p in [*out.glob("student*.zip"), out / "best_student.zip", *(out / "data").glob("round_*.npz"),
                   out / "rounds.json", out / "summary.json"]:

@@ -170,6 +170,8 @@ def resolve(req: EvalRequest) -> Resolved:
         cfg = replace(cfg, detector=detector)
     image_size = req.image_size
     if image_size is None and cfg.spec.needs_detector and not trained_on_images and cfg.detector is not None:
+        from gatevision.tinyyolo.runtime import detector_input_size
+
         image_size = detector_input_size(cfg.detector)  # as the pipeline's rows and the suite's servos render
     cfg = cfg.with_env(**{k: v for k, v in (("start", req.start), ("image_size", image_size),
                                             ("camera", req.camera)) if v is not None})
@@ -269,15 +271,6 @@ def write_episode_video(cfg, policy, seed: int, path: str) -> None:
     write_video(frames, path)
 
 
-def detector_input_size(detector: str | Path) -> int:
-    """The square input size of a detector file (.onnx or .pt): the camera size at which the
-    pipeline's evaluation rows, the suite's servos and ``gatevision-nav eval`` (without
-    ``--image-size``) render for a run that reads the detector's box with no camera size of its own."""
-    from gatevision.tinyyolo.runtime import GateDetector
-
-    return GateDetector(detector).input_size
-
-
 def _check_camera(name: str, cfg, camera: str | None) -> None:
     """A learned controller runs with the camera it was trained with: refuse another one."""
     if camera is not None and cfg.camera != camera:
@@ -308,6 +301,8 @@ def suite_controllers(names: list[str] | None, detector: str | None, image_size:
             if det is None:
                 raise ValueError("the servo needs a detector: pass --detector (no shipped detector found)")
             if image_size is None:
+                from gatevision.tinyyolo.runtime import detector_input_size
+
                 image_size = detector_input_size(det)
             servo_cfg, threshold = servo_config(name, servo_threshold, det)
             servo_cfg = for_camera(servo_cfg, camera)

@@ -147,3 +147,11 @@ class GateDetector:
         if unknown:
             raise ValueError(f"unknown outputs {sorted(unknown)}; the detector has {list(TAPS)}")
         return self.run_preprocessed(self.preprocess(images), outputs)
+
+
+def detector_input_size(detector: str | Path) -> int:
+    """The square input size of a detector file (.onnx or .pt): the camera size at which the
+    pipeline's evaluation rows, the suite's servos, ``gatevision-nav eval`` (without
+    ``--image-size``) and a distillation (without ``image_size``) render for a run that reads the
+    detector's box with no camera size of its own."""
+    return GateDetector(detector).input_size
