@@ -12,15 +12,24 @@ import json
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from gatevision.tinyyolo import GateDetector
 from gatevision.tinyyolo.evaluate import evaluate_detector
-from gatevision.tinyyolo.metrics import best_ious
 
 SPLITS = {"paper 3-9 m": "dataset_eval_paper", "mixed 3-9 m": "dataset_eval", "mixed 3-16 m": "dataset_eval_far",
           "paper 3-16 m": "dataset_eval_far_paper"}
 THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+
+
+def _tradeoff():
+    """Session 51's ``tradeoff.py`` (its ``scores``: confidence, best IoU, positive, per test image)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "width05_s51" / "tradeoff.py"
+    spec = importlib.util.spec_from_file_location("tradeoff_s51", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def per_image(det: GateDetector, folder: Path) -> dict[str, np.ndarray]:
@@ -30,20 +39,14 @@ def per_image(det: GateDetector, folder: Path) -> dict[str, np.ndarray]:
         r = json.loads(line)
         if r["split"] == "test":
             kinds[f"{r['index']:06d}"] = r["kind"]
-    images = sorted((folder / "images/test").glob("*"))
-    conf, ious, positive = [], [], []
-    for i in range(0, len(images), 32):
-        chunk = images[i:i + 32]
-        boxes = det([np.asarray(Image.open(p).convert("RGB")) for p in chunk], outputs=("bbox",))["bbox"]
-        truth = []
-        for p in chunk:
-            words = (folder / "labels/test" / f"{p.stem}.txt").read_text().split()
-            truth.append(np.array([[float(x) for x in words[1:5]]]) if words else np.zeros((0, 4)))
-        conf += list(boxes[:, 0])
-        ious += list(best_ious(boxes, truth))
-        positive += [len(t) > 0 for t in truth]
-    return {"conf": np.array(conf), "iou": np.array(ious), "positive": np.array(positive),
-            "kind": np.array([kinds[p.stem] for p in images])}
+    conf, iou, positive = _tradeoff().scores(det, folder)
+    stems = [p.stem for p in sorted((folder / "images/test").glob("*"))]  # scores' order
+    return {"conf": conf, "iou": iou, "positive": positive, "kind": np.array([kinds[s] for s in stems])}
+
+
+def recall_at(r: dict[str, np.ndarray], t: float) -> float:
+    """recall@0.5 at threshold ``t`` of ``per_image``'s arrays."""
+    return float(((r["conf"] >= t) & (r["iou"] >= 0.5) & r["positive"]).sum() / r["positive"].sum())
 
 
 def main() -> None:
@@ -72,10 +75,9 @@ def main() -> None:
                                                        args.framed))
         framed = fr["kind"] == "negative_object"
         for t in THRESHOLDS:
-            hit = lambda r: float(((r["conf"] >= t) & (r["iou"] >= 0.5) & r["positive"]).sum() / r["positive"].sum())  # noqa: E731
             row["fixed"].append({"threshold": t, "framed_boxed": float((fr["conf"][framed] >= t).mean()),
-                                 "mixed 3-9 m recall": hit(near), "mixed 3-16 m recall": hit(far),
-                                 "framed split recall": hit(fr)})
+                                 "mixed 3-9 m recall": recall_at(near, t), "mixed 3-16 m recall": recall_at(far, t),
+                                 "framed split recall": recall_at(fr, t)})
         out[tag] = row
         print(tag, f"threshold {row['threshold']:.3f}", flush=True)
     args.json.write_text(json.dumps(out, indent=1) + "\n")
