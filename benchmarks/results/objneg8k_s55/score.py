@@ -8,11 +8,13 @@ selection split is told from a better network.
 """
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
 import numpy as np
 
+from gatevision.nav.robust import file_digest
 from gatevision.tinyyolo import GateDetector
 from gatevision.tinyyolo.evaluate import evaluate_detector
 
@@ -21,6 +23,7 @@ SPLITS = {"paper 3-9 m": "dataset_eval_paper", "mixed 3-9 m": "dataset_eval", "m
 THRESHOLDS = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 
 
+@functools.cache
 def _tradeoff():
     """Session 51's ``tradeoff.py`` (its ``scores``: confidence, best IoU, positive, per test image)."""
     import importlib.util
@@ -61,8 +64,6 @@ def main() -> None:
     for item in args.detectors:
         tag, path = item.split("=", 1)
         det = GateDetector(path)
-        from gatevision.nav.robust import file_digest
-
         digest = file_digest(path)
         if out.get(tag, {}).get("digest") == digest:
             continue  # scored already
